@@ -1,0 +1,184 @@
+"""W601: is some task derived in two different ways? (N601 when over budget.)
+
+The grammar is read as an automaton whose paths are its derivations: one
+state per nonterminal, one chain of states per production (so unit and
+empty productions are ε-moves and a production of k terminals is k moves),
+and a final state. Every choice between productions is an ε-move into that
+production's own first state, so two derivations part exactly where they
+take different ε-moves out of the same nonterminal. A 0-1 breadth-first
+search of the self-product (shared prefix, then a diverged pair of states
+that consume the same terminals) finds the shortest task with two
+derivations, or proves there is none. The product can be quadratic, so the
+search stops after a budget of states and says the check was not done.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+from ..ir import IrCommand
+from .context import Context
+
+__all__ = ["Ambiguity", "check_ambiguity", "find_ambiguity"]
+
+
+class Ambiguity:
+    """A witness: the task and two different derivations (production ids) of it."""
+
+    __slots__ = ("left", "right", "task")
+
+    def __init__(self, task: list[int], left: list[int], right: list[int]) -> None:
+        self.task, self.left, self.right = task, left, right
+
+
+def check_ambiguity(ctx: Context) -> None:
+    """Report the shortest ambiguous task of each command, or that the check was not done."""
+    prims = ctx.machine.primitives
+    for cmd in ctx.sound_commands():
+        facts = ctx.facts.setdefault(cmd.name, {})
+        found = find_ambiguity(cmd, ctx.graph(cmd).productive(), ctx.ambiguity_budget)
+        if found is None:
+            facts["ambiguity"] = "not checked"
+            ctx.sink.add("N601", f"ambiguity of command `{cmd.name}` was not checked: the search "
+                         f"went over its budget of {ctx.ambiguity_budget:,} states",
+                         cmd.decl.name.span)
+            continue
+        if found is False:
+            facts["ambiguity"] = "unambiguous"
+            continue
+        facts["ambiguity"] = "ambiguous"
+        task = " ".join(prims[t].name for t in found.task) or "ε (the empty task)"
+
+        left, right = (", ".join(cmd.text(cmd.productions[p], prims) for p in path)
+                       for path in (found.left, found.right))
+        ctx.sink.add("W601", f"command `{cmd.name}` is ambiguous: the task `{task}` has two "
+                     "derivations", cmd.decl.name.span,
+                     f"1) {left}  2) {right}; its probability is then not the product along "
+                     "one derivation")
+
+
+def find_ambiguity(cmd: IrCommand, productive: bytearray,
+                   budget: int) -> Ambiguity | bool | None:
+    """A shortest witness, False when unambiguous, None when the budget ran out."""
+    n = len(cmd.nonterminals)
+    final = n
+    prods = cmd.productions
+    # Automaton states: nonterminals, final, then each production's chain.
+    base = [-1] * len(prods)
+    lab: list[int] = []  # per chain state: terminal id, or -1 for an ε-move
+    to: list[int] = []
+    owner: list[int] = []  # the production a chain state belongs to
+    branch: list[list[int]] = [[] for _ in range(n)]
+    size = n + 1
+    for p in prods:
+        if not productive[p.premise] or (p.next >= 0 and not productive[p.next]):
+            continue
+        target = p.next if p.next >= 0 else final
+        k = len(p.terminals)
+        base[p.id] = size
+        branch[p.premise].append(size)
+        if k == 0:
+            lab.append(-1)
+            to.append(target)
+            owner.append(p.id)
+        else:
+            for j, t in enumerate(p.terminals):
+                lab.append(t)
+                to.append(size + j + 1 if j + 1 < k else target)
+                owner.append(p.id)
+        size += max(k, 1)
+    first = n + 1  # chain states are numbered from here
+
+    def lab_of(q: int) -> int:
+        return lab[q - first]
+
+    def to_of(q: int) -> int:
+        return to[q - first]
+
+    if cmd.start < 0 or not productive[cmd.start]:
+        return False
+    # Keys: shared state q -> 2*q; diverged pair (a, b) -> 2*(a*size + b) + 1.
+    start_key = 2 * cmd.start
+    goal_key = 2 * (final * size + final) + 1
+    dist = {start_key: 0}
+    parent: dict[int, int] = {}
+    dq = deque([start_key])
+
+    def relax(key: int, d: int, cost: int, frm: int) -> None:
+        nd = d + cost
+        old = dist.get(key)
+        if old is None or nd < old:
+            dist[key] = nd
+            parent[key] = frm
+            if cost:
+                dq.append(key)
+            else:
+                dq.appendleft(key)
+
+    while dq:
+        key = dq.popleft()
+        d = dist[key]
+        if key == goal_key:
+            return _witness(key, parent, size, final, first, lab, owner)
+        if len(dist) > budget:
+            return None
+        if key & 1 == 0:
+            q = key >> 1
+            if q < n:
+                outs = branch[q]
+                for i, m in enumerate(outs):
+                    relax(2 * m, d, 0, key)
+                    for m2 in outs[i + 1:]:
+                        relax(2 * (m * size + m2) + 1, d, 0, key)
+            elif q != final:
+                relax(2 * to_of(q), d, 1 if lab_of(q) >= 0 else 0, key)
+            continue
+        a, b = divmod(key >> 1, size)
+        # ε-moves of either side alone
+        for side in (0, 1):
+            x = a if side == 0 else b
+            if x < n:
+                nexts = branch[x]
+            elif x != final and lab_of(x) < 0:
+                nexts = [to_of(x)]
+            else:
+                continue
+            for y in nexts:
+                pair = (y, b) if side == 0 else (a, y)
+                relax(2 * (pair[0] * size + pair[1]) + 1, d, 0, key)
+        # a terminal consumed by both
+        if a > final and b > final:
+            la = lab_of(a)
+            if la >= 0 and la == lab_of(b):
+                relax(2 * (to_of(a) * size + to_of(b)) + 1, d, 1, key)
+    return False
+
+
+def _witness(key: int, parent: dict[int, int], size: int, final: int, first: int,
+             lab: list[int], owner: list[int]) -> Ambiguity:
+    chain = [key]
+    while chain[-1] in parent:
+        chain.append(parent[chain[-1]])
+    chain.reverse()
+    left: list[int] = []
+    right: list[int] = []
+    task: list[int] = []
+
+    def states(k: int) -> tuple[int, int]:
+        if k & 1 == 0:
+            return k >> 1, k >> 1
+        return divmod(k >> 1, size)
+
+    prev = states(chain[0])
+    for k in chain[1:]:
+        cur = states(k)
+        for side, path in ((0, left), (1, right)):
+            before, after = prev[side], cur[side]
+            if before < final and after > final:  # a nonterminal chose a production
+                path.append(owner[after - first])
+        # a move that consumed a terminal: both sides left a chain state with a terminal label
+        a0 = prev[0]
+        if cur[0] != a0 and a0 > final and lab[a0 - first] >= 0:
+            task.append(lab[a0 - first])
+        prev = cur
+    return Ambiguity(task, left, right)

@@ -1,0 +1,78 @@
+"""E401: every subset of productions, and every primitive's actions, sums to exactly 1."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from math import lcm
+
+from ..numbers import format_exact
+from ..source import Span
+from .context import Context
+
+__all__ = ["check_proper"]
+
+
+def check_proper(ctx: Context) -> None:
+    """Report subsets whose probabilities do not sum to 1, in rational arithmetic, per state."""
+    m = ctx.machine
+    for prim in m.primitives:
+        if not prim.probabilities_valid or len(prim.actions) == 0:
+            continue
+        if all(a.probability is None for a in prim.actions):
+            continue  # uniform
+        for state in _improper_states(
+                [a.probability for a in prim.actions if a.probability is not None], len(m.states)):
+            values = [a.probability[state] for a in prim.actions if a.probability is not None]
+            _report(ctx, f"the action probabilities of primitive task `{prim.name}`",
+                    prim.decl.name.span, state, values, [a.name for a in prim.actions])
+    for cmd in m.commands:
+        for nt in cmd.nonterminals:
+            if nt.id not in cmd.valid_subsets:
+                continue
+            prods = [cmd.productions[i] for i in nt.productions]
+            if all(p.alt.probability is None for p in prods):
+                continue  # uniform
+            for state in _improper_states([p.probability for p in prods], len(m.states)):
+                values = [p.probability[state] for p in prods]
+                labels = [cmd.text(p, m.primitives) for p in prods]
+                _report(ctx, f"the probabilities of the productions of `{nt.name}`",
+                        nt.decl.span, state, values, labels)
+                cmd.valid_subsets.discard(nt.id)
+                cmd.broken = True
+
+
+def _improper_states(per_state: list[tuple[Fraction, ...]], n: int) -> list[int]:
+    bad = []
+    for s in range(n):
+        if not sums_to_one([v[s] for v in per_state]):
+            bad.append(s)
+    return bad
+
+
+def sums_to_one(values: list[Fraction]) -> bool:
+    """Exactly whether the values sum to 1 (integer arithmetic over a common denominator).
+
+    >>> sums_to_one([Fraction(1, 10), Fraction(2, 10), Fraction(7, 10)])
+    True
+    >>> sums_to_one([Fraction(1, 3)] * 3), sums_to_one([Fraction(1, 2), Fraction(1, 3)])
+    (True, False)
+    >>> sums_to_one([Fraction(1, 2), Fraction(1, 4), Fraction(1, 4)])
+    True
+    """
+    common = lcm(*[v.denominator for v in values])
+    return sum(v.numerator * (common // v.denominator) for v in values) == common
+
+
+def _report(ctx: Context, what: str, span: Span, state: int, values: list[Fraction],
+            labels: list[str]) -> None:
+    total = sum(values, Fraction(0))
+    where = f" in state `{ctx.machine.states[state]}`" if len(ctx.machine.states) > 1 else ""
+    if total == 0:
+        hint = "at least one of them must be positive"
+    else:
+        normalised = [v / total for v in values]
+        shown = ", ".join(f"{lab} [{format_exact(v)}]" for lab, v in zip(labels, normalised,
+                                                                          strict=True))
+        hint = f"normalised, they would be: {shown}"
+    ctx.sink.add("E401", f"not proper: {what} sum to {format_exact(total)}{where}, not 1",
+                 span, hint)

@@ -1,0 +1,57 @@
+"""W701 and W702: primitive tasks no command uses; productions whose rho*C exceeds 1."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+
+from ..numbers import format_exact
+from .context import Context
+
+__all__ = ["check_usage"]
+
+
+def check_usage(ctx: Context) -> None:
+    """Warn about unused primitive tasks and about productions that are too costly for J."""
+    m = ctx.machine
+    used = bytearray(len(m.primitives))
+    for cmd in m.commands:
+        for p in cmd.productions:
+            for t in p.terminals:
+                used[t] = 1
+    for prim in m.primitives:
+        if not used[prim.id] and m.commands:
+            ctx.sink.add("W701", f"primitive task `{prim.name}` is not used by any command",
+                         prim.decl.name.span, "use it in a production, or remove it")
+    rho = m.settings.rho
+    costs: list[list[Fraction] | None] = []
+    for prim in m.primitives:
+        if not prim.probabilities_valid or not all(a.valid for a in prim.actions):
+            costs.append(None)
+            continue
+        costs.append([sum((q * a.cost for q, a in zip(prim.probabilities(s), prim.actions,
+                                                      strict=True)), Fraction(0))
+                      for s in range(len(m.states))])
+    # Screen in floats (fast), confirm exactly: rho*C is a sum of a few exact costs.
+    screen = [None if c is None else [float(v) * float(rho) for v in c] for c in costs]
+    for cmd in ctx.sound_commands():
+        for p in cmd.productions:
+            if not p.terminals:
+                continue
+            approx = [screen[t] for t in p.terminals]
+            if any(c is None for c in approx):
+                continue
+            if max(sum(c[s] for c in approx) for s in range(len(m.states))) <= 1 - 1e-9:  # type: ignore[index]
+                continue
+            worst, worst_state = Fraction(0), 0
+            for s in range(len(m.states)):
+                c = rho * sum((costs[t][s] for t in p.terminals), Fraction(0))  # type: ignore[index]
+                if c > worst:
+                    worst, worst_state = c, s
+            if worst > 1:
+                where = f" in state `{m.states[worst_state]}`" if len(m.states) > 1 else ""
+                parts = ", ".join(f"{m.primitives[t].name} {format_exact(costs[t][worst_state])}"  # type: ignore[index]
+                                  for t in p.terminals)
+                ctx.sink.add("W702", f"rho*C of production `{cmd.text(p, m.primitives)}` is "
+                             f"{format_exact(worst)}{where}, above 1: its J can exceed 1",
+                             p.alt.span, f"rho = {format_exact(rho)}; expected costs of its "
+                             f"primitive tasks (initial action probabilities): {parts}")

@@ -1,0 +1,64 @@
+"""The `grammarc` command line: one module per subcommand, imports deferred to the handler.
+
+Exit status: 0 success; 1 the inputs have problems (errors in a machine, an
+invalid scenario or machine file; with --strict, warnings); 2 the command could
+not run (bad arguments, unreadable files); 3 an environment backend failed
+during a run (the learning state is left as it was after the last completed
+episode).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from .. import __version__
+from . import check, tasks
+from . import compile as compile_cmd
+
+__all__ = ["main"]
+
+_SUBCOMMANDS = [check, compile_cmd, tasks]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(
+        prog="grammarc",
+        description="Compile HGD machines (stochastic regular grammars of robot tasks) and learn "
+                    "which tasks and algorithms to use.")
+    parser.add_argument("--version", action="version", version=f"grammarc {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for module in _SUBCOMMANDS:
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except KeyboardInterrupt:
+        print("grammarc: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # The reader went away (e.g. `| head`): not an error of ours.
+        sys.stderr.close()
+        return 0
+    except Exception as exc:
+        from ..errors import GrammarcError
+
+        try:
+            from hlsa import HlsaError
+        except ImportError:  # pragma: no cover
+            HlsaError = GrammarcError
+        if isinstance(exc, GrammarcError | HlsaError):
+            print(f"grammarc: error: {exc}", file=sys.stderr)
+            return 1
+        print(f"grammarc: internal error: {type(exc).__name__}: {exc}\n"
+              "this is a bug in grammarc; please report it with the input that caused it",
+              file=sys.stderr)
+        return 70

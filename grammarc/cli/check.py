@@ -1,0 +1,75 @@
+"""`grammarc check FILE... [--strict] [--format text|json]`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from .common import add_colour_option, read_error, use_colour
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser("check", help="check machines and report diagnostics",
+                       description="Check .hgd files: report every diagnostic (errors and "
+                                   "warnings) or, for a sound machine, a short summary. Exit 0 "
+                                   "when no file has an error, 1 otherwise, 2 when a file "
+                                   "cannot be read.")
+    p.add_argument("files", nargs="+", metavar="FILE", help=".hgd files to check")
+    p.add_argument("--strict", action="store_true", help="count warnings as errors")
+    p.add_argument("--format", choices=["text", "json"], default="text",
+                   help="text (default) or json: one object per file, a list for several files")
+    p.add_argument("--ambiguity-budget", type=_positive, default=None, metavar="N",
+                   help="states the ambiguity search may visit (default 1,000,000)")
+    add_colour_option(p)
+    p.set_defaults(handler=run)
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value <= 0:
+        raise argparse.ArgumentTypeError("must be positive")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check every file; print text or JSON; return the exit status."""
+    from ..driver import check_bytes
+    from ..render import Style, render_report
+
+    style = Style(use_colour(args.color))
+    kwargs = {} if args.ambiguity_budget is None else {"ambiguity_budget": args.ambiguity_budget}
+    objects: list[dict[str, Any]] = []
+    status = 0
+    for i, path in enumerate(args.files):
+        try:
+            with open(path, "rb") as f:
+                data = f.read()
+        except OSError as exc:
+            msg = read_error(path, exc)
+            print(f"grammarc: error: {msg}", file=sys.stderr)
+            objects.append({"file": path, "ok": False, "error": msg, "diagnostics": [],
+                            "summary": None})
+            status = 2
+            continue
+        report = check_bytes(data, path, **kwargs)
+        if not report.passed(args.strict):
+            status = max(status, 1)
+        if args.format == "json":
+            objects.append(report.to_json(args.strict))
+        else:
+            if i:
+                print()
+            print(render_report(report, style, args.strict))
+    if args.format == "json":
+        out = objects[0] if len(args.files) == 1 else objects
+        json.dump(out, sys.stdout, indent=2, ensure_ascii=False)
+        sys.stdout.write("\n")
+    return status

@@ -1,0 +1,60 @@
+"""`grammarc compile FILE [-o machine.json]`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from .common import add_colour_option, read_error, use_colour
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser("compile", help="compile a machine into the runtime's JSON",
+                       description="Compile an .hgd file into a versioned machine JSON file that "
+                                   "the hlsa runtime loads (hlsa.Machine.load). A machine with "
+                                   "errors is not compiled (exit 1).")
+    p.add_argument("file", metavar="FILE", help="the .hgd file")
+    p.add_argument("-o", "--output", metavar="OUT",
+                   help="where to write the machine (default: FILE with .json; - for stdout)")
+    add_colour_option(p)
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Compile, or print the diagnostics that prevent it."""
+    from ..driver import check_bytes
+    from ..render import Style, render_diagnostic
+
+    try:
+        data = Path(args.file).read_bytes()
+    except OSError as exc:
+        print(f"grammarc: error: {read_error(args.file, exc)}", file=sys.stderr)
+        return 2
+    report = check_bytes(data, args.file)
+    style = Style(use_colour(args.color, sys.stderr))
+    for d in report.diagnostics:
+        print(render_diagnostic(d, report.source, style), file=sys.stderr)
+    if not report.ok or report.machine is None:
+        print(f"grammarc: {args.file}: not compiled: {len(report.errors)} error(s)",
+              file=sys.stderr)
+        return 1
+    from ..lower import lower
+
+    machine = lower(report.machine, report.source)
+    out = args.output or str(Path(args.file).with_suffix(".json"))
+    if out == "-":
+        sys.stdout.write(machine.to_json())
+        return 0
+    try:
+        machine.save(out)
+    except OSError as exc:
+        print(f"grammarc: error: cannot write {out}: {exc.strerror}", file=sys.stderr)
+        return 2
+    print(f"grammarc: compiled {args.file} -> {out} (machine {machine.name}, "
+          f"{len(machine.commands)} command(s))", file=sys.stderr)
+    return 0

@@ -1,0 +1,132 @@
+"""The resolved machine: symbol tables, integer ids and exact per-state values.
+
+Built by grammarc.resolve from the AST; read by the checks and by lowering.
+Every element keeps the AST node it came from, so checks can point at it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+from . import ast
+from .source import Span
+
+__all__ = [
+    "IrAction",
+    "IrCommand",
+    "IrMachine",
+    "IrNonterminal",
+    "IrPrimitive",
+    "IrProduction",
+    "IrSettings",
+    "PerState",
+]
+
+#: One exact value per state, in the order of `IrMachine.states`.
+PerState = tuple[Fraction, ...]
+
+
+@dataclass(slots=True)
+class IrSettings:
+    """The machine's settings, defaults filled in; spans of those written."""
+
+    rho: Fraction = Fraction(1)
+    null_reliability: Fraction = Fraction(1, 2)
+    null_cost: Fraction = Fraction(0)
+    spans: dict[str, Span] = field(default_factory=dict)
+
+
+@dataclass(slots=True)
+class IrAction:
+    """A primitive action with its values resolved per state."""
+
+    name: str
+    decl: ast.ActionDecl
+    cost: Fraction
+    prior: PerState
+    confidence: Fraction
+    #: Initial choice probability per state; None when not written (uniform).
+    probability: PerState | None
+    #: Whether every value of this action is usable (no error reported on it).
+    valid: bool = True
+
+
+@dataclass(slots=True)
+class IrPrimitive:
+    """A primitive task (terminal symbol) and its actions."""
+
+    id: int
+    name: str
+    decl: ast.PrimitiveDecl
+    actions: list[IrAction]
+    #: The actions' probabilities could be resolved (no E104/E201/E203 on them).
+    probabilities_valid: bool = True
+
+    def probabilities(self, state: int) -> list[Fraction]:
+        """Initial action probabilities in a state (uniform when none were written)."""
+        k = len(self.actions)
+        return [a.probability[state] if a.probability is not None else Fraction(1, k)
+                for a in self.actions]
+
+
+@dataclass(slots=True)
+class IrProduction:
+    """`premise -> terminals next` with its probability per state."""
+
+    id: int
+    premise: int
+    terminals: tuple[int, ...]
+    #: Nonterminal id of the last symbol, or -1.
+    next: int
+    probability: PerState
+    alt: ast.Alternative
+    #: The premise as written on this production's line.
+    premise_name: ast.Name
+
+
+@dataclass(slots=True)
+class IrNonterminal:
+    """A nonterminal: its subset of productions (conflicting when more than one)."""
+
+    id: int
+    name: str
+    #: Where it is first written as a premise.
+    decl: ast.Name
+    productions: list[int] = field(default_factory=list)
+
+
+@dataclass(slots=True)
+class IrCommand:
+    """A command and its grammar, with integer ids for nonterminals and productions."""
+
+    name: str
+    decl: ast.CommandDecl
+    start: int
+    #: Where the start symbol was given (the `start` line, or the first premise).
+    start_span: Span
+    nonterminals: list[IrNonterminal]
+    productions: list[IrProduction]
+    #: Set when resolution found an error in this command: later analyses skip it.
+    broken: bool = False
+    #: Subsets (nonterminal ids) whose probabilities could be resolved.
+    valid_subsets: set[int] = field(default_factory=set)
+
+    def text(self, prod: IrProduction, primitives: list[IrPrimitive]) -> str:
+        """A production as users write it: `S -> e3 A`, `B -> ε`."""
+        rhs = [primitives[t].name for t in prod.terminals]
+        if prod.next >= 0:
+            rhs.append(self.nonterminals[prod.next].name)
+        return f"{self.nonterminals[prod.premise].name} -> {' '.join(rhs) if rhs else 'ε'}"
+
+
+@dataclass(slots=True)
+class IrMachine:
+    """The whole resolved machine."""
+
+    name: str
+    settings: IrSettings
+    states: list[str]
+    primitives: list[IrPrimitive]
+    commands: list[IrCommand]
+    primitive_ids: dict[str, int]

@@ -1,0 +1,62 @@
+"""IR -> `hlsa.Machine`: exact values become floats, names become references."""
+
+from __future__ import annotations
+
+import hashlib
+
+from hlsa import Machine
+from hlsa.machine import FORMAT, VERSION
+
+from . import __version__
+from .ir import IrMachine
+from .source import Source
+
+__all__ = ["lower"]
+
+
+def lower(m: IrMachine, source: Source) -> Machine:
+    """The runtime machine of a sound resolved machine."""
+    n = len(m.states)
+    primitives = []
+    for prim in m.primitives:
+        actions = []
+        probs = [prim.probabilities(s) for s in range(n)]
+        for i, a in enumerate(prim.actions):
+            actions.append({
+                "name": a.name,
+                "cost": float(a.cost),
+                "prior": [float(v) for v in a.prior],
+                "confidence": float(a.confidence),
+                "probability": [float(probs[s][i]) for s in range(n)],
+            })
+        desc = prim.decl.description.value if prim.decl.description else ""
+        primitives.append({"name": prim.name, "description": desc, "actions": actions})
+    commands = []
+    for cmd in m.commands:
+        nts = []
+        for nt in cmd.nonterminals:
+            prods = []
+            for pid in nt.productions:
+                p = cmd.productions[pid]
+                prods.append({
+                    "terminals": [m.primitives[t].name for t in p.terminals],
+                    "next": cmd.nonterminals[p.next].name if p.next >= 0 else None,
+                    "probability": [float(v) for v in p.probability],
+                })
+            nts.append({"name": nt.name, "productions": prods})
+        desc = cmd.decl.description.value if cmd.decl.description else ""
+        commands.append({"name": cmd.name, "description": desc,
+                         "start": cmd.nonterminals[cmd.start].name, "nonterminals": nts})
+    digest = hashlib.sha256(source.text.encode("utf-8")).hexdigest()
+    return Machine.from_data({
+        "format": FORMAT,
+        "version": VERSION,
+        "name": m.name,
+        "settings": {"rho": float(m.settings.rho),
+                     "null_reliability": float(m.settings.null_reliability),
+                     "null_cost": float(m.settings.null_cost)},
+        "states": list(m.states),
+        "primitives": primitives,
+        "commands": commands,
+        "source": {"file": source.name, "sha256": digest, "compiler": f"grammarc {__version__}"},
+    }, name=source.name)

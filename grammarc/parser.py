@@ -1,0 +1,581 @@
+"""Parse `.hgd` text into the AST, collecting every syntax error (E001, E000).
+
+The Lark LALR parser (grammar `grammar/hgd.lark`, lexer `grammarc.lexer`)
+calls the AST builder's methods as it reduces, so no parse tree is built.
+After a syntax error the parser records E001 and resumes at the next
+top-level item (`machine`, `settings`, `states`, `primitive`, `command`), so
+one run reports the errors of every item.
+"""
+
+from __future__ import annotations
+
+import re
+from fractions import Fraction
+from functools import lru_cache
+from importlib import resources
+from typing import Any
+
+from lark import Lark, Token, Transformer
+from lark.exceptions import UnexpectedToken, VisitError
+from lark.utils import TextSlice
+
+from . import ast
+from .diagnostics import Sink
+from .lexer import KEYWORDS, SKIP, HgdLexer, LexFailure
+from .numbers import read_number
+from .source import MAX_BYTES, Source, Span
+
+__all__ = ["decode", "parse"]
+
+_ITEM_KEYWORDS = ("MACHINE", "SETTINGS", "STATES", "PRIMITIVE", "COMMAND")
+
+
+@lru_cache(maxsize=1)
+def _lark() -> Lark:
+    text = resources.files("grammarc").joinpath("grammar/hgd.lark").read_text(encoding="utf-8")
+    return Lark(text, parser="lalr", lexer=HgdLexer, transformer=_Builder(), cache=_cache_path())
+
+
+def _cache_path() -> str | bool:
+    """Lark's table cache in the user's cache directory (or none when it is not writable)."""
+    import os
+    import tempfile
+
+    import lark
+
+    from . import __version__
+
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = os.path.join(base, "grammarc")
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError:
+        return False
+    return os.path.join(folder, f"hgd-lalr-{__version__}-lark{lark.__version__}.cache")
+
+
+# ---------------------------------------------------------------- decoding
+
+
+def decode(data: bytes, name: str, sink: Sink) -> Source | None:
+    """UTF-8 text of a file, or None after reporting E000 (binary, not UTF-8, too large)."""
+    if len(data) > MAX_BYTES:
+        sink.add("E000", f"the file is too large to be an HGD machine ({len(data) / 2**20:.0f} "
+                 f"MiB; the limit is {MAX_BYTES // 2**20} MiB)", Span(0, 0))
+        return None
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        src = Source(name, data[:nul].decode("utf-8", "replace"))
+        sink.add("E000", f"the file looks binary, not HGD text (a NUL byte at byte {nul})",
+                 Span(len(src.text), len(src.text)))
+        return None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        src = Source(name, data[:exc.start].decode("utf-8"))
+        sink.add("E000", f"the file is not UTF-8 text (byte 0x{data[exc.start]:02x} at byte "
+                 f"{exc.start} cannot be decoded)", Span(len(src.text), len(src.text) + 1),
+                 hint="save the file as UTF-8")
+        return None
+    if text.startswith("\ufeff"):
+        text = " " + text[1:]  # a BOM: keep offsets, drop the character
+    return Source(name, text)
+
+
+# ---------------------------------------------------------------- parsing
+
+
+def parse(source: Source, sink: Sink) -> ast.HgdFile:
+    """The AST of the source; syntax errors go to `sink` (the AST then holds what parsed)."""
+    parser = _lark()
+    builder: _Builder = parser.options.transformer
+    text = source.text
+    items: list[ast.Item] = []
+    pos = 0
+    while True:
+        builder.begin(text, sink, items)
+        try:
+            parser.parse(TextSlice(text, pos, len(text)))
+            break
+        except LexFailure as exc:
+            sink.add("E001", *_explain_characters(text, exc.offset))
+            pos = _resync(text, exc.offset + 1)
+        except UnexpectedToken as exc:
+            sink.add("E001", *_explain_token(exc, text))
+            tok = exc.token
+            if tok.type == "$END":
+                break
+            pos = _resync(text, (tok.start_pos or 0) + max(1, len(tok)))
+        except VisitError as exc:  # a bug in the builder, not bad input
+            raise exc.orig_exc from None
+        finally:
+            builder.end()
+        if pos >= len(text):
+            break
+    return ast.HgdFile(items)
+
+
+_item_rx = re.compile(
+    SKIP + r"""(?:"(?:[^"\\\n]|\\.)*+"|(\b(?:machine|settings|states|primitive|command)\b)"""
+    r"""|[A-Za-z_0-9]++|.)""", re.S)
+
+
+def _resync(text: str, pos: int) -> int:
+    """Offset of the next top-level item keyword at or after `pos` (or the end)."""
+    end = len(text)
+    while pos < end:
+        m = _item_rx.match(text, pos)
+        if m is None:
+            return end
+        if m.group(1):
+            return m.start(1)
+        pos = m.end()
+    return end
+
+
+# ---------------------------------------------------------------- errors
+
+_DESCRIBE = {
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "STRING": "a description string",
+    "VALUES": "a value in brackets, such as [0.5]",
+    "PREMISE": "a production (`X -> ...`)",
+    "RHS": "the alternatives of the production",
+    "LBRACE": "`{`",
+    "RBRACE": "`}`",
+    "EQUAL": "`=`",
+    "COMMA": "`,`",
+    "$END": "the end of the file",
+}
+_RANK = ["PREMISE", "RHS", "NAME", "NUMBER", "VALUES", "STRING", "EQUAL", "COMMA", "LBRACE",
+         "RBRACE"]
+
+
+def _describe_expected(kind: str) -> str:
+    if kind in _DESCRIBE:
+        return _DESCRIBE[kind]
+    return f"`{kind.lower()}`"
+
+
+def _describe_found(tok: Token) -> str:
+    kind = tok.type
+    if kind == "$END":
+        return "end of file"
+    if kind.lower() in KEYWORDS:
+        return f"keyword `{tok}`"
+    if kind == "NAME":
+        return f"name `{tok}`"
+    if kind == "NUMBER":
+        return f"number `{tok}`"
+    if kind == "STRING":
+        return "a string"
+    if kind == "PREMISE":
+        return f"production `{tok.split()[0].removesuffix('->')} ->`"
+    short = str(tok) if len(tok) <= 30 else str(tok)[:27] + "..."
+    return f"`{short}`"
+
+
+def _explain_token(exc: UnexpectedToken, text: str) -> tuple[str, Span, str | None]:
+    tok: Token = exc.token
+    expected = sorted(exc.expected, key=lambda k: (_RANK.index(k) if k in _RANK else 99, k))
+    words = [_describe_expected(k) for k in expected]
+    if len(words) > 1:
+        listed = ", ".join(words[:-1]) + " or " + words[-1]
+    else:
+        listed = words[0] if words else "nothing"
+    start = tok.start_pos if tok.start_pos is not None else len(text)
+    if tok.type == "$END":
+        start = len(text.rstrip())
+    span = Span(start, start + (len(tok) if tok.type != "PREMISE" else len(tok.split()[0])))
+    message = f"unexpected {_describe_found(tok)}; expected {listed}"
+    hint = None
+    if tok.type.lower() in KEYWORDS and "NAME" in exc.expected:
+        hint = f"`{tok}` is a keyword; keywords cannot be names"
+    elif "COST" in exc.expected and len(exc.expected) == 1:
+        hint = "every action needs a cost right after its name: `action a1 cost 0.3`"
+    elif tok.type == "ARROW":
+        hint = "the premise of a production must be a name that is not a keyword"
+    elif tok.type == "EPS":
+        hint = "`eps` is the null string; it is only allowed in the alternatives of a production"
+    elif tok.type == "$END" and "RBRACE" in exc.expected:
+        hint = "a `{` is not closed"
+    return message, span, hint
+
+
+def _explain_characters(text: str, offset: int) -> tuple[str, Span, str | None]:
+    ch = text[offset] if offset < len(text) else ""
+    if ch == '"':
+        eol = text.find("\n", offset)
+        eol = len(text) if eol < 0 else eol
+        return ("unterminated string", Span(offset, eol),
+                "a string ends with `\"` on the same line; write `\\\"` for a quote inside")
+    if ch == "[":
+        try:
+            _, end = scan_values(text, offset)
+        except _Problem as p:
+            return p.message, p.span, p.hint
+        return ("a value in brackets cannot stand here", Span(offset, end), None)
+    if ch.isalpha() and not ch.isascii():
+        return (f"unexpected character `{ch}`", Span(offset, offset + 1),
+                "names are ASCII letters, digits and `_` (ε is the only other symbol)")
+    shown = repr(ch)[1:-1] if not ch.isprintable() else ch
+    return f"unexpected character `{shown}`", Span(offset, offset + 1), None
+
+
+class _Problem(Exception):
+    def __init__(self, message: str, span: Span, hint: str | None = None) -> None:
+        super().__init__(message)
+        self.message, self.span, self.hint = message, span, hint
+
+
+# ---------------------------------------------------------------- values
+
+_DECIMAL = r"(?:\d++(?:\.\d*+)?|\.\d++)(?:[eE][-+]?\d++)?"
+_NUMBER = rf"-?{_DECIMAL}(?:/{_DECIMAL})?"
+_single_rx = re.compile(rf"\[\s*+({_NUMBER})\s*+\]")
+_vtok_rx = re.compile(SKIP + rf"(?:(?P<num>{_NUMBER})|(?P<name>[A-Za-z_][A-Za-z0-9_]*+)"
+                      r"|(?P<p>[=,\]])|(?P<other>\S))")
+
+
+def _number(text: str, start: int, end: int) -> ast.Number:
+    literal = text[start:end]
+    try:
+        value = read_number(literal)
+    except ZeroDivisionError:
+        raise _Problem(f"division by zero in `{literal}`", Span(start, end)) from None
+    return ast.Number(literal, value, start, end)
+
+
+def scan_values(text: str, start: int) -> tuple[ast.Values, int]:
+    """Read `[...]` at `start`; raise _Problem at the exact place where it goes wrong."""
+    m = _single_rx.match(text, start)
+    if m is not None:
+        num = _number(text, m.start(1), m.end(1))
+        return ast.Values(num, [], start, m.end()), m.end()
+    pos = start + 1
+    pairs: list[tuple[ast.Name, ast.Number]] = []
+    single: ast.Number | None = None
+
+    def nxt() -> re.Match[str]:
+        m = _vtok_rx.match(text, pos)
+        if m is None:
+            raise _Problem("unclosed `[`: the file ends inside the brackets",
+                           Span(start, start + 1), "close it with `]`")
+        return m
+
+    def fail(m: re.Match[str], what: str) -> _Problem:
+        kind = m.lastgroup
+        found = m.group(kind) if kind else ""
+        if kind == "p" and found == "]" and what.startswith("a number"):
+            return _Problem(f"expected {what} before `]`", Span(m.start(kind), m.end(kind)))
+        shown = f"`{found}`"
+        hint = None
+        if found in ("[", "|", "}") or (kind == "other" and found == "-"):
+            hint = "is a `]` missing?"
+        return _Problem(f"expected {what} in the brackets, found {shown}",
+                        Span(m.start(kind), m.end(kind)), hint)
+
+    m = nxt()
+    if m.lastgroup == "num":
+        single = _number(text, m.start("num"), m.end("num"))
+        pos = m.end()
+        m = nxt()
+        if m.group("p") != "]":
+            raise fail(m, "`]` after the value (one number, or one `state=value` per state)")
+        return ast.Values(single, [], start, m.end()), m.end()
+    while True:
+        if m.lastgroup != "name":
+            raise fail(m, "a number or a `state=value` pair")
+        name = ast.Name(m.group("name"), m.start("name"), m.end("name"))
+        pos = m.end()
+        m = nxt()
+        if m.group("p") != "=":
+            raise fail(m, f"`=` after the state name `{name.text}`")
+        pos = m.end()
+        m = nxt()
+        if m.lastgroup != "num":
+            raise fail(m, f"a number for state `{name.text}`")
+        pairs.append((name, _number(text, m.start("num"), m.end("num"))))
+        pos = m.end()
+        m = nxt()
+        sep = m.group("p")
+        if sep == "]":
+            break
+        if sep != ",":
+            raise fail(m, "`,` or `]`")
+        pos = m.end()
+        m = nxt()
+        if m.group("p") == "]":
+            break
+    return ast.Values(None, pairs, start, m.end()), m.end()
+
+
+# ---------------------------------------------------------------- right-hand sides
+
+_rhs_rx = re.compile(r"(?P<gap>(?:\s++|#[^\n]*+)++)|(?P<bar>\|)"
+                     r"|(?P<sym>[A-Za-z_][A-Za-z0-9_]*+|ε)|(?P<lb>\[)")
+
+
+def split_rhs(text: str, start: int, end: int, sink: Sink) -> list[ast.Alternative]:
+    """The alternatives of an RHS token `text[start:end]` (already a valid RHS)."""
+    rhs = text[start:end]
+    if "#" in rhs:
+        return _split_commented(text, start, end, sink)
+    # Without comments, `|` only separates alternatives and `[` only opens a value.
+    alts: list[ast.Alternative] = []
+    offset = start
+    bar_before = -1
+    parts = rhs.split("|")
+    last_part = len(parts) - 1
+    for k, part in enumerate(parts):
+        lb = part.find("[")
+        words = part[:lb] if lb >= 0 else part
+        symbols: list[ast.Name] = []
+        first = last = -1
+        i = 0
+        for w in words.split():
+            i = words.find(w, i)
+            s0 = offset + i
+            i += len(w)
+            if first < 0:
+                first = s0
+            last = s0 + len(w)
+            if w != "ε" and w != "eps":
+                symbols.append(ast.Name(w, s0, last))
+        prob = None
+        if lb >= 0:
+            vt = part[lb:].rstrip()
+            literal = vt[1:-1].strip()
+            if "=" not in literal and "," not in literal and literal:
+                try:
+                    value = read_number(literal)
+                except ZeroDivisionError:
+                    sink.add("E001", f"division by zero in `{literal}`",
+                             Span(offset + lb, offset + lb + len(vt)))
+                    value = Fraction(0)
+                n0 = offset + lb + vt.index(literal)
+                last = offset + lb + len(vt)
+                prob = ast.Values(ast.Number(literal, value, n0, n0 + len(literal)), [],
+                                  offset + lb, last)
+            else:
+                try:
+                    prob, last = scan_values(text, offset + lb)
+                except _Problem as p:  # cannot happen for a valid RHS token, but be safe
+                    sink.add("E001", p.message, p.span, p.hint)
+                    last = offset + len(part)
+            if first < 0:
+                first = offset + lb
+        offset += len(part)
+        alts.append(_alternative(symbols, prob, first, last, bar_before,
+                                 offset if k < last_part else -1))
+        bar_before = offset
+        offset += 1
+    return alts
+
+
+def _split_commented(text: str, start: int, end: int, sink: Sink) -> list[ast.Alternative]:
+    """split_rhs for an RHS with comments in it (which may hold `|` or `[`)."""
+    alts: list[ast.Alternative] = []
+    symbols: list[ast.Name] = []
+    prob: ast.Values | None = None
+    first = last = -1  # extent of the current alternative's pieces
+    bar_at = -1
+    pos = start
+    match = _rhs_rx.match
+    while pos < end:
+        m = match(text, pos, end)
+        assert m is not None, "RHS token that does not split"
+        kind = m.lastgroup
+        if kind == "gap":
+            pos = m.end()
+            continue
+        if kind == "bar":
+            alts.append(_alternative(symbols, prob, first, last, bar_at, m.start()))
+            symbols, prob, first, last, bar_at = [], None, -1, -1, m.start()
+            pos = m.end()
+            continue
+        if first < 0:
+            first = m.start()
+        if kind == "sym":
+            word = m.group()
+            if word != "ε" and word != "eps":
+                symbols.append(ast.Name(word, m.start(), m.end()))
+            pos = last = m.end()
+        else:  # a probability
+            try:
+                prob, pos = scan_values(text, m.start())
+            except _Problem as p:  # cannot happen for a valid RHS token, but be safe
+                sink.add("E001", p.message, p.span, p.hint)
+                pos = end
+            last = pos
+    alts.append(_alternative(symbols, prob, first, last, bar_at, -1))
+    return alts
+
+
+def _alternative(symbols: list[ast.Name], prob: ast.Values | None, first: int, last: int,
+                 bar_before: int, bar_after: int) -> ast.Alternative:
+    if first < 0:  # an empty alternative: point at the `|` next to it
+        first = bar_after if bar_after >= 0 else bar_before
+        last = first + 1
+    return ast.Alternative(symbols, prob, first, last)
+
+
+# ---------------------------------------------------------------- AST builder
+
+_escape_rx = re.compile(r"\\(.)")
+
+
+def _name(tok: Token) -> ast.Name:
+    start = tok.start_pos or 0
+    return ast.Name(str(tok), start, start + len(tok))
+
+
+class _Builder(Transformer):  # type: ignore[type-arg]
+    """Builds AST nodes as Lark reduces; items go to the current `items` list."""
+
+    def begin(self, text: str, sink: Sink, items: list[ast.Item]) -> None:
+        self.text, self.sink, self.items = text, sink, items
+
+    def end(self) -> None:
+        self.text, self.sink, self.items = "", Sink(), []
+
+    # -- tokens that need reading
+
+    def _num(self, tok: Token) -> ast.Number:
+        start = tok.start_pos or 0
+        try:
+            return _number(self.text, start, start + len(tok))
+        except _Problem as p:
+            self.sink.add("E001", p.message, p.span, p.hint)
+            return ast.Number(str(tok), Fraction(0), *p.span)
+
+    def _values(self, tok: Token) -> ast.Values:
+        start = tok.start_pos or 0
+        try:
+            return scan_values(self.text, start)[0]
+        except _Problem as p:
+            self.sink.add("E001", p.message, p.span, p.hint)
+            start = tok.start_pos or 0
+            return ast.Values(ast.Number("0", Fraction(0), *p.span), [], start, start + len(tok))
+
+    def _string(self, tok: Token) -> ast.String:
+        raw = str(tok)[1:-1]
+        start = (tok.start_pos or 0) + 1
+        for m in _escape_rx.finditer(raw):
+            if m.group(1) not in '"\\':
+                self.sink.add("E001", f"unknown escape `\\{m.group(1)}` in a string",
+                              Span(start + m.start(), start + m.end()),
+                              "only `\\\"` and `\\\\` are escapes; write `\\\\` for a backslash")
+        return ast.String(_escape_rx.sub(r"\1", raw), start - 1, start + len(raw) + 1)
+
+    def _value(self, tok: Token) -> Any:
+        if tok.type == "NUMBER":
+            return self._num(tok)
+        if tok.type == "VALUES":
+            return self._values(tok)
+        if tok.type == "STRING":
+            return self._string(tok)
+        return _name(tok)
+
+    # -- rules
+
+    def machine_decl(self, ch: list[Any]) -> ast.MachineDecl:
+        name = _name(ch[0])
+        node = ast.MachineDecl(name, name.start, name.end)
+        self.items.append(node)
+        return node
+
+    def setting(self, ch: list[Any]) -> ast.Setting:
+        key, value = _name(ch[0]), self._value(ch[1])
+        return ast.Setting(key, value, key.start, value.end)
+
+    def settings_decl(self, ch: list[Any]) -> ast.SettingsDecl:
+        start, end = (ch[0].start, ch[-1].end) if ch else (0, 0)
+        node = ast.SettingsDecl(ch, start, end)
+        self.items.append(node)
+        return node
+
+    def states_decl(self, ch: list[Any]) -> ast.StatesDecl:
+        names = [_name(t) for t in ch]
+        node = ast.StatesDecl(names, names[0].start, names[-1].end)
+        self.items.append(node)
+        return node
+
+    def prior(self, ch: list[Any]) -> tuple[str, Any]:
+        return "prior", self._value(ch[0])
+
+    def confidence(self, ch: list[Any]) -> tuple[str, Any]:
+        return "confidence", self._num(ch[0])
+
+    def probability(self, ch: list[Any]) -> tuple[str, Any]:
+        return "probability", self._values(ch[0])
+
+    def action_decl(self, ch: list[Any]) -> ast.ActionDecl:
+        name = _name(ch[0])
+        cost = self._num(ch[1])
+        node = ast.ActionDecl(name, cost, name.start, cost.end)
+        for attr, value in ch[2:]:
+            if getattr(node, attr) is not None:
+                node.repeated.append((attr, value.span))
+            else:
+                setattr(node, attr, value)
+            node.end = max(node.end, value.end)
+        return node
+
+    def primitive_decl(self, ch: list[Any]) -> ast.PrimitiveDecl:
+        name = _name(ch[0])
+        rest = ch[1:]
+        desc = None
+        if rest and isinstance(rest[0], Token):
+            desc = self._string(rest[0])
+            rest = rest[1:]
+        node = ast.PrimitiveDecl(name, desc, rest, name.start, name.end)
+        self.items.append(node)
+        return node
+
+    def start_decl(self, ch: list[Any]) -> ast.StartDecl:
+        name = _name(ch[0])
+        return ast.StartDecl(name, name.start, name.end)
+
+    def production(self, ch: list[Any]) -> ast.Production:
+        premise_tok: Token = ch[0]
+        start = premise_tok.start_pos or 0
+        word = re.match(r"[A-Za-z_][A-Za-z0-9_]*", premise_tok)
+        assert word is not None
+        premise = ast.Name(word.group(), start, start + word.end())
+        if len(ch) > 1:
+            rhs: Token = ch[1]
+            rstart = rhs.start_pos or 0
+            alts = split_rhs(self.text, rstart, rstart + len(rhs), self.sink)
+            end = rstart + len(rhs)
+        else:
+            arrow = start + len(premise_tok)
+            alts = [ast.Alternative([], None, arrow - 2, arrow)]
+            end = arrow
+        return ast.Production(premise, alts, start, end)
+
+    def command_decl(self, ch: list[Any]) -> ast.CommandDecl:
+        name = _name(ch[0])
+        rest = ch[1:]
+        desc = None
+        if rest and isinstance(rest[0], Token):
+            desc = self._string(rest[0])
+            rest = rest[1:]
+        starts = [x for x in rest if isinstance(x, ast.StartDecl)]
+        prods = [x for x in rest if isinstance(x, ast.Production)]
+        node = ast.CommandDecl(name, desc, starts, prods, name.start, name.end)
+        self.items.append(node)
+        return node
+
+    def start(self, ch: list[Any]) -> None:
+        return None
+
+
+def parse_text(text: str, name: str = "<text>") -> tuple[Source, ast.HgdFile, Sink]:
+    """Parse a string (convenience for tests and the API)."""
+    sink = Sink()
+    src = Source(name, text)
+    return src, parse(src, sink), sink

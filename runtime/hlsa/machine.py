@@ -1,0 +1,330 @@
+"""The compiled machine: plain, versioned data that the runtime loads.
+
+A machine is what `grammarc compile` writes and what a robot loads with
+numpy and pydantic alone. Everything is validated on load (names, references,
+per-state lengths, properness, cost bounds), so a machine file that came from
+anywhere either loads into a sound machine or fails with a message that says
+where and why.
+
+>>> m = Machine.model_validate(EXAMPLE)
+>>> m.command().start, [p.name for p in m.primitives]
+('S', ['e1', 'e2'])
+>>> Machine.loads(m.to_json()) == m
+True
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import MachineError
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "Action",
+    "Command",
+    "Machine",
+    "Nonterminal",
+    "Primitive",
+    "Production",
+    "Settings",
+    "SourceInfo",
+]
+
+FORMAT = "hlsa-machine"
+VERSION = 1
+#: Probabilities of one subset must sum to 1 within this (they were exact in the source).
+SUM_TOLERANCE = 1e-9
+
+Name = Annotated[str, Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]*$")]
+Unit = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Settings(_Model):
+    """Machine-wide constants of the cost function J = 1 - R + rho*C."""
+
+    rho: NonNegative = 1.0
+    null_reliability: Unit = 0.5
+    null_cost: NonNegative = 0.0
+
+
+class Action(_Model):
+    """A primitive action (an algorithm) that can translate its primitive task."""
+
+    name: Name
+    cost: NonNegative
+    #: Initial reliability estimate R(0), one per state.
+    prior: list[Unit]
+    #: How many observations R(0) is worth.
+    confidence: NonNegative = 0.0
+    #: Initial probability of being chosen for its primitive task, one per state.
+    probability: list[Unit]
+
+
+class Primitive(_Model):
+    """A primitive task (a terminal symbol) with the actions that can translate it."""
+
+    name: Name
+    description: str = ""
+    actions: list[Action] = Field(min_length=1)
+
+
+class Production(_Model):
+    """`premise -> terminals next`: a right-linear production."""
+
+    terminals: list[Name] = []
+    next: Name | None = None
+    #: Initial probability, one per state.
+    probability: list[Unit]
+
+    def text(self, premise: str) -> str:
+        """The production as users write it: `S -> e3 A`, `B -> ε`."""
+        rhs = [*self.terminals, *([self.next] if self.next else [])]
+        return f"{premise} -> {' '.join(rhs) if rhs else 'ε'}"
+
+
+class Nonterminal(_Model):
+    """A nonterminal with its subset of productions (conflicting when more than one)."""
+
+    name: Name
+    productions: list[Production] = Field(min_length=1)
+
+
+class Command(_Model):
+    """A command: the start symbol of a stochastic regular grammar over primitive tasks."""
+
+    name: Name
+    description: str = ""
+    start: Name
+    nonterminals: list[Nonterminal] = Field(min_length=1)
+
+    def nonterminal(self, name: str) -> Nonterminal:
+        """The nonterminal called `name`."""
+        for nt in self.nonterminals:
+            if nt.name == name:
+                return nt
+        raise KeyError(name)
+
+
+class SourceInfo(_Model):
+    """Where the machine came from (informative; not part of its identity)."""
+
+    file: str = ""
+    sha256: str = ""
+    compiler: str = ""
+
+
+class Machine(_Model):
+    """A compiled HGD machine, validated on construction."""
+
+    format: Literal["hlsa-machine"] = FORMAT
+    version: Literal[1] = VERSION
+    name: Name
+    settings: Settings = Settings()
+    states: list[Name] = Field(min_length=1)
+    primitives: list[Primitive] = Field(min_length=1)
+    commands: list[Command] = Field(min_length=1)
+    source: SourceInfo = SourceInfo()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Machine:
+        problems = list(_problems(self))
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+    # -- loading and saving -------------------------------------------------
+
+    @classmethod
+    def load(cls, path: str | Path) -> Machine:
+        """Read and validate a machine file; `MachineError` says what is wrong."""
+        p = Path(path)
+        try:
+            data = p.read_bytes()
+        except OSError as exc:
+            raise MachineError(f"{p}: cannot read the machine file: {exc.strerror}") from None
+        return cls.loads(data, name=str(p))
+
+    @classmethod
+    def loads(cls, text: str | bytes, name: str = "<machine>") -> Machine:
+        """Parse and validate machine JSON text."""
+        try:
+            raw = json.loads(text)
+        except UnicodeDecodeError as exc:
+            raise MachineError(f"{name}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        except json.JSONDecodeError as exc:
+            raise MachineError(
+                f"{name}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}"
+            ) from None
+        return cls.from_data(raw, name=name)
+
+    @classmethod
+    def from_data(cls, raw: Any, name: str = "<machine>") -> Machine:
+        """Validate already-decoded JSON data."""
+        if isinstance(raw, dict):
+            fmt, ver = raw.get("format"), raw.get("version")
+            if fmt != FORMAT:
+                raise MachineError(f"{name}: not a compiled machine (format is {fmt!r}, "
+                                   f"expected {FORMAT!r})")
+            if ver != VERSION:
+                raise MachineError(f"{name}: machine format version {ver!r} is not supported "
+                                   f"(this runtime reads version {VERSION}); recompile it")
+        try:
+            return cls.model_validate(raw)
+        except ValidationError as exc:
+            raise MachineError(f"{name}: invalid machine:\n{_explain(exc)}") from None
+
+    def to_data(self) -> dict[str, Any]:
+        """The machine as plain JSON-ready data."""
+        return self.model_dump(mode="json")
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """The machine as JSON text (what `grammarc compile` writes)."""
+        return json.dumps(self.to_data(), indent=indent, ensure_ascii=False) + "\n"
+
+    def save(self, path: str | Path) -> None:
+        """Write the machine as JSON, atomically (a reader never sees half a file)."""
+        p = Path(path)
+        tmp = p.with_name(f".{p.name}.tmp")
+        tmp.write_text(self.to_json(), encoding="utf-8")
+        tmp.replace(p)
+
+    def sha256(self) -> str:
+        """Identity of what the machine does: hash of its canonical JSON without `source`."""
+        data = self.to_data()
+        data.pop("source", None)
+        canon = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+        return hashlib.sha256(canon.encode("utf-8")).hexdigest()
+
+    # -- lookups --------------------------------------------------------------
+
+    def command(self, name: str | None = None) -> Command:
+        """The command called `name` (default: the first one declared)."""
+        if name is None:
+            return self.commands[0]
+        for c in self.commands:
+            if c.name == name:
+                return c
+        known = ", ".join(c.name for c in self.commands)
+        raise MachineError(f"machine {self.name} has no command {name!r} (it has: {known})")
+
+    def primitive(self, name: str) -> Primitive:
+        """The primitive task called `name`."""
+        for p in self.primitives:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+    def state_index(self, name: str) -> int:
+        """Position of the state called `name` in `states`."""
+        try:
+            return self.states.index(name)
+        except ValueError:
+            raise MachineError(f"machine {self.name} has no state {name!r} "
+                               f"(it has: {', '.join(self.states)})") from None
+
+
+def _problems(m: Machine):
+    """Cross-reference checks that single fields cannot express."""
+    n = len(m.states)
+    seen: dict[str, str] = {}
+
+    def declare(name: str, kind: str) -> str | None:
+        if name in seen:
+            return f"{kind} {name!r} clashes with the {seen[name]} of the same name"
+        seen[name] = kind
+        return None
+
+    for s in m.states:
+        if (msg := declare(s, "state")) is not None:
+            yield msg
+    prims: dict[str, Primitive] = {}
+    for prim in m.primitives:
+        if (msg := declare(prim.name, "primitive")) is not None:
+            yield msg
+        prims[prim.name] = prim
+        for a in prim.actions:
+            if (msg := declare(a.name, "action")) is not None:
+                yield msg
+            for field in ("prior", "probability"):
+                if len(getattr(a, field)) != n:
+                    yield (f"action {a.name}: {field} has {len(getattr(a, field))} values, "
+                           f"expected one per state ({n})")
+            if m.settings.rho * a.cost > 1.0 + SUM_TOLERANCE:
+                yield f"action {a.name}: rho*C = {m.settings.rho * a.cost:g} is above 1"
+        for s in range(n):
+            total = math.fsum(a.probability[s] for a in prim.actions if len(a.probability) == n)
+            if abs(total - 1.0) > SUM_TOLERANCE:
+                yield (f"primitive {prim.name}: action probabilities sum to {total:.12g} "
+                       f"in state {m.states[s]}, not 1")
+    for cmd in m.commands:
+        if (msg := declare(cmd.name, "command")) is not None:
+            yield msg
+        nts = {nt.name for nt in cmd.nonterminals}
+        if len(nts) != len(cmd.nonterminals):
+            yield f"command {cmd.name}: a nonterminal is listed twice"
+        if cmd.start not in nts:
+            yield f"command {cmd.name}: start symbol {cmd.start!r} has no productions"
+        for nt in cmd.nonterminals:
+            if nt.name in prims:
+                yield f"command {cmd.name}: {nt.name!r} is both a primitive and a nonterminal"
+            for prod in nt.productions:
+                where = f"command {cmd.name}, production {prod.text(nt.name)!r}"
+                for t in prod.terminals:
+                    if t not in prims:
+                        yield f"{where}: {t!r} is not a primitive"
+                if prod.next is not None and prod.next not in nts:
+                    yield f"{where}: nonterminal {prod.next!r} has no productions"
+                if len(prod.probability) != n:
+                    yield (f"{where}: {len(prod.probability)} probabilities, expected one per "
+                           f"state ({n})")
+            for s in range(n):
+                total = math.fsum(p.probability[s] for p in nt.productions
+                                  if len(p.probability) == n)
+                if abs(total - 1.0) > SUM_TOLERANCE:
+                    yield (f"command {cmd.name}: productions of {nt.name} sum to {total:.12g} "
+                           f"in state {m.states[s]}, not 1")
+
+
+def _explain(exc: ValidationError) -> str:
+    lines = []
+    for err in exc.errors():
+        loc = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in err["loc"]).lstrip(".")
+        msg = err["msg"]
+        if msg.startswith("Value error, "):
+            msg = msg[len("Value error, "):]
+        lines.append(f"  {loc or '(top level)'}: {msg}")
+    return "\n".join(lines)
+
+
+#: A tiny machine used by the doctests.
+EXAMPLE: dict[str, Any] = {
+    "name": "tiny",
+    "states": ["nominal"],
+    "primitives": [
+        {"name": "e1", "actions": [{"name": "a1", "cost": 0.1, "prior": [0.5],
+                                    "probability": [1.0]}]},
+        {"name": "e2", "actions": [{"name": "a2", "cost": 0.2, "prior": [0.5],
+                                    "probability": [0.5]},
+                                   {"name": "a3", "cost": 0.3, "prior": [0.5],
+                                    "probability": [0.5]}]},
+    ],
+    "commands": [{"name": "go", "start": "S", "nonterminals": [
+        {"name": "S", "productions": [
+            {"terminals": ["e1"], "next": "S", "probability": [0.25]},
+            {"terminals": ["e2"], "probability": [0.75]},
+        ]},
+    ]}],
+}
