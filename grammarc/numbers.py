@@ -12,26 +12,40 @@ Fraction(-1, 4)
 
 from __future__ import annotations
 
+import re
 from fractions import Fraction
 
-__all__ = ["format_exact", "read_number"]
+__all__ = ["LIMIT", "NumberRangeError", "format_exact", "read_number"]
 
 _cache: dict[str, Fraction] = {}
+#: Literals must lie within [-LIMIT, LIMIT] and be 0 or at least 1/LIMIT in magnitude,
+#: so that they stay exact and convert to floats; this also bounds the work of reading.
+LIMIT = 10**300
+_exponent = re.compile(r"[eE]([-+]?\d+)")
+
+
+class NumberRangeError(ValueError):
+    """A literal too large or too small (see LIMIT)."""
 
 
 def read_number(text: str) -> Fraction:
     """The exact value of a literal such as `0.5`, `.25`, `1e-3` or `1/3`.
 
-    Raises ZeroDivisionError for a zero denominator (the caller reports it).
-    Literals repeat a lot in large machines, so values are cached by text.
+    Raises ZeroDivisionError for a zero denominator and NumberRangeError beyond
+    LIMIT (the caller reports them). Literals repeat a lot in large machines, so
+    values are cached by text.
     """
     value = _cache.get(text)
     if value is None:
+        if len(text) > 400 or any(abs(int(e)) > 400 for e in _exponent.findall(text)):
+            raise NumberRangeError(text)
         if "/" in text:
             num, den = text.split("/", 1)
             value = Fraction(num) / Fraction(den)
         else:
             value = Fraction(text)
+        if value and not Fraction(1, LIMIT) <= abs(value) <= LIMIT:
+            raise NumberRangeError(text)
         if len(_cache) < 100_000:
             _cache[text] = value
     return value

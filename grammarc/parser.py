@@ -22,7 +22,7 @@ from lark.utils import TextSlice
 from . import ast
 from .diagnostics import Sink
 from .lexer import KEYWORDS, SKIP, HgdLexer, LexFailure
-from .numbers import read_number
+from .numbers import NumberRangeError, read_number
 from .source import MAX_BYTES, Source, Span
 
 __all__ = ["decode", "parse"]
@@ -246,7 +246,15 @@ def _number(text: str, start: int, end: int) -> ast.Number:
         value = read_number(literal)
     except ZeroDivisionError:
         raise _Problem(f"division by zero in `{literal}`", Span(start, end)) from None
+    except NumberRangeError:
+        raise _Problem(f"number `{_short(literal)}` is out of range", Span(start, end),
+                       "numbers must lie between -1e300 and 1e300, and be 0 or at least 1e-300 "
+                       "in magnitude") from None
     return ast.Number(literal, value, start, end)
+
+
+def _short(text: str) -> str:
+    return text if len(text) <= 24 else text[:21] + "..."
 
 
 def scan_values(text: str, start: int) -> tuple[ast.Values, int]:
@@ -350,13 +358,12 @@ def split_rhs(text: str, start: int, end: int, sink: Sink) -> list[ast.Alternati
             vt = part[lb:].rstrip()
             literal = vt[1:-1].strip()
             if "=" not in literal and "," not in literal and literal:
-                try:
-                    value = read_number(literal)
-                except ZeroDivisionError:
-                    sink.add("E001", f"division by zero in `{literal}`",
-                             Span(offset + lb, offset + lb + len(vt)))
-                    value = Fraction(0)
                 n0 = offset + lb + vt.index(literal)
+                try:
+                    value = _number(text, n0, n0 + len(literal)).value
+                except _Problem as p:
+                    sink.add("E001", p.message, p.span, p.hint)
+                    value = Fraction(0)
                 last = offset + lb + len(vt)
                 prob = ast.Values(ast.Number(literal, value, n0, n0 + len(literal)), [],
                                   offset + lb, last)

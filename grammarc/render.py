@@ -80,7 +80,8 @@ def render_summary(summary: dict[str, Any]) -> list[str]:
             tasks_text = _n(tasks, "task") if tasks < 10**15 else f"{float(tasks):.3g} tasks"
         else:
             tasks_text = "tasks not counted"
-        amb = c.get("ambiguity")
+        amb = {"not checked": "ambiguity not checked"}.get(c.get("ambiguity") or "",
+                                                           c.get("ambiguity"))
         lines.append(
             f"  command {c['name']} (start {c['start']}): {_n(c['nonterminals'], 'nonterminal')}, "
             f"{_n(c['productions'], 'production')}, {_n(k, 'conflicting subset')} "

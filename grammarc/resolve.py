@@ -114,12 +114,12 @@ class _Resolver:
             ok = False
         return tuple(got[i] for i in range(n)) if ok else None
 
-    def in_unit(self, nums: list[ast.Number], what: str) -> bool:
+    def in_unit(self, nums: list[ast.Number], what: str, owner: str = "") -> bool:
         ok = True
         for num in nums:
             v = num.value
             if v.numerator < 0 or v.numerator > v.denominator:  # outside [0, 1]
-                self.sink.add("E201", f"{what} {num.text} is outside [0, 1]", num.span)
+                self.sink.add("E201", f"{what} {num.text}{owner} is outside [0, 1]", num.span)
                 ok = False
         return ok
 
@@ -236,7 +236,7 @@ class _Resolver:
         if decl.prior is not None:
             prior = self.per_state(decl.prior, f"prior of action `{decl.name.text}`")
             nums = _numbers(decl.prior)
-            if not self.in_unit(nums, f"prior of action `{decl.name.text}`"):
+            if not self.in_unit(nums, "prior", f" of action `{decl.name.text}`"):
                 prior = None
         confidence = _ZERO
         if decl.confidence is not None:
@@ -250,8 +250,8 @@ class _Resolver:
         if decl.probability is not None:
             probability = self.per_state(decl.probability,
                                          f"probability of action `{decl.name.text}`")
-            if not self.in_unit(_numbers(decl.probability),
-                                f"probability of action `{decl.name.text}`"):
+            if not self.in_unit(_numbers(decl.probability), "probability",
+                                f" of action `{decl.name.text}`"):
                 probability = None
         if prior is None:
             valid = False
@@ -346,9 +346,10 @@ class _Resolver:
         if len(given) != len(prods):
             missing = [p for p in prods if p.alt.probability is None]
             first = missing[0]
+            have = "has" if len(missing) == 1 else "have"
             self.sink.add("E203", f"the productions of `{nt.name}` mix explicit and omitted "
                           "probabilities", first.alt.span,
-                          f"{len(missing)} of {len(prods)} alternatives have no probability; "
+                          f"{len(missing)} of {len(prods)} alternatives {have} no probability; "
                           "give one to every alternative of the subset, or to none (uniform)")
             for p in prods:
                 p.probability = (_ZERO,) * n
@@ -356,8 +357,10 @@ class _Resolver:
         ok = True
         for p in prods:
             assert p.alt.probability is not None
-            values = self.per_state(p.alt.probability, f"probability of `{nt.name}`'s production")
-            if not self.in_unit(_numbers(p.alt.probability), "probability"):
+            text = f"{nt.name} -> {' '.join(s.text for s in p.alt.symbols) or 'ε'}"
+            values = self.per_state(p.alt.probability, f"probability of production `{text}`")
+            if not self.in_unit(_numbers(p.alt.probability), "probability",
+                                f" of production `{text}`"):
                 values = None
             if values is None:
                 ok = False

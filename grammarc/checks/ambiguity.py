@@ -51,10 +51,14 @@ def check_ambiguity(ctx: Context) -> None:
 
         left, right = (", ".join(cmd.text(cmd.productions[p], prims) for p in path)
                        for path in (found.left, found.right))
+        if left == right:
+            hint = (f"the production `{left}` is written twice"
+                    if len(found.left) == 1 else f"two copies of the same productions: {left}")
+        else:
+            hint = (f"1) {left}  2) {right}; its probability is then not the product along "
+                    "one derivation")
         ctx.sink.add("W601", f"command `{cmd.name}` is ambiguous: the task `{task}` has two "
-                     "derivations", cmd.decl.name.span,
-                     f"1) {left}  2) {right}; its probability is then not the product along "
-                     "one derivation")
+                     "derivations", cmd.decl.name.span, hint)
 
 
 def find_ambiguity(cmd: IrCommand, productive: bytearray,

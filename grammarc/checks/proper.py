@@ -20,11 +20,10 @@ def check_proper(ctx: Context) -> None:
             continue
         if all(a.probability is None for a in prim.actions):
             continue  # uniform
-        for state in _improper_states(
-                [a.probability for a in prim.actions if a.probability is not None], len(m.states)):
-            values = [a.probability[state] for a in prim.actions if a.probability is not None]
-            _report(ctx, f"the action probabilities of primitive task `{prim.name}`",
-                    prim.decl.name.span, state, values, [a.name for a in prim.actions])
+        per_state = [a.probability for a in prim.actions if a.probability is not None]
+        _report(ctx, f"the action probabilities of primitive task `{prim.name}`",
+                prim.decl.name.span, _improper_states(per_state, len(m.states)), per_state,
+                [a.name for a in prim.actions])
     for cmd in m.commands:
         for nt in cmd.nonterminals:
             if nt.id not in cmd.valid_subsets:
@@ -32,11 +31,11 @@ def check_proper(ctx: Context) -> None:
             prods = [cmd.productions[i] for i in nt.productions]
             if all(p.alt.probability is None for p in prods):
                 continue  # uniform
-            for state in _improper_states([p.probability for p in prods], len(m.states)):
-                values = [p.probability[state] for p in prods]
-                labels = [cmd.text(p, m.primitives) for p in prods]
-                _report(ctx, f"the probabilities of the productions of `{nt.name}`",
-                        nt.decl.span, state, values, labels)
+            per_state = [p.probability for p in prods]
+            bad = _improper_states(per_state, len(m.states))
+            if bad:
+                _report(ctx, f"the probabilities of the productions of `{nt.name}`", nt.decl.span,
+                        bad, per_state, [cmd.text(p, m.primitives) for p in prods])
                 cmd.valid_subsets.discard(nt.id)
                 cmd.broken = True
 
@@ -63,16 +62,21 @@ def sums_to_one(values: list[Fraction]) -> bool:
     return sum(v.numerator * (common // v.denominator) for v in values) == common
 
 
-def _report(ctx: Context, what: str, span: Span, state: int, values: list[Fraction],
-            labels: list[str]) -> None:
-    total = sum(values, Fraction(0))
-    where = f" in state `{ctx.machine.states[state]}`" if len(ctx.machine.states) > 1 else ""
-    if total == 0:
-        hint = "at least one of them must be positive"
-    else:
-        normalised = [v / total for v in values]
-        shown = ", ".join(f"{lab} [{format_exact(v)}]" for lab, v in zip(labels, normalised,
-                                                                          strict=True))
-        hint = f"normalised, they would be: {shown}"
-    ctx.sink.add("E401", f"not proper: {what} sum to {format_exact(total)}{where}, not 1",
-                 span, hint)
+def _report(ctx: Context, what: str, span: Span, bad: list[int],
+            per_state: list[tuple[Fraction, ...]], labels: list[str]) -> None:
+    """One E401 per distinct set of values, naming the states that have it."""
+    groups: dict[tuple[Fraction, ...], list[int]] = {}
+    for s in bad:
+        groups.setdefault(tuple(v[s] for v in per_state), []).append(s)
+    n = len(ctx.machine.states)
+    for values, states in groups.items():
+        total = sum(values, Fraction(0))
+        where = f" in {ctx.state_list(states)}" if len(states) < n else ""
+        if total == 0:
+            hint = "at least one of them must be positive"
+        else:
+            shown = ", ".join(f"{lab} [{format_exact(v / total)}]"
+                              for lab, v in zip(labels, values, strict=True))
+            hint = f"normalised, they would be: {shown}"
+        ctx.sink.add("E401", f"not proper: {what} sum to {format_exact(total)}{where}, not 1",
+                     span, hint)
