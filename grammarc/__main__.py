@@ -1,0 +1,7 @@
+"""`python -m grammarc` is the `grammarc` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
