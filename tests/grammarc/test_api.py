@@ -6,10 +6,10 @@ import json
 from pathlib import Path
 
 import pytest
+from hlsa import Machine, MachineError
 
 import grammarc
 from grammarc.source import MAX_BYTES
-from hlsa import Machine, MachineError
 
 ROOT = Path(__file__).resolve().parents[2]
 SPECS = sorted((ROOT / "specs").glob("*.hgd"))

@@ -8,9 +8,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from hlsa import Machine
 
 from grammarc.cli import main
-from hlsa import Machine
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "specs" / "grab_strut.hgd"
@@ -117,7 +117,7 @@ def test_tasks_paper(capsys: pytest.CaptureFixture[str]) -> None:
     status, out, _ = run(["tasks", str(PAPER), "--format", "json"], capsys)
     obj = json.loads(out)
     assert status == 0 and obj["complete"] and obj["mass_listed"] == pytest.approx(1.0)
-    assert [t["task"] for t in obj["tasks"]][0] == ["e3", "e4", "e1", "e2"]
+    assert next(t["task"] for t in obj["tasks"]) == ["e3", "e4", "e1", "e2"]
     assert {t["length"] for t in obj["tasks"]} == {3, 4}
     assert obj["tasks"][2]["cost"]["lights_on"] == pytest.approx(0.0 + 0.495 + 0.175)
 
@@ -141,7 +141,7 @@ def test_tasks_sorted_by_state(tmp_path: Path, capsys: pytest.CaptureFixture[str
     _, out, _ = run(["tasks", f, "--state", "v", "--format", "json"], capsys)
     assert [t["task"] for t in json.loads(out)["tasks"]] == [["b"], ["a"]]
     status, _, err = run(["tasks", f, "--state", "w"], capsys)
-    assert status == 2 and "did you mean `v`?" in err or "the states are" in err
+    assert (status == 2 and "did you mean `v`?" in err) or "the states are" in err
     status, _, err = run(["tasks", f, "--command", "og"], capsys)
     assert status == 2 and "did you mean `go`?" in err
 

@@ -9,9 +9,9 @@ from grammarc.parser import parse_text
 
 
 def productions(text: str) -> dict[str, list[tuple[list[str], object]]]:
-    src, tree, sink = parse_text(text)
+    _src, tree, sink = parse_text(text)
     assert not sink.items, [d.message for d in sink.items]
-    cmd = [i for i in tree.items if isinstance(i, ast.CommandDecl)][0]
+    cmd = next(i for i in tree.items if isinstance(i, ast.CommandDecl))
     out: dict[str, list[tuple[list[str], object]]] = {}
     for p in cmd.productions:
         for alt in p.alternatives:

@@ -5,12 +5,12 @@ from __future__ import annotations
 from fractions import Fraction
 from pathlib import Path
 
+from hlsa import Machine
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import grammarc
 from grammarc.diagnostics import CODES
-from hlsa import Machine
 
 ROOT = Path(__file__).resolve().parents[2]
 SPEC_TEXTS = [p.read_text("utf-8") for p in sorted((ROOT / "specs").glob("*.hgd"))]
@@ -83,8 +83,8 @@ def machines(draw: st.DrawFn) -> str:
     states = draw(st.sampled_from([[], ["u"], ["u", "v"]]))
     out = [f"states {', '.join(states)}"] if states else []
     for i in range(n_prims):
-        out.append(f"primitive p{i} {{ action a{i} cost {draw(st.sampled_from(['0', '0.1', '1/3']))}"
-                   f" action b{i} cost 0.2 }}")
+        cost = draw(st.sampled_from(["0", "0.1", "1/3"]))
+        out.append(f"primitive p{i} {{ action a{i} cost {cost} action b{i} cost 0.2 }}")
     out.append("command c {")
     for x in range(n_nts):
         k = draw(st.integers(1, 3))
