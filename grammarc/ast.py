@@ -6,6 +6,7 @@ out of range, declarations may repeat. grammarc.resolve turns it into the IR.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from fractions import Fraction
 
@@ -23,6 +24,8 @@ class _Node:
     def span(self) -> Span:
         """The node's extent in the source text."""
         return Span(self.start, self.end)
+
+_symbol_rx = re.compile(r"#[^\n]*+|([A-Za-z_][A-Za-z0-9_]*+|ε)")
 
 __all__ = [
     "ActionDecl",
@@ -152,12 +155,28 @@ class PrimitiveDecl(_Node):
 
 @dataclass(slots=True)
 class Alternative(_Node):
-    """One alternative of a production: symbols (ε omitted) and an optional probability."""
+    """One alternative of a production: symbols (ε omitted) and an optional probability.
 
-    symbols: list[Name]
+    `words` are the symbols' names; their spans (`symbols`) are found on demand
+    in the source text, since only diagnostics need them and a large machine has
+    hundreds of thousands of symbols.
+    """
+
+    words: list[str]
     probability: Values | None
     start: int
     end: int
+    #: The whole source text, and where this alternative's symbols end (before `[`).
+    text: str = field(default="", repr=False)
+    symbols_end: int = -1
+
+    @property
+    def symbols(self) -> list[Name]:
+        """The symbols with their spans."""
+        stop = self.end if self.symbols_end < 0 else self.symbols_end
+        out = [Name(m.group(1), m.start(1), m.end(1))
+               for m in _symbol_rx.finditer(self.text, self.start, stop) if m.group(1)]
+        return [n for n in out if n.text not in ("ε", "eps")]
 
 
 @dataclass(slots=True)

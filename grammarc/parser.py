@@ -340,58 +340,63 @@ def split_rhs(text: str, start: int, end: int, sink: Sink) -> list[ast.Alternati
     last_part = len(parts) - 1
     for k, part in enumerate(parts):
         lb = part.find("[")
-        words = part[:lb] if lb >= 0 else part
-        symbols: list[ast.Name] = []
-        first = last = -1
-        i = 0
-        for w in words.split():
-            i = words.find(w, i)
-            s0 = offset + i
-            i += len(w)
-            if first < 0:
-                first = s0
-            last = s0 + len(w)
-            if w != "ε" and w != "eps":
-                symbols.append(ast.Name(w, s0, last))
+        words = (part[:lb] if lb >= 0 else part).split()
+        if "ε" in words or "eps" in words:
+            words = [w for w in words if w != "ε" and w != "eps"]
+        stripped = part.lstrip()
+        if stripped:
+            first = offset + len(part) - len(stripped)
+            last = offset + len(part.rstrip())
+        else:  # an empty alternative: point at the `|` next to it
+            first = offset + len(part) if k < last_part else bar_before
+            last = first + 1
         prob = None
         if lb >= 0:
-            vt = part[lb:].rstrip()
-            literal = vt[1:-1].strip()
-            if "=" not in literal and "," not in literal and literal:
-                n0 = offset + lb + vt.index(literal)
-                try:
-                    value = _number(text, n0, n0 + len(literal)).value
-                except _Problem as p:
-                    sink.add("E001", p.message, p.span, p.hint)
-                    value = Fraction(0)
-                last = offset + lb + len(vt)
-                prob = ast.Values(ast.Number(literal, value, n0, n0 + len(literal)), [],
-                                  offset + lb, last)
-            else:
-                try:
-                    prob, last = scan_values(text, offset + lb)
-                except _Problem as p:  # cannot happen for a valid RHS token, but be safe
-                    sink.add("E001", p.message, p.span, p.hint)
-                    last = offset + len(part)
-            if first < 0:
-                first = offset + lb
+            prob = _probability(text, offset + lb, part[lb:].rstrip(), sink)
+        alts.append(ast.Alternative(words, prob, first, last, text,
+                                    offset + lb if lb >= 0 else last))
         offset += len(part)
-        alts.append(_alternative(symbols, prob, first, last, bar_before,
-                                 offset if k < last_part else -1))
         bar_before = offset
         offset += 1
     return alts
 
 
+def _probability(text: str, at: int, written: str, sink: Sink) -> ast.Values | None:
+    """The `[...]` written at `at` (fast path for a single number)."""
+    literal = written[1:-1].strip()
+    if literal and "=" not in literal and "," not in literal:
+        n0 = at + written.index(literal)
+        try:
+            num = _number(text, n0, n0 + len(literal))
+        except _Problem as p:
+            sink.add("E001", p.message, p.span, p.hint)
+            num = ast.Number(literal, Fraction(0), n0, n0 + len(literal))
+        return ast.Values(num, [], at, at + len(written))
+    try:
+        return scan_values(text, at)[0]
+    except _Problem as p:  # cannot happen for a valid RHS token, but be safe
+        sink.add("E001", p.message, p.span, p.hint)
+        return None
+
+
 def _split_commented(text: str, start: int, end: int, sink: Sink) -> list[ast.Alternative]:
     """split_rhs for an RHS with comments in it (which may hold `|` or `[`)."""
     alts: list[ast.Alternative] = []
-    symbols: list[ast.Name] = []
+    words: list[str] = []
     prob: ast.Values | None = None
-    first = last = -1  # extent of the current alternative's pieces
+    first = last = sym_end = -1  # extent of the current alternative's pieces
     bar_at = -1
     pos = start
     match = _rhs_rx.match
+
+    def close(bar_after: int) -> None:
+        if first >= 0:
+            a, b = first, last
+        else:  # an empty alternative: point at the `|` next to it
+            a = bar_after if bar_after >= 0 else bar_at
+            b = a + 1
+        alts.append(ast.Alternative(words, prob, a, b, text, sym_end if sym_end >= 0 else b))
+
     while pos < end:
         m = match(text, pos, end)
         assert m is not None, "RHS token that does not split"
@@ -400,8 +405,8 @@ def _split_commented(text: str, start: int, end: int, sink: Sink) -> list[ast.Al
             pos = m.end()
             continue
         if kind == "bar":
-            alts.append(_alternative(symbols, prob, first, last, bar_at, m.start()))
-            symbols, prob, first, last, bar_at = [], None, -1, -1, m.start()
+            close(m.start())
+            words, prob, first, last, sym_end, bar_at = [], None, -1, -1, -1, m.start()
             pos = m.end()
             continue
         if first < 0:
@@ -409,30 +414,24 @@ def _split_commented(text: str, start: int, end: int, sink: Sink) -> list[ast.Al
         if kind == "sym":
             word = m.group()
             if word != "ε" and word != "eps":
-                symbols.append(ast.Name(word, m.start(), m.end()))
+                words.append(word)
             pos = last = m.end()
         else:  # a probability
+            sym_end = m.start()
             try:
                 prob, pos = scan_values(text, m.start())
             except _Problem as p:  # cannot happen for a valid RHS token, but be safe
                 sink.add("E001", p.message, p.span, p.hint)
                 pos = end
             last = pos
-    alts.append(_alternative(symbols, prob, first, last, bar_at, -1))
+    close(-1)
     return alts
-
-
-def _alternative(symbols: list[ast.Name], prob: ast.Values | None, first: int, last: int,
-                 bar_before: int, bar_after: int) -> ast.Alternative:
-    if first < 0:  # an empty alternative: point at the `|` next to it
-        first = bar_after if bar_after >= 0 else bar_before
-        last = first + 1
-    return ast.Alternative(symbols, prob, first, last)
 
 
 # ---------------------------------------------------------------- AST builder
 
 _escape_rx = re.compile(r"\\(.)")
+_ident_rx = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 def _name(tok: Token) -> ast.Name:
@@ -549,18 +548,17 @@ class _Builder(Transformer):  # type: ignore[type-arg]
 
     def production(self, ch: list[Any]) -> ast.Production:
         premise_tok: Token = ch[0]
-        start = premise_tok.start_pos or 0
-        word = re.match(r"[A-Za-z_][A-Za-z0-9_]*", premise_tok)
-        assert word is not None
-        premise = ast.Name(word.group(), start, start + word.end())
+        start = premise_tok.start_pos
+        word = _ident_rx.match(premise_tok).group()  # type: ignore[union-attr]
+        premise = ast.Name(word, start, start + len(word))
         if len(ch) > 1:
             rhs: Token = ch[1]
-            rstart = rhs.start_pos or 0
-            alts = split_rhs(self.text, rstart, rstart + len(rhs), self.sink)
+            rstart = rhs.start_pos
             end = rstart + len(rhs)
+            alts = split_rhs(self.text, rstart, end, self.sink)
         else:
             arrow = start + len(premise_tok)
-            alts = [ast.Alternative([], None, arrow - 2, arrow)]
+            alts = [ast.Alternative([], None, arrow - 2, arrow, self.text, arrow)]
             end = arrow
         return ast.Production(premise, alts, start, end)
 

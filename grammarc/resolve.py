@@ -299,17 +299,19 @@ class _Resolver:
                 nt_ids: dict[str, int], decl: ast.CommandDecl) -> tuple[tuple[int, ...], int]:
         terminals: list[int] = []
         nxt = -1
-        last = len(alt.symbols) - 1
-        for i, sym in enumerate(alt.symbols):
-            t = primitive_ids.get(sym.text)
+        words = alt.words
+        last = len(words) - 1
+        for i, word in enumerate(words):
+            t = primitive_ids.get(word)
             if t is not None:
                 terminals.append(t)
                 continue
-            x = nt_ids.get(sym.text)
+            x = nt_ids.get(word)
             if x is None:
-                self.unknown_symbol(sym, primitive_ids, nt_ids, decl)
+                self.unknown_symbol(alt.symbols[i], primitive_ids, nt_ids, decl)
                 continue
             if i != last:
+                sym = alt.symbols[i]
                 self.sink.add("E301", f"nonterminal `{sym.text}` is not the last symbol of its "
                               "alternative, so the grammar is not regular", sym.span,
                               "productions must be right-linear: `A -> e1 e2 B`, with at most "
@@ -357,7 +359,7 @@ class _Resolver:
         ok = True
         for p in prods:
             assert p.alt.probability is not None
-            text = f"{nt.name} -> {' '.join(s.text for s in p.alt.symbols) or 'ε'}"
+            text = f"{nt.name} -> {' '.join(p.alt.words) or 'ε'}"
             values = self.per_state(p.alt.probability, f"probability of production `{text}`")
             if not self.in_unit(_numbers(p.alt.probability), "probability",
                                 f" of production `{text}`"):

@@ -5,18 +5,17 @@ state per nonterminal, one chain of states per production (so unit and
 empty productions are ε-moves and a production of k terminals is k moves),
 and a final state. Every choice between productions is an ε-move into that
 production's own first state, so two derivations part exactly where they
-take different ε-moves out of the same nonterminal. A 0-1 breadth-first
-search of the self-product (shared prefix, then a diverged pair of states
-that consume the same terminals) finds the shortest task with two
-derivations, or proves there is none. The product can be quadratic, so the
-search stops after a budget of states and says the check was not done.
+take different ε-moves out of the same nonterminal. A shortest-path search
+of the self-product (a shared prefix, then a diverged pair of states that
+consume the same terminals; a move costs the terminals it consumes) finds
+the shortest task with two derivations, or proves there is none. The product
+can be quadratic, so the search stops after a budget of states and says the
+check was not done.
 """
 
 from __future__ import annotations
 
-from collections import deque
-
-from ..ir import IrCommand
+from ..ir import IrCommand, IrProduction
 from .context import Context
 
 __all__ = ["Ambiguity", "check_ambiguity", "find_ambiguity"]
@@ -101,29 +100,39 @@ def find_ambiguity(cmd: IrCommand, productive: bytearray,
 
     if cmd.start < 0 or not productive[cmd.start]:
         return False
-    # Keys: shared state q -> 2*q; diverged pair (a, b) -> 2*(a*size + b) + 1.
+    # Keys: shared nonterminal (or final) q -> 2*q; diverged pair (a, b) -> 2*(a*size + b) + 1.
+    # While the two derivations share their prefix they are at a nonterminal, and move a
+    # whole production at a time (`via` records which); once diverged, a state at a time.
     start_key = 2 * cmd.start
     goal_key = 2 * (final * size + final) + 1
     dist = {start_key: 0}
     parent: dict[int, int] = {}
-    dq = deque([start_key])
+    via: dict[int, int] = {}
+    # Dial's bucket queue: distances are counts of terminals, moves cost 0, 1 or k.
+    buckets: list[list[int]] = [[start_key]]
 
-    def relax(key: int, d: int, cost: int, frm: int) -> None:
+    def relax(key: int, d: int, cost: int, frm: int) -> bool:
         nd = d + cost
         old = dist.get(key)
         if old is None or nd < old:
             dist[key] = nd
             parent[key] = frm
-            if cost:
-                dq.append(key)
-            else:
-                dq.appendleft(key)
+            while len(buckets) <= nd:
+                buckets.append([])
+            buckets[nd].append(key)
+            return True
+        return False
 
-    while dq:
-        key = dq.popleft()
-        d = dist[key]
+    d = 0
+    while d < len(buckets):
+        if not buckets[d]:
+            d += 1
+            continue
+        key = buckets[d].pop()
+        if dist[key] != d:
+            continue  # a stale entry: the key was reached more cheaply
         if key == goal_key:
-            return _witness(key, parent, size, final, first, lab, owner)
+            return _witness(key, parent, via, size, final, first, lab, owner, prods)
         if len(dist) > budget:
             return None
         if key & 1 == 0:
@@ -131,11 +140,12 @@ def find_ambiguity(cmd: IrCommand, productive: bytearray,
             if q < n:
                 outs = branch[q]
                 for i, m in enumerate(outs):
-                    relax(2 * m, d, 0, key)
+                    p = prods[owner[m - first]]
+                    target = 2 * (p.next if p.next >= 0 else final)
+                    if relax(target, d, len(p.terminals), key):
+                        via[target] = p.id
                     for m2 in outs[i + 1:]:
                         relax(2 * (m * size + m2) + 1, d, 0, key)
-            elif q != final:
-                relax(2 * to_of(q), d, 1 if lab_of(q) >= 0 else 0, key)
             continue
         a, b = divmod(key >> 1, size)
         # ε-moves of either side alone
@@ -158,8 +168,9 @@ def find_ambiguity(cmd: IrCommand, productive: bytearray,
     return False
 
 
-def _witness(key: int, parent: dict[int, int], size: int, final: int, first: int,
-             lab: list[int], owner: list[int]) -> Ambiguity:
+def _witness(key: int, parent: dict[int, int], via: dict[int, int], size: int, final: int,
+             first: int, lab: list[int], owner: list[int],
+             prods: list[IrProduction]) -> Ambiguity:
     chain = [key]
     while chain[-1] in parent:
         chain.append(parent[chain[-1]])
@@ -176,6 +187,13 @@ def _witness(key: int, parent: dict[int, int], size: int, final: int, first: int
     prev = states(chain[0])
     for k in chain[1:]:
         cur = states(k)
+        if k & 1 == 0:  # both derivations used the same production
+            p = via[k]
+            left.append(p)
+            right.append(p)
+            task.extend(prods[p].terminals)
+            prev = cur
+            continue
         for side, path in ((0, left), (1, right)):
             before, after = prev[side], cur[side]
             if before < final and after > final:  # a nonterminal chose a production

@@ -1,0 +1,169 @@
+"""How `grammarc check` scales, side by side with NLTK's PCFG reader on the same grammars.
+
+Generated regular grammars of 1k, 10k and 100k productions (two per premise,
+unambiguous by construction: the alternatives of a premise start with
+different primitive tasks, and every premise is reachable), written both as
+HGD and in NLTK's notation. For each size: the time of grammarc's parse and of
+each check (in process), the whole `grammarc check` process, and NLTK's
+`PCFG.fromstring` (which only checks that sums are near 1), in the same run.
+Then the whole `grammarc check` process on the paper's spec.
+
+    python benchmarks/check_scaling.py [--sizes 1000 10000 100000] [--repeat 3]
+                                       [--out benchmarks/results/check_scaling.json]
+
+Goals: time grows linearly; at 100k productions grammarc's whole check is no
+slower than NLTK's reading alone; the paper's spec checks in under 0.3 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import random
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "specs" / "grab_strut.hgd"
+N_PRIMITIVES = 20
+
+
+def generate(n_productions: int, seed: int = 0) -> tuple[str, str]:
+    """The same random regular grammar as HGD text and in NLTK's notation."""
+    rng = random.Random(seed)
+    n_premises = n_productions // 2
+    hgd = [f"primitive e{i} {{ action a{i}_0 cost 0.1 action a{i}_1 cost 0.2 }}"
+           for i in range(N_PRIMITIVES)]
+    hgd.append("command big {")
+    nltk = []
+    for i in range(n_premises):
+        first, second = rng.sample(range(N_PRIMITIVES), 2)
+        alts = []
+        # The first alternative continues the chain, so every premise is reachable.
+        a = [first] + [rng.randrange(N_PRIMITIVES) for _ in range(rng.randint(0, 1))]
+        alts.append((a, i + 1 if i + 1 < n_premises else None))
+        b = [second] + [rng.randrange(N_PRIMITIVES) for _ in range(rng.randint(0, 1))]
+        nxt = rng.randrange(i + 2, n_premises) if i + 2 < n_premises and rng.random() < 0.5 \
+            else None
+        alts.append((b, nxt))
+        hgd.append(f"  N{i} -> " + " | ".join(
+            " ".join([f"e{t}" for t in ts] + ([f"N{x}"] if x is not None else [])) + " [0.5]"
+            for ts, x in alts))
+        nltk.append(f"N{i} -> " + " | ".join(
+            " ".join([f"'e{t}'" for t in ts] + ([f"N{x}"] if x is not None else [])) + " [0.5]"
+            for ts, x in alts))
+    hgd.append("}")
+    return "\n".join(hgd) + "\n", "\n".join(nltk) + "\n"
+
+
+def best(times: list[float]) -> float:
+    """The least of repeated timings: the one least disturbed by the machine."""
+    return min(times)
+
+
+def time_grammarc(text: str, name: str, repeat: int) -> dict[str, float]:
+    import grammarc
+
+    runs: list[dict[str, float]] = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        report = grammarc.check_text(text, name)
+        total = time.perf_counter() - t0
+        assert report.ok, [d.message for d in report.errors[:3]]
+        runs.append({**report.timings, "total": total})
+    return {k: best([r[k] for r in runs]) for k in runs[0]}
+
+
+def time_process(path: Path, repeat: int, env: dict[str, str] | None = None) -> list[float]:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "grammarc", "check", str(path)],
+                              capture_output=True, text=True, env=env)
+        times.append(time.perf_counter() - t0)
+        if proc.returncode != 0:
+            raise SystemExit(f"grammarc check {path} failed:\n{proc.stdout}{proc.stderr}")
+    return times
+
+
+def time_nltk(text: str, repeat: int) -> float | None:
+    try:
+        from nltk import PCFG
+    except ImportError:
+        return None
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        PCFG.fromstring(text)
+        times.append(time.perf_counter() - t0)
+    return best(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 10_000, 100_000])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "check_scaling.json"))
+    args = ap.parse_args()
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in args.sizes:
+            hgd, nltk_text = generate(n)
+            path = Path(tmp) / f"gen{n}.hgd"
+            path.write_text(hgd, encoding="utf-8")
+            repeat = args.repeat if n < 100_000 else max(1, min(args.repeat, 2))
+            g = time_grammarc(hgd, path.name, repeat)
+            proc = best(time_process(path, repeat))
+            nl = time_nltk(nltk_text, repeat)
+            rows.append({"productions": n, "bytes": len(hgd.encode()), "grammarc": g,
+                         "grammarc_process": proc, "nltk_fromstring": nl})
+            print(f"  measured {n:,} productions", file=sys.stderr)
+        cold_env = {**os.environ, "XDG_CACHE_HOME": tmp}
+        cold = time_process(PAPER, 1, cold_env)[0]
+        warm = time_process(PAPER, 15, cold_env)
+
+    stages = [k for k in rows[0]["grammarc"] if k != "total"]
+    head = ["productions", *stages, "check (in process)", "grammarc check (process)",
+            "NLTK fromstring", "µs/production", "check / NLTK"]
+    table = []
+    for r in rows:
+        g = r["grammarc"]
+        nl = r["nltk_fromstring"]
+        table.append([f"{r['productions']:,}", *[f"{g[s]:.3f}" for s in stages],
+                      f"{g['total']:.3f}", f"{r['grammarc_process']:.3f}",
+                      "n/a" if nl is None else f"{nl:.3f}",
+                      f"{1e6 * r['grammarc_process'] / r['productions']:.1f}",
+                      "n/a" if nl is None else f"{r['grammarc_process'] / nl:.2f}"])
+    widths = [max(len(h), *(len(t[i]) for t in table)) for i, h in enumerate(head)]
+    print("seconds (least of repeated runs)")
+    print("  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True)))
+    for t in table:
+        print("  ".join(c.rjust(w) for c, w in zip(t, widths, strict=True)))
+    print(f"\npaper spec, whole `grammarc check` process: cold cache {cold:.3f} s; warm: median "
+          f"{statistics.median(warm):.3f} s, min {min(warm):.3f} s, max {max(warm):.3f} s "
+          f"(goal < 0.3 s)")
+    if len(rows) > 1:
+        a, b = rows[0], rows[-1]
+        growth = (b["grammarc_process"] / a["grammarc_process"]) / (b["productions"]
+                                                                    / a["productions"])
+        print(f"growth from {a['productions']:,} to {b['productions']:,} productions: "
+              f"{growth:.2f} x linear (1.00 = exactly linear)")
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({
+        "benchmark": "check_scaling", "python": platform.python_version(),
+        "machine": platform.machine(), "cpus": os.cpu_count(), "rows": rows,
+        "paper_process": {"cold": cold, "warm": warm},
+    }, indent=2) + "\n", encoding="utf-8")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
