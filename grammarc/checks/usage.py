@@ -31,16 +31,15 @@ def check_usage(ctx: Context) -> None:
         costs.append([sum((q * a.cost for q, a in zip(prim.probabilities(s), prim.actions,
                                                       strict=True)), Fraction(0))
                       for s in range(len(m.states))])
-    # Screen in floats (fast), confirm exactly: rho*C is a sum of a few exact costs.
-    screen = [None if c is None else [float(v) * float(rho) for v in c] for c in costs]
+    # Screen in floats with each primitive's worst state (fast), then decide exactly.
+    screen = [float("nan") if c is None else max(float(v) for v in c) * float(rho)
+              for c in costs]
     for cmd in ctx.sound_commands():
         for p in cmd.productions:
             if not p.terminals:
                 continue
-            approx = [screen[t] for t in p.terminals]
-            if any(c is None for c in approx):
-                continue
-            if max(sum(c[s] for c in approx) for s in range(len(m.states))) <= 1 - 1e-9:  # type: ignore[index]
+            bound = sum(screen[t] for t in p.terminals)
+            if not bound > 1 - 1e-9:  # also skips NaN: a primitive with invalid values
                 continue
             worst, worst_state = Fraction(0), 0
             for s in range(len(m.states)):
