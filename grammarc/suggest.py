@@ -11,8 +11,8 @@ __all__ = ["did_you_mean", "nearest"]
 def nearest(name: str, candidates: Iterable[str]) -> str | None:
     """The candidate closest to `name`, if one is close enough to be a likely typo.
 
-    >>> nearest("e6", ["e1", "e5", "grasp"])
-    'e1'
+    >>> nearest("grsp", ["e1", "e5", "grasp"])
+    'grasp'
     >>> nearest("rhoo", ["rho", "null_cost"])
     'rho'
     >>> nearest("zzz", ["rho"]) is None

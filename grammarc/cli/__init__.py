@@ -14,12 +14,12 @@ import sys
 from collections.abc import Sequence
 
 from .. import __version__
-from . import check, tasks
+from . import check, run, tasks
 from . import compile as compile_cmd
 
 __all__ = ["main"]
 
-_SUBCOMMANDS = [check, compile_cmd, tasks]
+_SUBCOMMANDS = [check, compile_cmd, tasks, run]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -163,7 +163,9 @@ class Machine(_Model):
         try:
             raw = json.loads(text)
         except UnicodeDecodeError as exc:
-            raise MachineError(f"{name}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+            raise MachineError(
+                f"{name}: not UTF-8 text ({exc.reason} at byte {exc.start})"
+            ) from None
         except json.JSONDecodeError as exc:
             raise MachineError(
                 f"{name}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}"

@@ -1,0 +1,119 @@
+"""The text report of a run: per state, final probabilities, the optimum, the task.
+
+Plain text with aligned columns and no dependencies; what `grammarc run`
+prints. Per state: every conflicting subset's productions and every
+primitive's actions with their final probability (mean ± spread over
+replicas), their mean J estimate and their true J, the optimum marked `*`,
+the fraction of replicas at the optimum, and the most probable task.
+
+>>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.scenario import Scenario
+>>> from hlsa.vectorized import simulate
+>>> m = Machine.model_validate(EXAMPLE)
+>>> sc = Scenario.parse('[scenario]\\nepisodes = 200\\n[reliability]\\n'
+...                     'a1 = 0.2\\na2 = 0.5\\na3 = 0.9\\n', m)
+>>> print(format_report(simulate(m, sc, replicas=20, seed=1)))
+tiny / go: 20 replicas x 200 episodes, seed 1, scenario <scenario>
+options: propagation=expected on_failure=continue f_R=1 f_q=1 f_p=1 max_derivation=10000
+p/q: mean ± standard deviation over replicas; J est: mean estimate; * marks the optimum
+<BLANKLINE>
+state nominal: 100.0% of replicas at the optimum
+  subset  production                 p  J est  J true
+  S       S -> e1 S      0.009 ± 0.014  0.945   0.900
+          S -> e2     *  0.991 ± 0.014  0.421   0.400
+  primitive  action                 q  J est  J true
+  e1         a1      *  1.000 ± 0.000  0.945   0.900
+  e2         a2         0.032 ± 0.051  0.811   0.700
+             a3      *  0.968 ± 0.051  0.411   0.400
+  most probable task: e2 (p = 0.991, J = 0.421 ± 0.027)
+  optimal task: e2 (true J = 0.400)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .estimates import Cache, action_cost, production_cost
+from .results import RunResult
+
+__all__ = ["format_report"]
+
+
+def _table(rows: list[list[str]], right: set[int]) -> list[str]:
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    out = []
+    for r in rows:
+        cells = [c.rjust(w) if i in right else c.ljust(w)
+                 for i, (c, w) in enumerate(zip(r, widths, strict=True))]
+        out.append("  " + "  ".join(cells).rstrip())
+    return out
+
+
+def _num(x: float, digits: int = 3) -> str:
+    return "n/a" if not np.isfinite(x) else f"{x:.{digits}f}"
+
+
+def format_report(result: RunResult) -> str:
+    """The run as plain text (see the module docstring)."""
+    r, lay, st, truth = result, result.layout, result.state, result.truth
+    opt = r.options
+    lines = [
+        f"{lay.machine.name} / {r.command_name}: {r.replicas} replicas x {r.episodes} episodes, "
+        f"seed {r.seed}, scenario {r.scenario.name}",
+        f"options: propagation={opt.propagation} on_failure={opt.on_failure} "
+        f"f_R={opt.f_R:g} f_q={opt.f_q:g} f_p={opt.f_p:g} max_derivation={opt.max_derivation}",
+    ]
+    if r.switches:
+        lines.append("switches: " + ", ".join(
+            f"before episode {s.at} -> {s.to}{'' if s.observed else ' (unobserved)'}"
+            for s in r.switches))
+    if r.scenario.transitions is not None:
+        lines.append(f"Markov state transitions "
+                     f"({'observed' if r.scenario.transitions_observed else 'unobserved'})")
+    lines.append("p/q: mean ± standard deviation over replicas; J est: mean estimate; "
+                 "* marks the optimum")
+    at = r.at_optimum
+    nts = lay.learning_nonterminals(r.command)
+    prims = lay.used_primitives(r.command)
+    for s, name in enumerate(lay.states):
+        R_s, q_s = st.R[s], st.q[s]
+        believed = int(st.episodes[s].sum())
+        lines.append("")
+        lines.append(f"state {name}: {100 * at[name]:.1f}% of replicas at the optimum"
+                     + ("" if believed else " (never believed: initial values)"))
+        rows = [["subset", "production", "", "p", "J est", "J true"]]
+        cache: Cache = {}
+        for x in nts:
+            best = truth.optimal_productions[s][x]
+            for k, i in enumerate(lay.nonterminal_productions[x]):
+                pm, ps = float(st.p[s, i].mean()), float(st.p[s, i].std())
+                J = production_cost(lay, R_s, q_s, i, opt.propagation, cache)
+                rows.append([lay.nonterminals[x] if k == 0 else "", lay.production_text[i],
+                             "*" if i in best else "", f"{pm:.3f} ± {ps:.3f}",
+                             _num(float(np.mean(J))), _num(float(truth.production_cost[s, i]))])
+        if len(rows) > 1:
+            lines += _table(rows, {3, 4, 5})
+        rows = [["primitive", "action", "", "q", "J est", "J true"]]
+        for e in prims:
+            best = truth.optimal_actions[s][e]
+            for k, a in enumerate(lay.primitive_actions[e]):
+                qm, qs = float(st.q[s, a].mean()), float(st.q[s, a].std())
+                J = action_cost(lay, R_s, a)
+                rows.append([lay.primitives[e] if k == 0 else "", lay.actions[a],
+                             "*" if a in best else "", f"{qm:.3f} ± {qs:.3f}",
+                             _num(float(np.mean(J))), _num(float(truth.action_cost[s, a]))])
+        lines += _table(rows, {3, 4, 5})
+        task = r.most_probable_task(s)
+        if task.task is None:
+            lines.append("  most probable task: none (its derivation never ends)")
+        else:
+            lines.append(f"  most probable task: {' '.join(task.task) or 'ε'} "
+                         f"(p = {task.probability:.3f}, J = {_num(task.J_mean)} ± "
+                         f"{_num(task.J_std)})")
+        best_task = truth.optimal_task_names(s)
+        if best_task is None:
+            lines.append("  optimal task: none (the optimal derivation never ends)")
+        else:
+            lines.append(f"  optimal task: {' '.join(best_task) or 'ε'} "
+                         f"(true J = {_num(truth.optimal_task_cost(s) or 0.0)})")
+    return "\n".join(lines)

@@ -1,0 +1,214 @@
+"""What a run produced: trajectories, final per-replica state, ground truth, JSON.
+
+Definitions used throughout (and in the text report and plots):
+
+- *spread* is the population standard deviation over replicas (per-episode
+  quantiles would cost more than the learning itself at 10^4 replicas; the
+  final per-replica arrays in `state` give any quantile of the end result);
+- a replica is *at the optimum in state s* when, in s, every conflicting
+  subset reachable in the command has all its most probable productions
+  (exact ties included) among the optimal ones, and every multi-action
+  primitive the command uses has all its most probable actions among the
+  optimal ones; `at_optimum[s]` is the fraction of replicas that are;
+- the *most probable task* in a state is the task of greatest probability
+  under the replicas' mean production probabilities (Viterbi over the
+  right-linear grammar); its J is 1 - prod R_e + rho * sum C_e with each
+  replica's own estimates, reported as mean and spread over replicas.
+
+`to_json()` gives JSON-ready data of a stable schema: `{"command", "episodes", "replicas", "seed",
+"options", "final": {STATE: {"productions": {X: {"X -> ...": mean_p}},
+"actions": {e: {a: mean_q}}, "reliability": {a: mean_R}}}, "optimal": {STATE:
+{"productions": {X: "X -> ..."}, "actions": {e: a}}}, "at_optimum": {STATE:
+fraction}}`. "productions" lists the conflicting subsets reachable in the
+command; "actions", "reliability" and "optimal.actions" list every primitive
+the command uses (single-action ones too) and their actions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .estimates import string_cost
+from .layout import Layout
+from .options import Options
+from .scenario import Scenario, Switch
+from .state import LearningState
+from .truth import GroundTruth
+
+__all__ = ["RunResult", "TaskSummary", "Trajectories"]
+
+
+@dataclass(eq=False)
+class Trajectories:
+    """Per-episode statistics over all replicas, after each episode's learning."""
+
+    #: [T, S, P_c] mean / std of the probability of each of the command's productions.
+    p_mean: np.ndarray
+    p_std: np.ndarray
+    #: [T, S, P_c] mean / std of each production's J estimate.
+    J_mean: np.ndarray
+    J_std: np.ndarray
+    #: [T, S, A] mean / std of each action's probability.
+    q_mean: np.ndarray
+    q_std: np.ndarray
+    #: [T, S] fraction of replicas believing / truly in each state during the episode.
+    believed: np.ndarray
+    true: np.ndarray
+
+    @classmethod
+    def empty(cls, lay: Layout, command: int, episodes: int) -> Trajectories:
+        T, S, P, A = episodes, lay.n_states, len(lay.command_productions(command)), lay.n_actions
+        z = np.zeros
+        return cls(z((T, S, P)), z((T, S, P)), z((T, S, P)), z((T, S, P)),
+                   z((T, S, A)), z((T, S, A)), z((T, S)), z((T, S)))
+
+
+@dataclass(frozen=True)
+class TaskSummary:
+    """The most probable task in one state."""
+
+    task: tuple[str, ...] | None   # None: the most probable derivation never ends
+    probability: float
+    J_mean: float
+    J_std: float
+
+
+@dataclass(eq=False)
+class RunResult:
+    """The outcome of `simulate`: numbers as numpy arrays, summaries as dicts."""
+
+    layout: Layout
+    command: int
+    scenario: Scenario
+    episodes: int
+    replicas: int
+    seed: int
+    options: Options
+    #: Final per-replica learning arrays (p, q, R, weights, counters, beliefs).
+    state: LearningState
+    truth: GroundTruth
+    #: Per-episode means and spreads (None when run with record=False).
+    trajectories: Trajectories | None
+
+    # -- names ----------------------------------------------------------------
+
+    @property
+    def command_name(self) -> str:
+        return self.layout.commands[self.command]
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        return self.layout.states
+
+    @property
+    def productions(self) -> range:
+        """Flat ids of the command's productions (the last axis of p trajectories)."""
+        return self.layout.command_productions(self.command)
+
+    @property
+    def switches(self) -> tuple[Switch, ...]:
+        """The scenario's state switches (those before the run's last episode)."""
+        return tuple(s for s in self.scenario.switches if s.at < self.episodes)
+
+    def _nonterminals(self) -> tuple[int, ...]:
+        return self.layout.learning_nonterminals(self.command)
+
+    def _primitives(self) -> tuple[int, ...]:
+        return self.layout.used_primitives(self.command)
+
+    # -- at the optimum ----------------------------------------------------------
+
+    def at_optimum_replicas(self) -> np.ndarray:
+        """[S, N] True where a replica's most probable choices in s are all optimal."""
+        lay, st, truth = self.layout, self.state, self.truth
+        out = np.ones((lay.n_states, self.replicas), dtype=bool)
+        for s in range(lay.n_states):
+            groups = [(st.p[s], lay.nonterminal_productions[x], truth.optimal_productions[s][x])
+                      for x in self._nonterminals()]
+            groups += [(st.q[s], lay.primitive_actions[e], truth.optimal_actions[s][e])
+                       for e in lay.learning_primitives(self.command)]
+            for probs, rows, best in groups:
+                top = probs[rows.start:rows.stop].max(axis=0)
+                for r in rows:
+                    if r not in best:
+                        out[s] &= probs[r] != top
+        return out
+
+    @property
+    def at_optimum(self) -> dict[str, float]:
+        """Fraction of replicas at the optimum, per state (see the module docstring)."""
+        frac = self.at_optimum_replicas().mean(axis=1)
+        return {name: float(frac[s]) for s, name in enumerate(self.states)}
+
+    def optimal(self) -> dict[str, dict[str, dict[str, str]]]:
+        """The ground truth's optimal production per subset and action per primitive."""
+        return self.truth.to_dict()
+
+    # -- final means --------------------------------------------------------------
+
+    def final(self) -> dict[str, dict[str, Any]]:
+        """Mean over replicas of final p, q and R, per state (the JSON's "final")."""
+        lay, st = self.layout, self.state
+        p, q, R = st.p.mean(axis=2), st.q.mean(axis=2), st.R.mean(axis=2)
+        out: dict[str, dict[str, Any]] = {}
+        for s, name in enumerate(self.states):
+            out[name] = {
+                "productions": {lay.nonterminals[x]: {lay.production_text[i]: float(p[s, i])
+                                                      for i in lay.nonterminal_productions[x]}
+                                for x in self._nonterminals()},
+                "actions": {lay.primitives[e]: {lay.actions[a]: float(q[s, a])
+                                                for a in lay.primitive_actions[e]}
+                            for e in self._primitives()},
+                "reliability": {lay.actions[a]: float(R[s, a])
+                                for e in self._primitives() for a in lay.primitive_actions[e]},
+            }
+        return out
+
+    def most_probable_task(self, state: str | int) -> TaskSummary:
+        """The task most probable under the mean production probabilities, with its J."""
+        lay = self.layout
+        s = state if isinstance(state, int) else lay.state_index(state)
+        mean_p = self.state.p[s].mean(axis=1)
+        nts = lay.reachable(self.command)
+        best = {x: -1.0 for x in nts}     # -1: no terminating derivation found yet
+        choice: dict[int, int] = {}
+        for _ in range(len(nts) + 1):     # Bellman-Ford: best paths are simple
+            changed = False
+            for x in nts:
+                for i in lay.nonterminal_productions[x]:
+                    nxt = int(lay.production_next[i])
+                    tail = 1.0 if nxt < 0 else best[nxt]
+                    if tail >= 0.0 and float(mean_p[i]) * tail > best[x]:
+                        best[x], choice[x], changed = float(mean_p[i]) * tail, i, True
+            if not changed:
+                break
+        x, task, seen = lay.command_start[self.command], [], set()
+        while x >= 0:
+            if x in seen or x not in choice:
+                return TaskSummary(None, 0.0, float("nan"), float("nan"))
+            seen.add(x)
+            i = choice[x]
+            task.extend(lay.production_terminals[i])
+            x = int(lay.production_next[i])
+        J = string_cost(lay, self.state.R[s], self.state.q[s], task, self.options.propagation)
+        return TaskSummary(tuple(lay.primitives[e] for e in task),
+                           best[lay.command_start[self.command]], float(J.mean()), float(J.std()))
+
+    # -- JSON -------------------------------------------------------------------
+
+    def to_json(self) -> dict[str, Any]:
+        """The stable JSON schema (see the module docstring) as JSON-ready data:
+        `json.dumps(result.to_json())` gives the text."""
+        return {
+            "command": self.command_name,
+            "episodes": self.episodes,
+            "replicas": self.replicas,
+            "seed": self.seed,
+            "options": self.options.to_dict(),
+            "final": self.final(),
+            "optimal": self.optimal(),
+            "at_optimum": self.at_optimum,
+        }

@@ -1,0 +1,184 @@
+"""The built-in simulator: a scenario's environment, for one learner or a batch.
+
+`Simulator` is one environment behind the small `Environment` interface
+(`observe`, `execute`, `close`) that the ask/tell learner and other backends
+share. `BatchSimulator` answers a whole batch of replicas at once for the
+vectorised engine. Both own their random stream (state transitions and
+outcomes), separate from the learner's choices.
+
+>>> from hlsa.machine import EXAMPLE, Machine
+>>> m = Machine.model_validate(EXAMPLE)
+>>> sc = Scenario.parse('[scenario]\\nepisodes = 3\\n[reliability]\\n'
+...                     'a1 = 1.0\\na2 = 0.0\\na3 = 1.0\\n', m)
+>>> env = Simulator(sc, seed=0)
+>>> env.observe(), env.execute("e2", "a2"), env.execute("e2", "a3"), env.observe()
+('nominal', False, True, None)
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .errors import OptionsError
+from .learner import make_rng
+from .scenario import Scenario
+
+__all__ = ["BatchSimulator", "Environment", "Simulator"]
+
+
+@runtime_checkable
+class Environment(Protocol):
+    """One environment: what a learner's loop talks to."""
+
+    def observe(self) -> str | None:
+        """Start the next episode; the state the environment reports, or None."""
+        ...
+
+    def execute(self, primitive: str, action: str) -> bool:
+        """Execute `action` for primitive task `primitive`; True on success."""
+        ...
+
+    def close(self) -> None:
+        """Release whatever the environment holds."""
+        ...
+
+
+class _Dynamics:
+    """True states of N replicas through the episodes, and what the environment reports."""
+
+    def __init__(self, scenario: Scenario, replicas: int, rng: np.random.Generator) -> None:
+        self.sc = scenario
+        self.rng = rng
+        self.episode = -1
+        self.state = np.full(replicas, scenario.states.index(scenario.initial_state),
+                             dtype=np.int64)
+        self.uniform = True  # every replica in the same true state
+        self._switch = {s.at: (scenario.states.index(s.to), s.observed)
+                        for s in scenario.switches}
+        self._cum = None
+        if scenario.transitions is not None:
+            cum = np.cumsum(scenario.transitions, axis=1)
+            self._cum = cum[:, :-1].copy()
+
+    def advance(self) -> np.ndarray:
+        """Go to the next episode; reported state per replica (-1: nothing reported)."""
+        self.episode += 1
+        k, n = self.episode, self.state.shape[0]
+        if k == 0:
+            reported = self.state.copy()
+        else:
+            reported = np.full(n, -1, dtype=np.int64)
+            if self._cum is not None:
+                u = self.rng.random(n)
+                new = (u[:, None] >= self._cum[self.state]).sum(axis=1)
+                if self.sc.transitions_observed:
+                    changed = new != self.state
+                    reported[changed] = new[changed]
+                self.state = new
+                self.uniform = bool((new == new[0]).all())
+        if k in self._switch:
+            to, observed = self._switch[k]
+            self.state[:] = to
+            self.uniform = True
+            reported[:] = to if observed else -1
+        return reported
+
+
+class Simulator:
+    """One simulated environment for a scenario (the `Environment` interface)."""
+
+    def __init__(self, scenario: Scenario, seed: int | np.random.Generator = 0) -> None:
+        self.scenario = scenario
+        self.rng = make_rng(seed)
+        self._dyn = _Dynamics(scenario, 1, self.rng)
+        self._actions = {a: (i, scenario.action_primitives[i])
+                         for i, a in enumerate(scenario.actions)}
+
+    @property
+    def episode(self) -> int:
+        """Index of the current episode (-1 before the first `observe`)."""
+        return self._dyn.episode
+
+    @property
+    def true_state(self) -> str:
+        """The state the environment is really in."""
+        return self.scenario.states[int(self._dyn.state[0])]
+
+    def observe(self) -> str | None:
+        """Start the next episode: apply state changes; the reported state, or None."""
+        s = int(self._dyn.advance()[0])
+        return None if s < 0 else self.scenario.states[s]
+
+    def execute(self, primitive: str, action: str) -> bool:
+        """Succeed with the action's true reliability in the current true state."""
+        if self._dyn.episode < 0:
+            raise OptionsError("call observe() to start an episode before execute()")
+        try:
+            a, prim = self._actions[action]
+        except KeyError:
+            raise OptionsError(f"scenario {self.scenario.name} has no action {action!r}") from None
+        if prim != primitive:
+            raise OptionsError(f"action {action} translates primitive task {prim}, "
+                               f"not {primitive}")
+        r = self.scenario.reliability[int(self._dyn.state[0]), a]
+        return bool(self.rng.random() < r)
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+class BatchSimulator:
+    """N simulated environments answered at once (actions and outcomes as arrays)."""
+
+    def __init__(self, scenario: Scenario, replicas: int,
+                 seed: int | np.random.Generator = 0) -> None:
+        if isinstance(replicas, bool) or not isinstance(replicas, int) or replicas < 1:
+            raise OptionsError(f"replicas must be a positive whole number, not {replicas!r}")
+        self.scenario = scenario
+        self.replicas = replicas
+        self.rng = make_rng(seed)
+        self._dyn = _Dynamics(scenario, replicas, self.rng)
+        S, A = scenario.reliability.shape
+        # column A is a padding 0: action -1 (not executed) never succeeds
+        self._r = np.zeros((S, A + 1))
+        self._r[:, :A] = scenario.reliability
+        self._flat = self._r.ravel()
+
+    @property
+    def episode(self) -> int:
+        """Index of the current episode (-1 before the first `observe`)."""
+        return self._dyn.episode
+
+    @property
+    def true_state(self) -> np.ndarray:
+        """[N] true state index of every replica."""
+        return self._dyn.state
+
+    @property
+    def shared_state(self) -> int | None:
+        """The true state when every replica is in the same one, else None."""
+        return int(self._dyn.state[0]) if self._dyn.uniform else None
+
+    def observe(self) -> np.ndarray:
+        """Start the next episode; [N] reported state index per replica, -1 for none."""
+        return self._dyn.advance()
+
+    def execute(self, actions: np.ndarray, replicas: np.ndarray | None = None) -> np.ndarray:
+        """Outcomes (bool) of flat action ids `actions` (-1: not executed, fails).
+
+        `replicas` says which replicas the entries belong to (default: all, in order).
+        """
+        n = actions.shape[0]
+        u = self.rng.random(n)
+        shared = self.shared_state
+        if shared is not None:
+            r = self._r[shared].take(actions)
+        else:
+            st = self._dyn.state if replicas is None else self._dyn.state[replicas]
+            r = self._flat.take(st * self._r.shape[1] + actions)
+        return u < r
+
+    def close(self) -> None:
+        """Nothing to release."""

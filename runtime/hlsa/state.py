@@ -1,0 +1,169 @@
+"""What a learner knows: per-replica arrays with the replica axis last.
+
+`LearningState` holds, for N replicas and every environment state s, the
+reliability estimates R with their weights, the bottom-stage probabilities q
+and top-stage probabilities p with their weights, the counters, and each
+replica's believed state. It serialises to bytes bit-exactly (a small
+deterministic header plus the raw little-endian arrays), so that a learning
+database can store it after every episode.
+
+>>> from hlsa.machine import EXAMPLE, Machine
+>>> lay = Layout.of(Machine.model_validate(EXAMPLE))
+>>> st = LearningState.initial(lay, replicas=3)
+>>> st.q.shape, st.W_q[0, :, 0].tolist()
+((1, 3, 3), [1.0, 1.0])
+>>> LearningState.from_bytes(st.to_bytes(), lay).equals(st)
+True
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from .errors import OptionsError, StoreError
+from .layout import Layout
+
+__all__ = ["LearningState"]
+
+_MAGIC = b"HLSA-STATE 1\n"
+_FLOAT = ("R", "W_R", "q", "W_q", "p", "W_p")
+_INT = ("executions", "successes", "uses", "episodes", "belief")
+
+
+@dataclass(eq=False)
+class LearningState:
+    """Per-replica learning arrays (float64 estimates, int64 counters); replica axis last."""
+
+    R: np.ndarray           # [S, A, N] reliability estimates
+    W_R: np.ndarray         # [S, A, N] their weights
+    q: np.ndarray           # [S, A, N] action probabilities (per primitive group)
+    W_q: np.ndarray         # [S, E, N] weights of q
+    p: np.ndarray           # [S, P, N] production probabilities (per nonterminal group)
+    W_p: np.ndarray         # [S, X, N] weights of p
+    executions: np.ndarray  # [S, A, N] times each action was executed
+    successes: np.ndarray   # [S, A, N] and succeeded
+    uses: np.ndarray        # [S, P, N] times each production was used in a derivation
+    episodes: np.ndarray    # [S, N] episodes learned in each believed state
+    belief: np.ndarray      # [N] believed state index
+
+    @classmethod
+    def initial(cls, layout: Layout, replicas: int = 1) -> LearningState:
+        """The state before any episode, as SEMANTICS.md's table says."""
+        if isinstance(replicas, bool) or not isinstance(replicas, int) or replicas < 1:
+            raise OptionsError(f"replicas must be a positive whole number, not {replicas!r}")
+        n = replicas
+        S, A, E = layout.n_states, layout.n_actions, layout.n_primitives
+        P, X = layout.n_productions, layout.n_nonterminals
+
+        def rep(a: np.ndarray) -> np.ndarray:
+            return np.repeat(np.asarray(a, dtype=np.float64)[..., None], n, axis=-1)
+
+        return cls(
+            R=rep(layout.prior),
+            W_R=rep(np.broadcast_to(layout.confidence, (S, A))),
+            q=rep(layout.q0),
+            W_q=np.ones((S, E, n)),
+            p=rep(layout.p0),
+            W_p=np.ones((S, X, n)),
+            executions=np.zeros((S, A, n), dtype=np.int64),
+            successes=np.zeros((S, A, n), dtype=np.int64),
+            uses=np.zeros((S, P, n), dtype=np.int64),
+            episodes=np.zeros((S, n), dtype=np.int64),
+            belief=np.zeros(n, dtype=np.int64),
+        )
+
+    @property
+    def n_replicas(self) -> int:
+        return int(self.belief.shape[0])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """Every array by field name."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def copy(self) -> LearningState:
+        return LearningState(**{k: v.copy() for k, v in self.arrays().items()})
+
+    def replica(self, i: int) -> LearningState:
+        """A 1-replica copy of replica `i` (e.g. to continue it with a `Learner`)."""
+        n = self.n_replicas
+        if not -n <= i < n:
+            raise OptionsError(f"replica {i} out of range: the state has {n} replicas")
+        i %= n
+        return LearningState(**{k: v[..., i:i + 1].copy() for k, v in self.arrays().items()})
+
+    @classmethod
+    def stack(cls, states: Sequence[LearningState]) -> LearningState:
+        """Concatenate replicas of several states (of one machine)."""
+        if not states:
+            raise OptionsError("stack needs at least one state")
+        return cls(**{f.name: np.concatenate([getattr(s, f.name) for s in states], axis=-1)
+                      for f in fields(cls)})
+
+    def equals(self, other: LearningState) -> bool:
+        """Bit-for-bit equality of every array."""
+        a, b = self.arrays(), other.arrays()
+        return all(a[k].shape == b[k].shape and a[k].dtype == b[k].dtype
+                   and a[k].tobytes() == b[k].tobytes() for k in a)
+
+    def check(self, layout: Layout) -> None:
+        """StoreError unless the arrays fit `layout` (shapes, dtypes, valid beliefs)."""
+        S, A, E = layout.n_states, layout.n_actions, layout.n_primitives
+        P, X = layout.n_productions, layout.n_nonterminals
+        n = self.belief.shape[0] if self.belief.ndim == 1 else -1
+        want = {"R": (S, A, n), "W_R": (S, A, n), "q": (S, A, n), "W_q": (S, E, n),
+                "p": (S, P, n), "W_p": (S, X, n), "executions": (S, A, n),
+                "successes": (S, A, n), "uses": (S, P, n), "episodes": (S, n), "belief": (n,)}
+        for k, shape in want.items():
+            a = getattr(self, k)
+            dtype = np.float64 if k in _FLOAT else np.int64
+            if a.shape != shape or a.dtype != dtype:
+                raise StoreError(f"learning state does not fit machine {layout.machine.name}: "
+                                 f"{k} is {a.dtype}{list(a.shape)}, expected "
+                                 f"{np.dtype(dtype)}{list(shape)}")
+        if n > 0 and (self.belief.min() < 0 or self.belief.max() >= S):
+            raise StoreError("learning state has a believed state index out of range")
+
+    # -- bytes ------------------------------------------------------------------
+
+    def to_bytes(self) -> bytes:
+        """Deterministic bytes: a JSON header line, then the raw little-endian arrays."""
+        header = []
+        chunks = []
+        for k, a in self.arrays().items():
+            le = np.ascontiguousarray(a, dtype=a.dtype.newbyteorder("<"))
+            header.append({"name": k, "dtype": le.dtype.str, "shape": list(a.shape)})
+            chunks.append(le.tobytes())
+        head = json.dumps(header, separators=(",", ":")).encode("ascii") + b"\n"
+        return b"".join([_MAGIC, head, *chunks])
+
+    @classmethod
+    def from_bytes(cls, data: bytes, layout: Layout | None = None) -> LearningState:
+        """Inverse of `to_bytes`; with `layout`, also checks that the state fits it."""
+        if not data.startswith(_MAGIC):
+            raise StoreError("not a serialised learning state (bad magic bytes)")
+        end = data.find(b"\n", len(_MAGIC))
+        try:
+            header = json.loads(data[len(_MAGIC):end])
+            pos = end + 1
+            arrays: dict[str, np.ndarray] = {}
+            for item in header:
+                dt = np.dtype(item["dtype"])
+                shape = tuple(int(x) for x in item["shape"])
+                size = dt.itemsize * int(np.prod(shape, dtype=np.int64))
+                if pos + size > len(data):
+                    raise ValueError("truncated")
+                a = np.frombuffer(data, dtype=dt, count=size // dt.itemsize, offset=pos)
+                arrays[item["name"]] = a.reshape(shape).astype(dt.newbyteorder("="))
+                pos += size
+            if pos != len(data):
+                raise ValueError("trailing bytes")
+            state = cls(**arrays)
+        except (ValueError, KeyError, TypeError) as exc:
+            raise StoreError(f"corrupt serialised learning state: {exc}") from None
+        if layout is not None:
+            state.check(layout)
+        return state

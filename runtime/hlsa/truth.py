@@ -1,0 +1,141 @@
+"""The optimum a simulator knows: best actions, productions and task per state.
+
+With true success probabilities `r[s,a]`: the optimal action of primitive e
+in state s minimises `1 - r + rho*C`; the optimal production of a nonterminal
+minimises J computed with the optimal actions' true R and C (a production is
+valued by its own terminals only, the null string by the machine's null
+values); the optimal task is the derivation that always uses an optimal
+production (None if that derivation never ends). Values within 1e-12 of the
+minimum tie; where optimal actions tie, the first declared one gives the
+production values.
+
+>>> import numpy as np
+>>> from hlsa.machine import EXAMPLE, Machine
+>>> lay = Layout.of(Machine.model_validate(EXAMPLE))
+>>> t = GroundTruth.compute(lay, np.array([[0.2, 0.5, 0.8]]))
+>>> t.to_dict()["nominal"]
+{'productions': {'S': 'S -> e2'}, 'actions': {'e1': 'a1', 'e2': 'a3'}}
+>>> t.optimal_task_names(0), round(t.optimal_task_cost(0), 12)
+(('e2',), 0.5)
+
+Valued by its own terminals, a reliable `S -> e1 S` beats `S -> e2`, and the
+optimal derivation never ends:
+
+>>> print(GroundTruth.compute(lay, np.array([[0.9, 0.5, 0.8]])).optimal_task_names(0))
+None
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .layout import Layout
+
+__all__ = ["GroundTruth"]
+
+TIE = 1e-12
+
+
+@dataclass(frozen=True, eq=False)
+class GroundTruth:
+    """Optimal choices per state for one command, from true reliabilities."""
+
+    layout: Layout
+    command: int
+    reliability: np.ndarray                      # [S, A] true r
+    action_cost: np.ndarray                      # [S, A] true J of every action
+    production_cost: np.ndarray                  # [S, P] true J of every production
+    optimal_actions: tuple[dict[int, tuple[int, ...]], ...]       # per state: e -> best actions
+    optimal_productions: tuple[dict[int, tuple[int, ...]], ...]   # per state: X -> best prods
+    optimal_tasks: tuple[tuple[int, ...] | None, ...]             # per state
+
+    @classmethod
+    def compute(cls, layout: Layout, reliability: np.ndarray, command: int = 0) -> GroundTruth:
+        lay = layout
+        r = np.asarray(reliability, dtype=np.float64)
+        S = lay.n_states
+        J_a = (1.0 - r) + lay.rho * lay.cost[None, :]
+        J_p = np.zeros((S, lay.n_productions))
+        best_a: list[dict[int, tuple[int, ...]]] = []
+        best_p: list[dict[int, tuple[int, ...]]] = []
+        tasks: list[tuple[int, ...] | None] = []
+        prims = lay.used_primitives(command)
+        nts = lay.reachable(command)
+        for s in range(S):
+            acts = {e: _argmins([float(J_a[s, a]) for a in lay.primitive_actions[e]],
+                                lay.primitive_actions[e].start)
+                    for e in range(lay.n_primitives)}
+            for i in range(lay.n_productions):
+                R, C = 1.0, 0.0
+                terms = lay.production_terminals[i]
+                for e in terms:
+                    a = acts[e][0]
+                    R *= float(r[s, a])
+                    C += float(lay.cost[a])
+                if not terms:
+                    R, C = lay.null_reliability, lay.null_cost
+                J_p[s, i] = (1.0 - R) + lay.rho * C
+            prods = {x: _argmins([float(J_p[s, i]) for i in lay.nonterminal_productions[x]],
+                                 lay.nonterminal_productions[x].start)
+                     for x in nts}
+            best_a.append({e: acts[e] for e in prims})
+            best_p.append({x: prods[x] for x in nts if len(lay.nonterminal_productions[x]) > 1})
+            tasks.append(_task(lay, command, prods))
+        for a in (r, J_a, J_p):
+            a.setflags(write=False)
+        return cls(lay, command, r, J_a, J_p, tuple(best_a), tuple(best_p), tuple(tasks))
+
+    def optimal_task_names(self, s: int) -> tuple[str, ...] | None:
+        """The optimal task in state `s` as primitive names (None: it never ends)."""
+        task = self.optimal_tasks[s]
+        return None if task is None else tuple(self.layout.primitives[e] for e in task)
+
+    def optimal_task_cost(self, s: int) -> float | None:
+        """True J = 1 - prod r + rho * sum C of the optimal task, with the optimal actions."""
+        task = self.optimal_tasks[s]
+        if task is None:
+            return None
+        lay = self.layout
+        R, C = 1.0, 0.0
+        for e in task:
+            a = self.optimal_actions[s][e][0]
+            R *= float(self.reliability[s, a])
+            C += float(lay.cost[a])
+        if not task:
+            R, C = lay.null_reliability, lay.null_cost
+        return (1.0 - R) + lay.rho * C
+
+    def to_dict(self) -> dict[str, dict[str, dict[str, str]]]:
+        """`{STATE: {"productions": {X: "<production>"}, "actions": {e: a}}}` (first optimum)."""
+        lay = self.layout
+        out: dict[str, Any] = {}
+        for s, name in enumerate(lay.states):
+            out[name] = {
+                "productions": {lay.nonterminals[x]: lay.production_text[ids[0]]
+                                for x, ids in self.optimal_productions[s].items()},
+                "actions": {lay.primitives[e]: lay.actions[ids[0]]
+                            for e, ids in self.optimal_actions[s].items()},
+            }
+        return out
+
+
+def _argmins(values: list[float], offset: int) -> tuple[int, ...]:
+    low = min(values)
+    return tuple(offset + k for k, v in enumerate(values) if v <= low + TIE)
+
+
+def _task(lay: Layout, command: int, prods: dict[int, tuple[int, ...]]) -> tuple[int, ...] | None:
+    x = lay.command_start[command]
+    seen: set[int] = set()
+    task: list[int] = []
+    while x >= 0:
+        if x in seen:
+            return None
+        seen.add(x)
+        i = prods[x][0]
+        task.extend(lay.production_terminals[i])
+        x = int(lay.production_next[i])
+    return tuple(task)

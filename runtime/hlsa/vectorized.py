@@ -1,0 +1,221 @@
+"""Many replicas at once: the same semantics as `Learner`, vectorised with numpy.
+
+Every array has the replica axis last and every update is a dense ufunc over
+replicas (loops run over the few productions and actions, never over
+replicas). Within an episode p and q do not change and R is not read, so
+each replica's task is derived production by production while its primitive
+actions are executed and their reliability updates applied in execution
+order; after the task, the k identical q (and p) updates of an episode share
+one lambda and are applied in closed form (with M = W*p: M <- f*M + lambda,
+W <- f*W + 1, k times). Each such update moves a group's sum away from 1 by a
+few ulps at most, so the groups updated since the last time are divided by
+their sums every 64 episodes in a state and at the end of the run: every sum
+stays within 1e-13 of 1 and nothing goes negative (the reference learner
+renormalises after every update instead; both are exact up to rounding).
+The engine (`_kernel.Engine`) and the reference learner are checked against
+each other bit for bit on R, its weights and the counters (tests replay
+every replica's trace through `Learner`), and statistically on the rest.
+
+When every replica believes the same state, the engine works on dense views
+of that state's slice; otherwise (Markov transitions) it gathers the
+replicas of each believed state, runs the same kernel on them and scatters
+the result back.
+
+>>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.scenario import Scenario
+>>> m = Machine.model_validate(EXAMPLE)
+>>> sc = Scenario.parse('[scenario]\\nepisodes = 200\\n[reliability]\\n'
+...                     'a1 = 0.2\\na2 = 0.5\\na3 = 0.9\\n', m)
+>>> run = simulate(m, sc, replicas=100, seed=1)
+>>> run.optimal()["nominal"]
+{'productions': {'S': 'S -> e2'}, 'actions': {'e1': 'a1', 'e2': 'a3'}}
+>>> run.at_optimum["nominal"] > 0.8
+True
+>>> run.trajectories.p_mean.shape     # episodes, states, the command's productions
+(200, 1, 2)
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+
+from ._kernel import Engine, TraceRow
+from .errors import OptionsError, ScenarioError
+from .estimates import Cache, production_cost
+from .layout import Layout
+from .machine import Machine
+from .options import Options
+from .results import RunResult, Trajectories
+from .scenario import Scenario
+from .simulator import BatchSimulator
+from .state import LearningState
+from .truth import GroundTruth
+
+__all__ = ["simulate"]
+
+Progress = Callable[[int, int], None]
+
+
+def simulate(machine: Machine | Layout, scenario: Scenario, command: str | None = None,
+             episodes: int | None = None, replicas: int = 50, seed: int = 0,
+             options: Options | None = None, record: bool = True,
+             trace: str | Path | IO[str] | None = None, trace_replicas: Sequence[int] = (0,),
+             progress: Progress | None = None,
+             state: LearningState | None = None) -> RunResult:
+    """Run `replicas` independent learners of `command` against `scenario`.
+
+    - `episodes`: default the scenario's; `seed`: the run's only randomness
+      (learners' choices and the simulator get independent streams from it).
+    - `record`: keep per-episode mean and spread trajectories.
+    - `trace`: write one JSON line per episode and traced replica (file path
+      or text stream) for the replicas in `trace_replicas`.
+    - `progress(done, total)`: called now and then, and after the last episode.
+    - `state`: continue from a learning state with `replicas` replicas.
+    """
+    lay = Layout.of(machine)
+    opt = Options() if options is None else options
+    if not isinstance(opt, Options):
+        raise OptionsError(f"options must be hlsa.Options, not {type(options).__name__}")
+    if not isinstance(scenario, Scenario):
+        raise ScenarioError(f"scenario must be an hlsa.Scenario, not {type(scenario).__name__}")
+    if not scenario.fits(lay):
+        raise ScenarioError(f"scenario {scenario.name} was validated for another machine "
+                            f"(states or actions differ from machine {lay.machine.name})")
+    c = lay.command_index(command)
+    T = scenario.episodes if episodes is None else episodes
+    if isinstance(T, bool) or not isinstance(T, int) or T < 1:
+        raise OptionsError(f"episodes must be a positive whole number, not {episodes!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise OptionsError(f"seed must be a non-negative whole number, not {seed!r}")
+    if state is None:
+        state = LearningState.initial(lay, replicas)
+    else:
+        state.check(lay)
+        if state.n_replicas != replicas:
+            raise OptionsError(f"the state has {state.n_replicas} replicas, not {replicas}")
+        state = state.copy()
+    traced = sorted(set(int(r) for r in trace_replicas)) if trace is not None else []
+    for r in traced:
+        if not 0 <= r < replicas:
+            raise OptionsError(f"trace replica {r} out of range (0..{replicas - 1})")
+    learn_seq, env_seq = np.random.SeedSequence(seed).spawn(2)
+    env = BatchSimulator(scenario, replicas, np.random.Generator(np.random.PCG64(env_seq)))
+    rng = np.random.Generator(np.random.PCG64(learn_seq))
+    engine = Engine(lay, c, opt, state, rng, env)
+    traj = Trajectories.empty(lay, c, T) if record else None
+    stats = _Stats(lay, c, opt, state, traj) if traj is not None else None
+    sink = _open_trace(trace) if trace is not None else None
+    stride = max(1, T // 1000)
+    try:
+        for t in range(T):
+            engine.trace = {r: TraceRow() for r in traced}
+            touched = engine.episode(t)
+            if stats is not None:
+                stats.record(t, touched, engine)
+            if sink is not None:
+                _write_trace(sink[0], lay, t, engine.trace, state.belief, env.true_state)
+            if progress is not None and ((t + 1) % stride == 0 or t + 1 == T):
+                progress(t + 1, T)
+    finally:
+        if sink is not None and sink[1]:
+            sink[0].close()
+        env.close()
+    engine.finish()
+    truth = GroundTruth.compute(lay, scenario.reliability, c)
+    return RunResult(layout=lay, command=c, scenario=scenario, episodes=T, replicas=replicas,
+                     seed=seed, options=opt, state=state, truth=truth, trajectories=traj)
+
+
+def _open_trace(trace: str | Path | IO[str]) -> tuple[IO[str], bool]:
+    if isinstance(trace, str | Path):
+        try:
+            return open(trace, "w", encoding="utf-8"), True
+        except OSError as exc:
+            raise OptionsError(f"{trace}: cannot write the trace: {exc.strerror}") from None
+    return trace, False
+
+
+def _write_trace(out: IO[str], lay: Layout, t: int, rows: dict[int, TraceRow],
+                 belief: np.ndarray, true: np.ndarray) -> None:
+    for r, row in rows.items():
+        out.write(json.dumps({
+            "episode": t, "replica": r,
+            "believed": lay.states[int(belief[r])], "true": lay.states[int(true[r])],
+            "task": [lay.primitives[e] for e in row.task],
+            "derivation": [lay.production_text[i] for i in row.derivation],
+            "actions": [lay.actions[a] for a, _ in row.executions],
+            "outcomes": [o for _, o in row.executions],
+        }) + "\n")
+
+
+class _Stats:
+    """Per-episode mean and spread over all replicas, recomputed for states that learned.
+
+    Rows that cannot change (a lone production's p, a lone action's q, the J of a
+    null production) are filled once; the J of the conflicting productions used
+    come from the engine when every replica learned in the same state.
+    """
+
+    def __init__(self, lay: Layout, command: int, opt: Options, st: LearningState,
+                 traj: Trajectories) -> None:
+        self.lay, self.opt, self.st, self.traj = lay, opt, st, traj
+        self.prods = lay.command_productions(command)
+        P = self.prods
+        self.p_rows = [i for i in P
+                       if len(lay.nonterminal_productions[lay.production_nonterminal[i]]) > 1]
+        self.J_rows = [i for i in P if lay.production_terminals[i]]
+        self.q_rows = [a for e in range(lay.n_primitives) if len(lay.primitive_actions[e]) > 1
+                       for a in lay.primitive_actions[e]]
+        self.last: dict[int, tuple[np.ndarray, ...]] = {}
+        traj.p_mean[...] = lay.p0[None, :, P.start:P.stop]
+        traj.q_mean[...] = lay.q0[None]
+        traj.J_mean[...] = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
+
+    def _compute(self, s: int, cache: Cache | None,
+                 costs: dict[int, np.ndarray]) -> tuple[np.ndarray, ...]:
+        st, lay = self.st, self.lay
+        cache = {} if cache is None else cache
+        J = np.stack([costs[i] if i in costs else
+                      production_cost(lay, st.R[s], st.q[s], i, self.opt.propagation, cache)
+                      for i in self.J_rows]) if self.J_rows else np.zeros((0, 1))
+        p = st.p[s, self.p_rows] if self.p_rows else np.zeros((0, 1))
+        q = st.q[s, self.q_rows] if self.q_rows else np.zeros((0, 1))
+        return (*_mean_std(p), *_mean_std(J), *_mean_std(q))
+
+    def record(self, t: int, touched: list[int], engine: Engine) -> None:
+        traj, S, P0 = self.traj, self.lay.n_states, self.prods.start
+        for s in range(S):
+            if s in touched or s not in self.last:
+                shared = touched == [s] and engine.last_cache is not None
+                self.last[s] = self._compute(s, engine.last_cache if shared else None,
+                                             engine.last_costs if shared else {})
+            pm, ps, jm, js, qm, qs = self.last[s]
+            p_cols = [i - P0 for i in self.p_rows]
+            J_cols = [i - P0 for i in self.J_rows]
+            traj.p_mean[t, s, p_cols], traj.p_std[t, s, p_cols] = pm, ps
+            traj.J_mean[t, s, J_cols], traj.J_std[t, s, J_cols] = jm, js
+            traj.q_mean[t, s, self.q_rows], traj.q_std[t, s, self.q_rows] = qm, qs
+        belief, true = self.st.belief, engine.env.true_state
+        n = belief.shape[0]
+        if len(touched) == 1:
+            traj.believed[t, touched[0]] = 1.0
+        else:
+            traj.believed[t] = np.bincount(belief, minlength=S) / n
+        shared = engine.env.shared_state
+        if shared is not None:
+            traj.true[t, shared] = 1.0
+        else:
+            traj.true[t] = np.bincount(true, minlength=S) / n
+
+
+def _mean_std(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and population standard deviation over the last axis (one pass for each)."""
+    n = x.shape[-1]
+    mean = x.sum(axis=-1) / n
+    var = np.einsum("ij,ij->i", x, x) / n - mean * mean
+    return mean, np.sqrt(np.maximum(var, 0.0))
