@@ -136,7 +136,7 @@ class ActionDecl(_Node):
     start: int
     end: int
     prior: Value | None = None
-    confidence: Number | None = None
+    confidence: Value | None = None
     probability: Values | None = None
     #: Attributes given more than once: (attribute, span of the repetition).
     repeated: list[tuple[str, Span]] = field(default_factory=list)

@@ -45,7 +45,7 @@ class IrAction:
     decl: ast.ActionDecl
     cost: Fraction
     prior: PerState
-    confidence: Fraction
+    confidence: PerState
     #: Initial choice probability per state; None when not written (uniform).
     probability: PerState | None
     #: Whether every value of this action is usable (no error reported on it).

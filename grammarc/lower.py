@@ -26,7 +26,7 @@ def lower(m: IrMachine, source: Source) -> Machine:
                 "name": a.name,
                 "cost": float(a.cost),
                 "prior": [float(v) for v in a.prior],
-                "confidence": float(a.confidence),
+                "confidence": [float(v) for v in a.confidence],
                 "probability": [float(probs[s][i]) for s in range(n)],
             })
         desc = prim.decl.description.value if prim.decl.description else ""

@@ -514,7 +514,7 @@ class _Builder(Transformer):  # type: ignore[type-arg]
         return "prior", self._value(ch[0])
 
     def confidence(self, ch: list[Any]) -> tuple[str, Any]:
-        return "confidence", self._num(ch[0])
+        return "confidence", self._value(ch[0])
 
     def probability(self, ch: list[Any]) -> tuple[str, Any]:
         return "probability", self._values(ch[0])

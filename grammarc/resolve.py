@@ -238,13 +238,17 @@ class _Resolver:
             nums = _numbers(decl.prior)
             if not self.in_unit(nums, "prior", f" of action `{decl.name.text}`"):
                 prior = None
-        confidence = _ZERO
+        confidence: PerState | None = (_ZERO,) * len(self.states)
         if decl.confidence is not None:
-            confidence = decl.confidence.value
-            if confidence < 0:
-                self.sink.add("E201", f"confidence {decl.confidence.text} of action "
-                              f"`{decl.name.text}` is negative", decl.confidence.span,
-                              "the confidence counts how many observations the prior is worth")
+            confidence = self.per_state(decl.confidence,
+                                        f"confidence of action `{decl.name.text}`")
+            for num in _numbers(decl.confidence):
+                if num.value < 0:
+                    self.sink.add("E201", f"confidence {num.text} of action `{decl.name.text}` "
+                                  "is negative", num.span, "the confidence counts how many "
+                                  "observations the prior is worth")
+                    confidence = None
+            if confidence is None:
                 valid = False
         probability: PerState | None = None
         if decl.probability is not None:
@@ -256,7 +260,7 @@ class _Resolver:
         if prior is None:
             valid = False
         return IrAction(decl.name.text, decl, cost, prior or (_HALF,) * len(self.states),
-                        confidence, probability, valid)
+                        confidence or (_ZERO,) * len(self.states), probability, valid)
 
     # -- commands ---------------------------------------------------------------
 

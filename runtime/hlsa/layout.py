@@ -44,7 +44,7 @@ class Layout:
     primitive_actions: tuple[range, ...]  # [E] its actions' flat ids
     cost: np.ndarray                      # [A]
     prior: np.ndarray                     # [S, A] initial R
-    confidence: np.ndarray                # [A] initial W_R
+    confidence: np.ndarray                # [S, A] initial W_R
     q0: np.ndarray                        # [S, A] initial q
     # -- top stage --------------------------------------------------------
     nonterminals: tuple[str, ...]         # [X] names (may repeat across commands)
@@ -76,7 +76,7 @@ class Layout:
         ranges: list[range] = []
         cost: list[float] = []
         prior: list[list[float]] = []
-        confidence: list[float] = []
+        confidence: list[list[float]] = []
         q0: list[list[float]] = []
         prim_id: dict[str, int] = {}
         for e, prim in enumerate(machine.primitives):
@@ -87,7 +87,7 @@ class Layout:
                 action_primitive.append(e)
                 cost.append(a.cost)
                 prior.append(list(a.prior))
-                confidence.append(a.confidence)
+                confidence.append(list(a.confidence))
                 q0.append(list(a.probability))
             ranges.append(range(start, len(actions)))
 
@@ -128,7 +128,7 @@ class Layout:
             primitive_actions=tuple(ranges),
             cost=_frozen(np.array(cost, dtype=np.float64)),
             prior=_frozen(np.array(prior, dtype=np.float64).T.copy()),
-            confidence=_frozen(np.array(confidence, dtype=np.float64)),
+            confidence=_frozen(np.array(confidence, dtype=np.float64).T.copy()),
             q0=_frozen(np.array(q0, dtype=np.float64).T.copy()),
             nonterminals=tuple(nts),
             nonterminal_command=_frozen(np.array(nt_cmd, dtype=np.int64)),

@@ -67,8 +67,8 @@ class Action(_Model):
     cost: NonNegative
     #: Initial reliability estimate R(0), one per state.
     prior: list[Unit]
-    #: How many observations R(0) is worth.
-    confidence: NonNegative = 0.0
+    #: How many observations R(0) is worth, one per state.
+    confidence: list[NonNegative]
     #: Initial probability of being chosen for its primitive task, one per state.
     probability: list[Unit]
 
@@ -260,7 +260,7 @@ def _problems(m: Machine):
         for a in prim.actions:
             if (msg := declare(a.name, "action")) is not None:
                 yield msg
-            for field in ("prior", "probability"):
+            for field in ("prior", "confidence", "probability"):
                 if len(getattr(a, field)) != n:
                     yield (f"action {a.name}: {field} has {len(getattr(a, field))} values, "
                            f"expected one per state ({n})")
@@ -316,11 +316,11 @@ EXAMPLE: dict[str, Any] = {
     "name": "tiny",
     "states": ["nominal"],
     "primitives": [
-        {"name": "e1", "actions": [{"name": "a1", "cost": 0.1, "prior": [0.5],
+        {"name": "e1", "actions": [{"name": "a1", "cost": 0.1, "prior": [0.5], "confidence": [0.0],
                                     "probability": [1.0]}]},
-        {"name": "e2", "actions": [{"name": "a2", "cost": 0.2, "prior": [0.5],
+        {"name": "e2", "actions": [{"name": "a2", "cost": 0.2, "prior": [0.5], "confidence": [0.0],
                                     "probability": [0.5]},
-                                   {"name": "a3", "cost": 0.3, "prior": [0.5],
+                                   {"name": "a3", "cost": 0.3, "prior": [0.5], "confidence": [0.0],
                                     "probability": [0.5]}]},
     ],
     "commands": [{"name": "go", "start": "S", "nonterminals": [

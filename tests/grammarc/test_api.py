@@ -47,7 +47,7 @@ def test_compiled_values_are_floats_of_the_exact_ones() -> None:
                               "confidence 4 [1/3] action b cost 0 [2/3] } command c { S -> e S "
                               "[u=0.25, v=0] | e [u=3/4, v=1] }", "x.hgd")
     (a, b) = m.primitives[0].actions
-    assert a.cost == pytest.approx(1 / 3) and a.prior == [0.9, 0.1] and a.confidence == 4
+    assert a.cost == pytest.approx(1 / 3) and a.prior == [0.9, 0.1] and a.confidence == [4, 4]
     assert a.probability == pytest.approx([1 / 3, 1 / 3]) and b.probability == pytest.approx(
         [2 / 3, 2 / 3])
     s = m.command().nonterminal("S")

@@ -40,7 +40,7 @@ def machine(primitives: dict[str, list[dict[str, Any]]],
         k = len(actions)
         prims.append({"name": pname, "actions": [
             {"name": a["name"], "cost": a["cost"], "prior": per_state(a["prior"], n),
-             "confidence": a["confidence"],
+             "confidence": per_state(a["confidence"], n),
              "probability": per_state(1.0 / k if a["p"] is None else a["p"], n)}
             for a in actions]})
     cmds = []
