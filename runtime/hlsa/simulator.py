@@ -17,32 +17,14 @@ outcomes), separate from the learner's choices.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
-
 import numpy as np
 
+from .backends.base import Environment
 from .errors import OptionsError
 from .learner import make_rng
 from .scenario import Scenario
 
 __all__ = ["BatchSimulator", "Environment", "Simulator"]
-
-
-@runtime_checkable
-class Environment(Protocol):
-    """One environment: what a learner's loop talks to."""
-
-    def observe(self) -> str | None:
-        """Start the next episode; the state the environment reports, or None."""
-        ...
-
-    def execute(self, primitive: str, action: str) -> bool:
-        """Execute `action` for primitive task `primitive`; True on success."""
-        ...
-
-    def close(self) -> None:
-        """Release whatever the environment holds."""
-        ...
 
 
 class _Dynamics:
