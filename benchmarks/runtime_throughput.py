@@ -91,7 +91,7 @@ class PurePython:
     def new_state(self) -> dict[str, Any]:
         S = self.S
         return {"R": [list(self.prior[s]) for s in range(S)],
-                "W_R": [list(self.conf) for _ in range(S)],
+                "W_R": [list(self.conf[s]) for s in range(S)],
                 "q": [list(self.q0[s]) for s in range(S)], "W_q": [[1.0] * self.E] * S,
                 "p": [list(self.p0[s]) for s in range(S)], "W_p": [[1.0] * self.X] * S,
                 "belief": 0}

@@ -7,6 +7,11 @@ drawing outcomes from the simulator's true reliabilities), updating R and
 its weight in execution order, then learn q (step b) and p (step c) in
 closed form. Every operation is a dense ufunc over a group of replicas;
 Python loops run over positions, productions and actions only.
+
+Against the built-in `BatchSimulator` the engine draws outcomes itself from
+the true reliabilities (no action ids needed); against any other
+`BatchEnvironment` it asks the environment, position by position, with the
+flat action id chosen by every replica that executes there.
 """
 
 from __future__ import annotations
@@ -15,7 +20,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import DerivationLimitError
+from .backends.base import BatchEnvironment
+from .errors import BackendError, DerivationLimitError
 from .estimates import Cache, action_cost, production_cost, tie_lambda
 from .layout import Layout
 from .options import Options
@@ -57,13 +63,18 @@ class _Group:
         self.ex, self.ok, self.uses = a["executions"], a["successes"], a["uses"]
         self.pending_q, self.pending_p = a["pending_q"], a["pending_p"]
         self.n = self.R.shape[1]
-        # true success probabilities: one float per action, or [A, n] rows
-        shared = eng.env.shared_state
+        # true success probabilities: one float per action, or [A, n] rows; None: the
+        # environment answers each execution itself
+        self.r: list[float] | np.ndarray | None = None
+        sim = eng.sim
+        if sim is None:
+            return
+        shared = sim.shared_state
         if shared is not None:
-            self.r: list[float] | np.ndarray = eng.env.scenario.reliability[shared].tolist()
+            self.r = sim.scenario.reliability[shared].tolist()
         else:
-            true = eng.env.true_state if idx is None else eng.env.true_state[idx]
-            self.r = eng.env.scenario.reliability[true].T.copy()
+            true = sim.true_state if idx is None else sim.true_state[idx]
+            self.r = sim.scenario.reliability[true].T.copy()
 
     def scatter(self, eng: Engine) -> None:
         if self.idx is None:
@@ -75,11 +86,15 @@ class _Group:
 
 
 class Engine:
-    """Runs episodes for all replicas of a `LearningState` against a `BatchSimulator`."""
+    """Runs episodes for all replicas of a `LearningState` against a batch environment."""
 
     def __init__(self, lay: Layout, command: int, opt: Options, st: LearningState,
-                 rng: np.random.Generator, env: BatchSimulator) -> None:
+                 rng: np.random.Generator, env: BatchSimulator | BatchEnvironment) -> None:
         self.lay, self.c, self.opt, self.st, self.rng, self.env = lay, command, opt, st, rng, env
+        #: the built-in simulator, whose true reliabilities the engine draws outcomes from
+        self.sim = env if isinstance(env, BatchSimulator) else None
+        self.simulated = self.sim is not None
+        self._outcome_rng = rng if self.sim is None else self.sim.rng
         self.abort = opt.on_failure == "abort"
         self.limit = opt.max_derivation
         self.trace: dict[int, TraceRow] = {}
@@ -128,6 +143,8 @@ class Engine:
         self.t = t
         st = self.st
         reported = self.env.observe()
+        if not self.simulated:
+            reported = self._check_observed(reported)
         np.copyto(st.belief, reported, where=reported >= 0)
         b = st.belief
         s0 = int(b[0])
@@ -254,19 +271,22 @@ class Engine:
         K = len(acts)
         r = g.r
         picks: list[tuple[int, np.ndarray | None]]
+        below: list[np.ndarray] | None = None
         if K == 1:
             picks = [(acts.start, mf)]
-            rc = r[acts.start]
+            if r is not None:
+                rc = r[acts.start]
         else:
             below = self._below(e, self.rng.random(n))   # K-1 floats: 1 where choice <= k
             chosen = [below[0]]                          # 1 where action k is chosen
             chosen += [below[k] - below[k - 1] for k in range(1, K - 1)]
             chosen.append(1.0 - below[-1])
-            rc = chosen[0] * r[acts.start]               # exact: one term is nonzero
-            for w, a in zip(chosen[1:], acts[1:], strict=True):
-                rc += w * r[a]
+            if r is not None:
+                rc = chosen[0] * r[acts.start]           # exact: one term is nonzero
+                for w, a in zip(chosen[1:], acts[1:], strict=True):
+                    rc += w * r[a]
             picks = [(a, w if mf is None else w * mf) for a, w in zip(acts, chosen, strict=True)]
-        o = self.env.rng.random(n) < rc
+        o = self._ask(acts, below, m) if r is None else self._outcome_rng.random(n) < rc
         if m is not None:
             o &= m
         of = o.astype(np.float64)
@@ -313,6 +333,48 @@ class Engine:
             self.alive &= o | ~m
         if self.local:
             self._trace_execution(acts, picks, m, o)
+
+    def _ask(self, acts: range, below: list[np.ndarray] | None, m: Mask) -> np.ndarray:
+        """Outcomes from the environment for the replicas of the group that execute (m)."""
+        g = self.g
+        if below is None:
+            ids = np.full(g.n, acts.start, dtype=np.int64)
+        else:   # the chosen action is the last one less one per k with choice <= k
+            ids = (acts.stop - 1) - np.add.reduce(below).astype(np.int64)
+        rows = None if m is None else np.flatnonzero(m)
+        if rows is not None:
+            ids = ids[rows]
+            if ids.size == 0:
+                return np.zeros(g.n, dtype=bool)
+        replicas = rows if g.idx is None else (g.idx if rows is None else g.idx[rows])
+        got = self.env.execute(ids, replicas)
+        out = np.asarray(got)
+        if out.shape != ids.shape or out.dtype != np.bool_:
+            prim = self.lay.primitives[int(self.lay.action_primitive[acts.start])]
+            raise BackendError(
+                f"{type(self.env).__name__}.execute: in episode {self.t}, asked for {ids.size} "
+                f"executions of primitive {prim}, it returned {_shape(got)}; expected a bool "
+                f"array of shape ({ids.size},)")
+        if rows is None:
+            return out.copy()
+        o = np.zeros(g.n, dtype=bool)
+        o[rows] = out
+        return o
+
+    def _check_observed(self, reported: object) -> np.ndarray:
+        """A batch environment's reported states, checked: [N] ints in -1..S-1."""
+        n, S = self.st.belief.shape[0], self.lay.n_states
+        arr = np.asarray(reported)
+        if arr.shape != (n,) or not np.issubdtype(arr.dtype, np.integer):
+            raise BackendError(f"{type(self.env).__name__}.observe: in episode {self.t} it "
+                               f"returned {_shape(reported)}; expected an integer array of "
+                               f"shape ({n},) (a state index per replica, -1 for none)")
+        if n and (arr.min() < -1 or arr.max() >= S):
+            bad = int(arr[(arr < -1) | (arr >= S)][0])
+            raise BackendError(f"{type(self.env).__name__}.observe: in episode {self.t} it "
+                               f"reported state {bad}; the machine has states 0..{S - 1} "
+                               f"(-1: none reported)")
+        return arr.astype(np.int64, copy=False)
 
     def _below(self, e: int, u: np.ndarray) -> list[np.ndarray]:
         """[u < q_0 + ... + q_k as float for k < K-1] (cumulative sums cached per episode)."""
@@ -377,6 +439,13 @@ class Engine:
             if m is None or m[j]:
                 a = next(a for a, w in picks if w is None or w[j] == 1.0)
                 self.trace[r].executions.append((a, bool(o[j])))
+
+
+def _shape(x: object) -> str:
+    """What a batch environment returned, for messages."""
+    if isinstance(x, np.ndarray):
+        return f"an array of shape {x.shape} and dtype {x.dtype}"
+    return f"a {type(x).__name__}"
 
 
 def _factor(f: float, w: np.ndarray) -> np.ndarray:

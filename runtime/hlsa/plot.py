@@ -51,7 +51,7 @@ def plot_run(result: RunResult, path: str | Path, *, dpi: int = 120,
     for c, s in enumerate(states):
         for r, nt in enumerate(nts):
             ax_p, ax_j = axes[2 * r, c], axes[2 * r + 1, c]
-            best = result.truth.optimal_productions[s][nt]
+            best = () if result.truth is None else result.truth.optimal_productions[s][nt]
             for k, i in enumerate(lay.nonterminal_productions[nt]):
                 color = f"C{k % 10}"
                 label = lay.production_text[i] + (" *" if i in best else "")

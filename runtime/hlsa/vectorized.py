@@ -21,6 +21,15 @@ of that state's slice; otherwise (Markov transitions) it gathers the
 replicas of each believed state, runs the same kernel on them and scatters
 the result back.
 
+Instead of a scenario, `simulate` takes any `hlsa.backends.BatchEnvironment`
+(e.g. a user's vectorised simulator): the engine then asks it for the
+outcomes (flat action ids in, bools out), position by position. Such an
+environment may expose the truth: `reliability` ([S, A] true success
+probabilities) gives the ground truth and the fraction at the optimum (else
+they are None: unknown), `true_state` ([N] state indices) fills the
+trajectories' `true` occupancy and the trace's "true" (else NaN and null).
+The caller owns the environment: `simulate` does not close it.
+
 >>> from hlsa.machine import EXAMPLE, Machine
 >>> from hlsa.scenario import Scenario
 >>> m = Machine.model_validate(EXAMPLE)
@@ -45,6 +54,7 @@ from typing import IO
 import numpy as np
 
 from ._kernel import Engine, TraceRow
+from .backends.base import BatchEnvironment
 from .errors import OptionsError, ScenarioError
 from .estimates import Cache, production_cost
 from .layout import Layout
@@ -61,16 +71,21 @@ __all__ = ["simulate"]
 Progress = Callable[[int, int], None]
 
 
-def simulate(machine: Machine | Layout, scenario: Scenario, command: str | None = None,
-             episodes: int | None = None, replicas: int = 50, seed: int = 0,
+def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
+             command: str | None = None,
+             episodes: int | None = None, replicas: int | None = None, seed: int = 0,
              options: Options | None = None, record: bool = True,
              trace: str | Path | IO[str] | None = None, trace_replicas: Sequence[int] = (0,),
              progress: Progress | None = None,
              state: LearningState | None = None) -> RunResult:
     """Run `replicas` independent learners of `command` against `scenario`.
 
-    - `episodes`: default the scenario's; `seed`: the run's only randomness
-      (learners' choices and the simulator get independent streams from it).
+    - `scenario`: an `hlsa.Scenario` (its built-in simulator), or a
+      `BatchEnvironment` answering all replicas at once (see the module docstring).
+    - `replicas`: default 50 for a scenario, the batch environment's own count.
+    - `episodes`: default the scenario's (required with a batch environment);
+      `seed`: the run's only randomness (learners' choices and the simulator
+      get independent streams from it; a batch environment has its own).
     - `record`: keep per-episode mean and spread trajectories.
     - `trace`: write one JSON line per episode and traced replica (file path
       or text stream) for the replicas in `trace_replicas`.
@@ -81,13 +96,21 @@ def simulate(machine: Machine | Layout, scenario: Scenario, command: str | None 
     opt = Options() if options is None else options
     if not isinstance(opt, Options):
         raise OptionsError(f"options must be hlsa.Options, not {type(options).__name__}")
-    if not isinstance(scenario, Scenario):
-        raise ScenarioError(f"scenario must be an hlsa.Scenario, not {type(scenario).__name__}")
-    if not scenario.fits(lay):
-        raise ScenarioError(f"scenario {scenario.name} was validated for another machine "
+    batch: BatchEnvironment | None = None
+    sc: Scenario | None = scenario if isinstance(scenario, Scenario) else None
+    if sc is None:
+        batch = _batch_environment(scenario, replicas, episodes)
+        replicas = batch.replicas
+        if isinstance(batch, BatchSimulator) and not batch.scenario.fits(lay):
+            raise ScenarioError(f"the BatchSimulator's scenario {batch.scenario.name} was "
+                                f"validated for another machine than {lay.machine.name}")
+    elif not sc.fits(lay):
+        raise ScenarioError(f"scenario {sc.name} was validated for another machine "
                             f"(states or actions differ from machine {lay.machine.name})")
+    if replicas is None:
+        replicas = 50
     c = lay.command_index(command)
-    T = scenario.episodes if episodes is None else episodes
+    T = sc.episodes if episodes is None and sc is not None else episodes
     if isinstance(T, bool) or not isinstance(T, int) or T < 1:
         raise OptionsError(f"episodes must be a positive whole number, not {episodes!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -104,7 +127,15 @@ def simulate(machine: Machine | Layout, scenario: Scenario, command: str | None 
         if not 0 <= r < replicas:
             raise OptionsError(f"trace replica {r} out of range (0..{replicas - 1})")
     learn_seq, env_seq = np.random.SeedSequence(seed).spawn(2)
-    env = BatchSimulator(scenario, replicas, np.random.Generator(np.random.PCG64(env_seq)))
+    truth_r: np.ndarray | None = None
+    env: BatchSimulator | BatchEnvironment
+    if batch is None:
+        assert sc is not None
+        env = BatchSimulator(sc, replicas, np.random.Generator(np.random.PCG64(env_seq)))
+        truth_r = sc.reliability
+    else:
+        env = batch
+        truth_r = _true_reliability(batch, lay)
     rng = np.random.Generator(np.random.PCG64(learn_seq))
     engine = Engine(lay, c, opt, state, rng, env)
     traj = Trajectories.empty(lay, c, T) if record else None
@@ -118,17 +149,63 @@ def simulate(machine: Machine | Layout, scenario: Scenario, command: str | None 
             if stats is not None:
                 stats.record(t, touched, engine)
             if sink is not None:
-                _write_trace(sink[0], lay, t, engine.trace, state.belief, env.true_state)
+                _write_trace(sink[0], lay, t, engine.trace, state.belief,
+                             getattr(env, "true_state", None))
             if progress is not None and ((t + 1) % stride == 0 or t + 1 == T):
                 progress(t + 1, T)
     finally:
         if sink is not None and sink[1]:
             sink[0].close()
-        env.close()
+        if batch is None:
+            env.close()
     engine.finish()
-    truth = GroundTruth.compute(lay, scenario.reliability, c)
-    return RunResult(layout=lay, command=c, scenario=scenario, episodes=T, replicas=replicas,
-                     seed=seed, options=opt, state=state, truth=truth, trajectories=traj)
+    truth = None if truth_r is None else GroundTruth.compute(lay, truth_r, c)
+    final_true = getattr(env, "true_state", None)
+    final_true = None if final_true is None else np.asarray(final_true, dtype=np.int64).copy()
+    if batch is None:
+        return RunResult(layout=lay, command=c, scenario=sc, episodes=T,
+                         replicas=replicas, seed=seed, options=opt, state=state, truth=truth,
+                         trajectories=traj, final_true=final_true)
+    return RunResult(layout=lay, command=c, scenario=None, episodes=T, replicas=replicas,
+                     seed=seed, options=opt, state=state, truth=truth, trajectories=traj,
+                     environment=f"batch environment {type(batch).__name__}",
+                     final_true=final_true)
+
+
+def _batch_environment(env: object, replicas: int | None,
+                       episodes: int | None) -> BatchEnvironment:
+    """`env` checked to be a usable BatchEnvironment for the given arguments."""
+    missing = [m for m in ("observe", "execute", "close") if not callable(getattr(env, m, None))]
+    if missing or not hasattr(env, "replicas"):
+        raise ScenarioError(f"scenario must be an hlsa.Scenario or a BatchEnvironment "
+                            f"(replicas, observe, execute, close), not {type(env).__name__}")
+    n = env.replicas  # type: ignore[attr-defined]
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+        raise OptionsError(f"{type(env).__name__}.replicas must be a positive whole number, "
+                           f"not {n!r}")
+    if replicas is not None and replicas != n:
+        raise OptionsError(f"replicas={replicas} but the batch environment "
+                           f"{type(env).__name__} holds {n}")
+    if episodes is None:
+        raise OptionsError("episodes is required with a batch environment (a scenario gives "
+                           "its own)")
+    return env  # type: ignore[return-value]
+
+
+def _true_reliability(env: BatchEnvironment, lay: Layout) -> np.ndarray | None:
+    """The [S, A] true success probabilities a batch environment exposes, if any."""
+    if isinstance(env, BatchSimulator):
+        return env.scenario.reliability
+    r = getattr(env, "reliability", None)
+    if r is None:
+        return None
+    arr = np.asarray(r, dtype=np.float64)
+    if arr.shape != (lay.n_states, lay.n_actions) or not np.isfinite(arr).all() \
+            or (arr < 0).any() or (arr > 1).any():
+        raise OptionsError(f"{type(env).__name__}.reliability must be the [states, actions] = "
+                           f"[{lay.n_states}, {lay.n_actions}] true success probabilities in "
+                           f"[0, 1], not an array of shape {arr.shape}")
+    return arr
 
 
 def _open_trace(trace: str | Path | IO[str]) -> tuple[IO[str], bool]:
@@ -141,11 +218,12 @@ def _open_trace(trace: str | Path | IO[str]) -> tuple[IO[str], bool]:
 
 
 def _write_trace(out: IO[str], lay: Layout, t: int, rows: dict[int, TraceRow],
-                 belief: np.ndarray, true: np.ndarray) -> None:
+                 belief: np.ndarray, true: np.ndarray | None) -> None:
     for r, row in rows.items():
         out.write(json.dumps({
             "episode": t, "replica": r,
-            "believed": lay.states[int(belief[r])], "true": lay.states[int(true[r])],
+            "believed": lay.states[int(belief[r])],
+            "true": None if true is None else lay.states[int(true[r])],
             "task": [lay.primitives[e] for e in row.task],
             "derivation": [lay.production_text[i] for i in row.derivation],
             "actions": [lay.actions[a] for a, _ in row.executions],
@@ -200,17 +278,19 @@ class _Stats:
             traj.p_mean[t, s, p_cols], traj.p_std[t, s, p_cols] = pm, ps
             traj.J_mean[t, s, J_cols], traj.J_std[t, s, J_cols] = jm, js
             traj.q_mean[t, s, self.q_rows], traj.q_std[t, s, self.q_rows] = qm, qs
-        belief, true = self.st.belief, engine.env.true_state
+        belief, true = self.st.belief, getattr(engine.env, "true_state", None)
         n = belief.shape[0]
         if len(touched) == 1:
             traj.believed[t, touched[0]] = 1.0
         else:
             traj.believed[t] = np.bincount(belief, minlength=S) / n
-        shared = engine.env.shared_state
-        if shared is not None:
-            traj.true[t, shared] = 1.0
+        shared_true = getattr(engine.env, "shared_state", None)
+        if shared_true is not None:
+            traj.true[t, shared_true] = 1.0
+        elif true is not None:
+            traj.true[t] = np.bincount(np.asarray(true), minlength=S) / n
         else:
-            traj.true[t] = np.bincount(true, minlength=S) / n
+            traj.true[t] = np.nan   # the environment does not tell its true states
 
 
 def _mean_std(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -15,7 +15,11 @@ it derived, then learns. Optional hooks, used when an environment has them:
 - `reconnect()`: start a fresh session after a failure (`--retries`).
 
 A `BatchEnvironment` answers a whole batch of replicas at once, for the
-vectorised engine (`hlsa.simulate`).
+vectorised engine (`hlsa.simulate(machine, env, episodes=...)`). States and
+actions are indices in the machine's order (`hlsa.Layout`: states as
+declared, actions flat, grouped by primitive). Optionally it exposes
+`reliability` (`[states, actions]` true success probabilities: then the run
+knows its optimum) and `true_state` (`[replicas]` state indices).
 
 Errors of an environment (a timeout, a malformed reply, a peer that went
 away) are `hlsa.BackendError`; a learner never learns from an episode that
@@ -58,15 +62,16 @@ class BatchEnvironment(Protocol):
         ...
 
     def observe(self) -> np.ndarray:
-        """Start the next episode everywhere; per replica the reported state index, or -1."""
+        """Start the next episode everywhere; [replicas] reported state index, or -1."""
         ...
 
     def execute(self, actions: np.ndarray, replicas: np.ndarray | None = None) -> np.ndarray:
-        """Execute one action index per listed replica (all when None); successes as bools."""
+        """Execute flat action ids, one per listed replica (`replicas`: their indices; None:
+        every replica, in order); a bool array of the same shape, True on success."""
         ...
 
     def close(self) -> None:
-        """Release whatever the batch holds."""
+        """Release whatever the batch holds (`simulate` leaves this to its caller)."""
         ...
 
 

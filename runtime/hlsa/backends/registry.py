@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import inspect
 from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import Any
@@ -83,15 +84,40 @@ def find(name: str) -> Factory:
 
 
 def create(name: str, machine: Machine, options: dict[str, Any] | None = None) -> Environment:
-    """Make the environment of backend `name` for `machine` with the given options."""
+    """Make the environment of backend `name` for `machine` with the given options.
+
+    Options the factory does not take are refused before it is called, with
+    the options it does take and the nearest one.
+    """
     factory = find(name)
-    try:
-        env = factory(machine, **(options or {}))
-    except TypeError as exc:
-        raise BackendError(f"backend {name!r}: bad options {sorted(options or {})}: {exc}") \
-            from None
+    opts = dict(options or {})
+    _check_options(name, factory, opts)
+    env = factory(machine, **opts)
     missing = [m for m in ("observe", "execute", "close") if not callable(getattr(env, m, None))]
     if missing:
         raise BackendError(f"backend {name!r} made a {type(env).__name__}, which lacks "
                            f"{', '.join(missing)} (see hlsa.backends.Environment)")
     return env
+
+
+def _check_options(name: str, factory: Factory, options: dict[str, Any]) -> None:
+    """Refuse option names the factory's signature does not accept (when it can be read)."""
+    try:
+        sig = inspect.signature(factory)
+    except (TypeError, ValueError):
+        return
+    params = list(sig.parameters.values())
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return
+    known = [p.name for p in params[1:] if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)]
+    for key in options:
+        if key not in known:
+            near = difflib.get_close_matches(key, known, n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            raise BackendError(f"backend {name!r} has no option {key!r}{hint} (its options: "
+                               f"{', '.join(known) or 'none'})")
+    required = [p.name for p in params[1:] if p.default is p.empty
+                and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY) and p.name not in options]
+    if required:
+        raise BackendError(f"backend {name!r} needs the option{'s' if len(required) > 1 else ''} "
+                           f"{', '.join(required)} (--backend-arg {required[0]}=...)")
