@@ -12,11 +12,11 @@ __all__ = ["ProgressBar"]
 class ProgressBar:
     """Call with (done, total); draws after `delay` seconds, redraws at most 10 times a second."""
 
-    def __init__(self, label: str, stream: TextIO = sys.stderr, delay: float = 0.5,
+    def __init__(self, label: str, stream: TextIO | None = None, delay: float = 0.5,
                  enabled: bool | None = None) -> None:
         self.label = label
-        self.stream = stream
-        self.enabled = stream.isatty() if enabled is None else enabled
+        self.stream = sys.stderr if stream is None else stream  # looked up now, not at import
+        self.enabled = self.stream.isatty() if enabled is None else enabled
         self.start = time.monotonic()
         self.delay = delay
         self.last = 0.0

@@ -1,13 +1,24 @@
-"""`grammarc run SPEC --scenario FILE`: learn against the built-in simulator."""
+"""`grammarc run SPEC --scenario FILE | --backend NAME`: learn against an environment.
+
+With `--scenario` alone, many replicas learn at once against the built-in
+simulator (vectorised). With `--db FILE` or `--backend NAME`, one learner
+runs episode by episode (`hlsa.run_session`) against the simulator or the
+backend; with `--db` every completed episode is committed to a learning
+database, and running the same command again resumes it.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .common import add_colour_option, read_error
+
+if TYPE_CHECKING:
+    from hlsa import Machine, Options, RunResult, Scenario
+    from hlsa.backends import Environment
 
 __all__ = ["add_parser", "run"]
 
@@ -15,20 +26,36 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> None:
     """Register the subcommand."""
     p = sub.add_parser(
-        "run", help="learn tasks and actions against the simulator",
-        description="Run the machine's HLSA against the built-in simulator of a scenario: many "
-                    "independent replicas learn at once; the report gives, per state, the final "
-                    "probabilities (mean and spread over replicas) of every conflicting subset "
-                    "and every primitive's actions, the optimum the simulator knows, and the "
-                    "fraction of replicas at the optimum.")
+        "run", help="learn tasks and actions against the simulator or an environment backend",
+        description="Run the machine's HLSA. With --scenario: many independent replicas learn "
+                    "at once against the built-in simulator; the report gives, per state, the "
+                    "final probabilities (mean and spread over replicas) of every conflicting "
+                    "subset and every primitive's actions, the optimum the simulator knows, "
+                    "and the fraction of replicas at the optimum. With --backend or --db: one "
+                    "learner, episode by episode; --db keeps it in a learning database and "
+                    "resumes it. Exit 3 when the environment fails during the run.")
     p.add_argument("spec", metavar="SPEC", help="the machine: an .hgd file or a compiled .json")
-    p.add_argument("--scenario", required=True, metavar="FILE",
-                   help="scenario TOML: true reliabilities, state switches, episodes")
+    p.add_argument("--scenario", metavar="FILE",
+                   help="scenario TOML of the built-in simulator: true reliabilities, state "
+                        "switches, episodes")
+    p.add_argument("--backend", metavar="NAME",
+                   help="the environment backend (simulator, python, gymnasium, process, tcp, "
+                        "an installed one, or module:attr): one learner runs against it")
+    p.add_argument("--backend-arg", action="append", default=[], metavar="KEY=VALUE",
+                   dest="backend_args", help="an option of the backend (repeatable)")
+    p.add_argument("--db", metavar="FILE",
+                   help="learn into this database (SQLite): every completed episode is kept; "
+                        "run again to resume (one learner; --episodes N: until it holds N)")
+    p.add_argument("--retries", type=_natural, default=0, metavar="N",
+                   help="after an environment failure, reconnect and run the same episode "
+                        "again, up to N failures in a row (default 0: stop)")
     p.add_argument("--command", "-c", metavar="C", help="the command (default: the first one)")
     p.add_argument("--episodes", "-n", type=_positive, metavar="N",
-                   help="episodes (task runs) per replica (default: the scenario's)")
-    p.add_argument("--replicas", "-r", type=_positive, default=50, metavar="R",
-                   help="independent learners run at once (default 50)")
+                   help="episodes (task runs) per replica (default: the scenario's); with "
+                        "--db: until the database holds N episodes")
+    p.add_argument("--replicas", "-r", type=_positive, default=None, metavar="R",
+                   help="independent learners run at once by the simulator (default 50; "
+                        "1 with --db or --backend)")
     p.add_argument("--seed", type=_natural, default=0, metavar="S",
                    help="the run's seed: same seed, same results (default 0)")
     p.add_argument("--forgetting", type=_factor, default=1.0, metavar="F",
@@ -90,13 +117,95 @@ def _replica_list(text: str) -> list[int]:
     return values
 
 
+def _usage(message: str) -> int:
+    print(f"grammarc run: error: {message}", file=sys.stderr)
+    return 2
+
+
+def _problem(args: argparse.Namespace) -> str | None:
+    """What is wrong with the combination of options, if anything."""
+    single = args.db is not None or args.backend is not None
+    if args.scenario is None and args.backend is None:
+        return "give --scenario FILE (the built-in simulator) or --backend NAME"
+    if args.scenario is not None and args.backend is not None:
+        return ("--scenario runs the built-in simulator; with --backend give the backend's "
+                "options with --backend-arg (e.g. --backend simulator --backend-arg "
+                "scenario=FILE)")
+    if args.backend_args and args.backend is None:
+        return "--backend-arg goes with --backend NAME"
+    if single:
+        if args.replicas not in (None, 1):
+            why = "--db keeps one learner" if args.db else "a backend runs one learner"
+            return f"{why}: --replicas must be 1 (or left out)"
+        for flag, value in (("--plot", args.plot), ("--trace", args.trace)):
+            if value:
+                return (f"{flag} works with the vectorised simulator (--scenario without --db); "
+                        f"a durable run keeps its episode log: see `grammarc log --db FILE`")
+    elif args.retries:
+        return "--retries applies to runs against a backend or with --db"
+    return None
+
+
+def _backend_args(items: list[str]) -> dict[str, str] | str:
+    """KEY=VALUE strings as a dict, or what is wrong with them."""
+    out: dict[str, str] = {}
+    for item in items:
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or not key.isidentifier():
+            return f"--backend-arg {item!r}: expected KEY=VALUE (e.g. port=7070)"
+        if key in out:
+            return f"--backend-arg {key} is given twice"
+        out[key] = value
+    return out
+
+
+def _read_scenario(path: str, machine: Machine) -> Scenario | int:
+    """The validated scenario, or the exit status after printing why not."""
+    from hlsa import Scenario, ScenarioError
+
+    try:
+        with open(path, encoding="utf-8", errors="strict") as f:
+            text = f.read()
+    except UnicodeDecodeError as exc:
+        print(f"grammarc: error: {path}: not UTF-8 text ({exc.reason} at byte {exc.start})",
+              file=sys.stderr)
+        return 1
+    except OSError as exc:
+        print(f"grammarc: error: {read_error(path, exc)}", file=sys.stderr)
+        return 2
+    try:
+        return Scenario.parse(text, machine, path)
+    except ScenarioError as exc:
+        print(f"grammarc: error: {exc}", file=sys.stderr)
+        return 1
+
+
+def _options(args: argparse.Namespace) -> Options:
+    from hlsa import Options
+
+    return Options(propagation=args.propagation, on_failure=args.on_failure,
+                   f_R=args.forgetting, f_q=args.forgetting, f_p=args.forgetting_top,
+                   max_derivation=args.max_derivation)
+
+
+def _print_result(result: RunResult, fmt: str) -> None:
+    from hlsa import format_report
+
+    if fmt == "json":
+        json.dump(result.to_json(), sys.stdout, indent=2, ensure_ascii=False)
+        sys.stdout.write("\n")
+    else:
+        print(format_report(result))
+
+
 def run(args: argparse.Namespace) -> int:
-    """Compile or load the machine, validate the scenario, simulate, report."""
-    from hlsa import HlsaError, Options, Scenario, format_report, plot_run, simulate
-
+    """Check the options, load the machine (and scenario), learn, report."""
     from .machine_input import InputError, load_machine
-    from .progress import ProgressBar
 
+    problem = _problem(args)
+    if problem is not None:
+        return _usage(problem)
     if args.plot:
         try:
             import matplotlib  # noqa: F401
@@ -108,23 +217,28 @@ def run(args: argparse.Namespace) -> int:
         machine = load_machine(args.spec, args.color)
     except InputError as exc:
         return exc.status
-    try:
-        with open(args.scenario, encoding="utf-8", errors="strict") as f:
-            scenario_text = f.read()
-    except UnicodeDecodeError as exc:
-        print(f"grammarc: error: {args.scenario}: not UTF-8 text ({exc.reason} at byte "
-              f"{exc.start})", file=sys.stderr)
-        return 1
-    except OSError as exc:
-        print(f"grammarc: error: {read_error(args.scenario, exc)}", file=sys.stderr)
-        return 2
+    scenario = None
+    if args.scenario is not None:
+        read = _read_scenario(args.scenario, machine)
+        if isinstance(read, int):
+            return read
+        scenario = read
+    if args.db is not None or args.backend is not None:
+        return _run_single(args, machine, scenario)
+    assert scenario is not None
+    return _run_vectorised(args, machine, scenario)
+
+
+def _run_vectorised(args: argparse.Namespace, machine: Machine, scenario: Scenario) -> int:
+    """Many replicas at once against the built-in simulator (hlsa.simulate)."""
+    from hlsa import HlsaError, plot_run, simulate
+
+    from .progress import ProgressBar
+
     trace = None
     try:
-        scenario = Scenario.parse(scenario_text, machine, args.scenario)
         command = machine.command(args.command).name
-        options = Options(propagation=args.propagation, on_failure=args.on_failure,
-                          f_R=args.forgetting, f_q=args.forgetting, f_p=args.forgetting_top,
-                          max_derivation=args.max_derivation)
+        options = _options(args)
         if args.trace:
             try:
                 trace = open(args.trace, "w", encoding="utf-8")  # noqa: SIM115 - closed below
@@ -132,10 +246,11 @@ def run(args: argparse.Namespace) -> int:
                 print(f"grammarc: error: cannot write {args.trace}: {exc.strerror}",
                       file=sys.stderr)
                 return 2
-        bar = ProgressBar(f"{command}: {args.replicas} replicas")
+        replicas = 50 if args.replicas is None else args.replicas
+        bar = ProgressBar(f"{command}: {replicas} replicas", stream=sys.stderr)
         try:
             result = simulate(machine, scenario, command=command, episodes=args.episodes,
-                              replicas=args.replicas, seed=args.seed, options=options,
+                              replicas=replicas, seed=args.seed, options=options,
                               trace=trace, trace_replicas=args.trace_replicas,
                               progress=bar)
         finally:
@@ -146,11 +261,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if trace is not None:
             trace.close()
-    if args.format == "json":
-        json.dump(result.to_json(), sys.stdout, indent=2, ensure_ascii=False)
-        sys.stdout.write("\n")
-    else:
-        print(format_report(result))
+    _print_result(result, args.format)
     if args.plot:
         try:
             plot_run(result, args.plot)
@@ -162,3 +273,176 @@ def run(args: argparse.Namespace) -> int:
             return 2
         print(f"grammarc: wrote {args.plot}", file=sys.stderr)
     return 0
+
+
+def _run_single(args: argparse.Namespace, machine: Machine, scenario: Scenario | None) -> int:
+    """One learner, episode by episode, against the simulator or a backend; with --db,
+    durably (each completed episode committed; resumed by running again)."""
+    from hlsa import (
+        BackendError,
+        EpisodeFailed,
+        HlsaError,
+        Learner,
+        RunResult,
+        Scenario,
+        Simulator,
+        StoreError,
+        StoreRefusedError,
+        run_session,
+        seed_streams,
+    )
+    from hlsa.simulator import scenario_fingerprint
+    from hlsa.store import Store
+
+    from .. import __version__
+    from .progress import ProgressBar
+
+    bargs = _backend_args(args.backend_args)
+    if isinstance(bargs, str):
+        return _usage(bargs)
+    try:
+        command = machine.command(args.command).name
+        options = _options(args)
+    except HlsaError as exc:
+        print(f"grammarc: error: {exc}", file=sys.stderr)
+        return 1
+    backend = args.backend or "simulator"
+    options_record: dict[str, Any] = dict(bargs)
+    if scenario is not None:
+        options_record = {"scenario": args.scenario,
+                          "scenario_sha256": scenario_fingerprint(scenario)}
+    learner_rng, env_rng = seed_streams(args.seed)
+    target = args.episodes if args.episodes is not None else (
+        scenario.episodes if scenario is not None else None)
+    if target is None:
+        return _usage("--episodes N is needed with --backend (how many episodes to run"
+                      + (", or until the database holds N)" if args.db else ")"))
+    store = None
+    if args.db is not None:
+        try:
+            store = Store.open(args.db, machine, command=command, options=options,
+                               seed=args.seed, backend=backend, backend_options=options_record,
+                               note=f"grammarc {__version__}")
+            learner = store.learner()
+        except StoreError as exc:
+            if store is not None:
+                store.close()
+            print(f"grammarc: error: {exc}", file=sys.stderr)
+            return 1 if isinstance(exc, StoreRefusedError) else 2
+        todo = max(0, target - store.episodes)
+    else:
+        learner = Learner(machine, command, options, seed=learner_rng)
+        todo = target
+    env: Environment | None = None
+    label = f"scenario {scenario.name}" if scenario is not None else f"backend {backend}"
+    previous_term = _stop_on_sigterm()
+    try:
+        if todo == 0 and store is not None:
+            print(f"grammarc: {args.db} already holds {store.episodes} episodes (asked for "
+                  f"{target}): nothing to run", file=sys.stderr)
+        else:
+            if scenario is not None:
+                env = Simulator(scenario, env_rng)
+            else:
+                from hlsa.backends import create
+
+                try:
+                    env = create(backend, machine, bargs)
+                except BackendError as exc:
+                    print(f"grammarc: error: {exc}", file=sys.stderr)
+                    return 2
+                except HlsaError as exc:
+                    print(f"grammarc: error: {exc}", file=sys.stderr)
+                    return 1
+            if store is not None:
+                try:
+                    store.restore_environment(env)
+                except StoreError as exc:
+                    print(f"grammarc: error: {exc}", file=sys.stderr)
+                    return 1 if isinstance(exc, StoreRefusedError) else 2
+                if store.episodes:
+                    print(f"grammarc: {args.db}: resuming at episode {store.episodes} "
+                          f"(until it holds {target})", file=sys.stderr)
+            assert env is not None
+            bar = ProgressBar(f"{command}: {label}", stream=sys.stderr)
+            try:
+                def retrying(err: EpisodeFailed) -> None:
+                    bar.close()
+                    print(f"grammarc: warning: {err}; reconnecting to run it again (attempt "
+                          f"{err.attempts + 1} of {args.retries + 1})", file=sys.stderr)
+
+                run_session(learner, env, todo, store=store, retries=args.retries,
+                            progress=bar, on_retry=retrying, keep_records=False)
+            finally:
+                bar.close()
+    except BackendError as exc:
+        print(f"grammarc: error: {exc}", file=sys.stderr)
+        if store is not None:
+            hint = "" if args.retries else " (or add --retries N)"
+            print(f"grammarc: {args.db} holds {store.episodes} completed episodes; run the "
+                  f"same command again to resume{hint}", file=sys.stderr)
+        else:
+            print("grammarc: what was learned is lost when the run ends: add --db FILE to "
+                  "keep it across failures", file=sys.stderr)
+        return 3
+    except KeyboardInterrupt as exc:
+        what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
+        if store is not None:
+            print(f"grammarc: {what}: {args.db} holds {store.episodes} completed "
+                  f"episodes (the one in flight was not learned); run the same command again "
+                  f"to resume", file=sys.stderr)
+        else:
+            print(f"grammarc: {what}", file=sys.stderr)
+        return 143 if isinstance(exc, _Terminated) else 130
+    except StoreError as exc:
+        print(f"grammarc: error: {exc}", file=sys.stderr)
+        return 2
+    except HlsaError as exc:
+        print(f"grammarc: error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        _restore_sigterm(previous_term)
+        if store is not None and store.episodes:  # where the environment was at the end
+            final_true = store.log(1)[-1].true_state
+        else:
+            final_true = getattr(env, "true_state", None)
+        if env is not None:
+            try:
+                env.close()
+            except BackendError as exc:
+                print(f"grammarc: warning: closing the environment: {exc}", file=sys.stderr)
+        if store is not None:
+            store.close()
+    # the simulator knows the optimum (also as --backend simulator)
+    env_scenario = getattr(env, "scenario", None)
+    known = scenario if scenario is not None else (
+        env_scenario if isinstance(env_scenario, Scenario) else None)
+    true_state = final_true if known is not None and isinstance(final_true, str) else None
+    _print_result(RunResult.of_learner(learner, seed=args.seed, environment=label,
+                                       scenario=known, true_state=true_state), args.format)
+    return 0
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C: the environment is closed and the database left clean."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated()
+
+
+def _stop_on_sigterm() -> Any:
+    """Turn SIGTERM into _Terminated while a single-learner run is going (main thread only)."""
+    import signal
+
+    try:
+        return signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread: leave signals alone
+        return None
+
+
+def _restore_sigterm(previous: Any) -> None:
+    import signal
+
+    if previous is not None:
+        signal.signal(signal.SIGTERM, previous)

@@ -7,7 +7,8 @@ pydantic only: no compiler, no parser.
 
 Two ways to drive one semantics: `simulate` runs many replicas at once
 against a scenario's built-in simulator; `Learner` is the ask/tell API for a
-loop you own.
+loop you own, and `run_session` its loop against any environment backend.
+`Store` keeps a learner and its episode log in a database, durably.
 """
 
 from .errors import (
@@ -18,6 +19,7 @@ from .errors import (
     OptionsError,
     ScenarioError,
     StoreError,
+    StoreRefusedError,
 )
 from .layout import Layout
 from .learner import Episode, EpisodeRecord, Execution, Learner, Step
@@ -27,8 +29,10 @@ from .plot import plot_run
 from .report import format_report
 from .results import RunResult, TaskSummary, Trajectories
 from .scenario import Scenario, Switch
+from .session import EpisodeFailed, SessionResult, run_session, seed_streams
 from .simulator import BatchSimulator, Environment, Simulator
 from .state import LearningState
+from .store import LogEntry, Store, StoreInfo
 from .truth import GroundTruth
 from .vectorized import simulate
 
@@ -38,6 +42,7 @@ __all__ = [
     "DerivationLimitError",
     "Environment",
     "Episode",
+    "EpisodeFailed",
     "EpisodeRecord",
     "Execution",
     "GroundTruth",
@@ -45,6 +50,7 @@ __all__ = [
     "Layout",
     "Learner",
     "LearningState",
+    "LogEntry",
     "Machine",
     "MachineError",
     "Options",
@@ -52,14 +58,20 @@ __all__ = [
     "RunResult",
     "Scenario",
     "ScenarioError",
+    "SessionResult",
     "Simulator",
     "Step",
+    "Store",
     "StoreError",
+    "StoreInfo",
+    "StoreRefusedError",
     "Switch",
     "TaskSummary",
     "Trajectories",
     "format_report",
     "plot_run",
+    "run_session",
+    "seed_streams",
     "simulate",
 ]
 

@@ -14,6 +14,7 @@ __all__ = [
     "OptionsError",
     "ScenarioError",
     "StoreError",
+    "StoreRefusedError",
 ]
 
 
@@ -43,3 +44,8 @@ class BackendError(HlsaError):
 
 class StoreError(HlsaError):
     """A learning database that cannot be used (other machine, other options, corrupt)."""
+
+
+class StoreRefusedError(StoreError):
+    """A learning database or saved learner that this run must not use (another run's, not
+    one at all, corrupt, or of a newer format); it is left unchanged."""

@@ -2,9 +2,12 @@
 
 `begin` an episode (optionally with the state the environment reports), ask
 `next` for each primitive action to execute, `report` its success, and `end`
-the episode to learn, exactly in SEMANTICS.md's order. This is the reference
+the episode to learn, exactly in SEMANTICS.md's order (or `discard` it to
+learn nothing, when the environment failed). This is the reference
 implementation of the semantics: it applies every update one at a time and
-renormalises each updated group (divides it by its sum) right away.
+renormalises each updated group (divides it by its sum) right away. `save`
+and `load` keep a learner in a file; `hlsa.Store` keeps one in a database,
+episode by episode.
 
 With `on_failure = "abort"` the task stops at the first failure: the actions
 not executed give no signal (no R or q update), but the derivation was
@@ -29,8 +32,9 @@ still updates p.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -159,8 +163,10 @@ class Learner:
             raise OptionsError(f"episode {self._open.index} is still open: end() it before "
                                f"beginning another")
         lay = self.layout
-        s = int(self.state.belief[0]) if state is None else lay.state_index(state)
+        belief = int(self.state.belief[0])
+        s = belief if state is None else lay.state_index(state)
         c = self.command if command is None else lay.command_index(command)
+        rng_state = self.rng.bit_generator.state  # for discard(): a retried episode is the same
         p = self.state.p[s, :, 0].tolist()
         limit = self.options.max_derivation
         derivation: list[int] = []
@@ -175,20 +181,56 @@ class Learner:
             derivation.append(i)
             x = lay.production_next_list[i]
         self.state.belief[0] = s
-        self._open = Episode(self, c, s, derivation)
-        return self._open
+        ep = Episode(self, c, s, derivation)
+        ep._before = (belief, rng_state)
+        self._open = ep
+        return ep
 
     def run_episode(self, execute: Callable[[str, str], bool],
                     state: str | None = None) -> EpisodeRecord:
-        """One whole episode, with `execute(primitive, action) -> success`."""
+        """One whole episode, with `execute(primitive, action) -> success`.
+
+        If `execute` raises, the episode is discarded (nothing is learned from
+        it) and the exception propagates.
+        """
         ep = self.begin(state)
-        while (step := ep.next()) is not None:
-            ep.report(execute(step.primitive, step.action))
+        try:
+            while (step := ep.next()) is not None:
+                ep.report(execute(step.primitive, step.action))
+        except BaseException:
+            ep.discard()
+            raise
         return ep.end()
 
     def run(self, env: Environment, episodes: int) -> list[EpisodeRecord]:
         """`episodes` episodes against an environment (`observe`, then `execute` each action)."""
         return [self.run_episode(env.execute, env.observe()) for _ in range(episodes)]
+
+    @property
+    def open_episode(self) -> Episode | None:
+        """The episode begun and not yet ended or discarded, if any."""
+        return self._open
+
+    # -- durability -----------------------------------------------------------------
+
+    def save(self, path: str | Path) -> None:
+        """Write the learner (state, random generator, machine hash, command, options) to
+        one snapshot file, atomically: a crash leaves the old file or the new one.
+
+        See `hlsa.saved.save_learner`; `Learner.load` reads it back.
+        """
+        from .saved import save_learner
+
+        save_learner(self, path)
+
+    @classmethod
+    def load(cls, path: str | Path, machine: Machine | Layout, *, command: str | None = None,
+             options: Options | None = None) -> Learner:
+        """A learner from a `save`d file, validated against `machine` (its sha256) and,
+        when given, `command` and `options` (StoreError says what differs)."""
+        from .saved import load_learner
+
+        return load_learner(path, machine, command=command, options=options)
 
     # -- what it knows --------------------------------------------------------------
 
@@ -257,6 +299,8 @@ class Episode:
         self._aborted = False
         self._closed = False
         self._q: list[float] | None = None
+        #: belief and random generator state before `begin`, put back by `discard`
+        self._before: tuple[int, Mapping[str, Any]] | None = None
         self.index = learner.episodes
 
     @property
@@ -278,6 +322,35 @@ class Episode:
     def done(self) -> bool:
         """True when every primitive task was applied, or the task was aborted."""
         return self._aborted or self._pos == len(self._task)
+
+    @property
+    def aborted(self) -> bool:
+        """True when the task was stopped at a failure (`on_failure = "abort"`)."""
+        return self._aborted
+
+    @property
+    def closed(self) -> bool:
+        """True once the episode was ended (learned from) or discarded."""
+        return self._closed
+
+    def discard(self) -> None:
+        """Close the episode without learning anything from it (e.g. the environment failed).
+
+        The learning state is left exactly as before `begin`, believed state
+        included, and the learner's random generator is put back to its state
+        at `begin`, so that running the episode again derives the same task and
+        picks the same actions. A new episode can then begin.
+        """
+        self._check_open("discard it")
+        learner = self._learner
+        if self._before is not None:
+            belief, rng_state = self._before
+            learner.state.belief[0] = belief
+            learner.rng.bit_generator.state = rng_state
+        self._closed = True
+        self._pending = None
+        if learner._open is self:
+            learner._open = None
 
     def _check_open(self, what: str) -> None:
         if self._closed:

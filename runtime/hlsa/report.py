@@ -4,7 +4,10 @@ Plain text with aligned columns and no dependencies; what `grammarc run`
 prints. Per state: every conflicting subset's productions and every
 primitive's actions with their final probability (mean ± spread over
 replicas), their mean J estimate and their true J, the optimum marked `*`,
-the fraction of replicas at the optimum, and the most probable task.
+the fraction of replicas at the optimum, and the most probable task. A
+single learner's run (`RunResult.of_learner`) shows its own values instead
+of means and spreads, with its reliability estimates and counts, and the
+optimum only when its environment knew it.
 
 >>> from hlsa.machine import EXAMPLE, Machine
 >>> from hlsa.scenario import Scenario
@@ -55,11 +58,17 @@ def _num(x: float, digits: int = 3) -> str:
 
 def format_report(result: RunResult) -> str:
     """The run as plain text (see the module docstring)."""
-    r, lay, st, truth = result, result.layout, result.state, result.truth
+    r, lay, st, truth, scenario = result, result.layout, result.state, result.truth, \
+        result.scenario
+    if r.replicas == 1 and (r.environment is not None or truth is None or scenario is None):
+        return _format_single(result)
+    # many replicas: against a scenario, or a batch environment (which may know the truth)
     opt = r.options
+    source = f"scenario {scenario.name}" if scenario is not None else \
+        (r.environment or "a batch environment")
     lines = [
         f"{lay.machine.name} / {r.command_name}: {r.replicas} replicas x {r.episodes} episodes, "
-        f"seed {r.seed}, scenario {r.scenario.name}",
+        f"seed {r.seed}, {source}",
         f"options: propagation={opt.propagation} on_failure={opt.on_failure} "
         f"f_R={opt.f_R:g} f_q={opt.f_q:g} f_p={opt.f_p:g} max_derivation={opt.max_derivation}",
     ]
@@ -67,41 +76,48 @@ def format_report(result: RunResult) -> str:
         lines.append("switches: " + ", ".join(
             f"before episode {s.at} -> {s.to}{'' if s.observed else ' (unobserved)'}"
             for s in r.switches))
-    if r.scenario.transitions is not None:
+    if scenario is not None and scenario.transitions is not None:
         lines.append(f"Markov state transitions "
-                     f"({'observed' if r.scenario.transitions_observed else 'unobserved'})")
+                     f"({'observed' if scenario.transitions_observed else 'unobserved'})")
     lines.append("p/q: mean ± standard deviation over replicas; J est: mean estimate; "
-                 "* marks the optimum")
+                 + ("* marks the optimum" if truth is not None else
+                    "the optimum is unknown (the environment gives no true reliabilities)"))
     at = r.at_optimum
+    known = truth is not None
     nts = lay.learning_nonterminals(r.command)
     prims = lay.used_primitives(r.command)
     for s, name in enumerate(lay.states):
         R_s, q_s = st.R[s], st.q[s]
         believed = int(st.episodes[s].sum())
         lines.append("")
-        lines.append(f"state {name}: {100 * at[name]:.1f}% of replicas at the optimum"
+        lines.append(f"state {name}: "
+                     + (f"{100 * at[name]:.1f}% of replicas at the optimum" if at is not None
+                        else "optimum unknown")
                      + ("" if believed else " (never believed: initial values)"))
-        rows = [["subset", "production", "", "p", "J est", "J true"]]
+        lines += _where_used(r, name)
+        rows = [["subset", "production", "", "p", "J est", *(["J true"] * known)]]
         cache: Cache = {}
         for x in nts:
-            best = truth.optimal_productions[s][x]
+            best = truth.optimal_productions[s][x] if truth is not None else ()
             for k, i in enumerate(lay.nonterminal_productions[x]):
                 pm, ps = float(st.p[s, i].mean()), float(st.p[s, i].std())
                 J = production_cost(lay, R_s, q_s, i, opt.propagation, cache)
                 rows.append([lay.nonterminals[x] if k == 0 else "", lay.production_text[i],
                              "*" if i in best else "", f"{pm:.3f} ± {ps:.3f}",
-                             _num(float(np.mean(J))), _num(float(truth.production_cost[s, i]))])
+                             _num(float(np.mean(J))),
+                             *([_num(float(truth.production_cost[s, i]))] if truth else [])])
         if len(rows) > 1:
             lines += _table(rows, {3, 4, 5})
-        rows = [["primitive", "action", "", "q", "J est", "J true"]]
+        rows = [["primitive", "action", "", "q", "J est", *(["J true"] * known)]]
         for e in prims:
-            best = truth.optimal_actions[s][e]
+            best = truth.optimal_actions[s][e] if truth is not None else ()
             for k, a in enumerate(lay.primitive_actions[e]):
                 qm, qs = float(st.q[s, a].mean()), float(st.q[s, a].std())
                 J = action_cost(lay, R_s, a)
                 rows.append([lay.primitives[e] if k == 0 else "", lay.actions[a],
                              "*" if a in best else "", f"{qm:.3f} ± {qs:.3f}",
-                             _num(float(np.mean(J))), _num(float(truth.action_cost[s, a]))])
+                             _num(float(np.mean(J))),
+                             *([_num(float(truth.action_cost[s, a]))] if truth else [])])
         lines += _table(rows, {3, 4, 5})
         task = r.most_probable_task(s)
         if task.task is None:
@@ -110,10 +126,105 @@ def format_report(result: RunResult) -> str:
             lines.append(f"  most probable task: {' '.join(task.task) or 'ε'} "
                          f"(p = {task.probability:.3f}, J = {_num(task.J_mean)} ± "
                          f"{_num(task.J_std)})")
+        if truth is None:
+            continue
         best_task = truth.optimal_task_names(s)
         if best_task is None:
             lines.append("  optimal task: none (the optimal derivation never ends)")
         else:
             lines.append(f"  optimal task: {' '.join(best_task) or 'ε'} "
                          f"(true J = {_num(truth.optimal_task_cost(s) or 0.0)})")
+    return "\n".join(lines)
+
+
+def _header(r: RunResult, what: str) -> list[str]:
+    opt = r.options
+    lines = [
+        f"{r.layout.machine.name} / {r.command_name}: {what}, seed {r.seed}, "
+        f"{r.environment or 'an environment that does not know the optimum'}",
+        f"options: propagation={opt.propagation} on_failure={opt.on_failure} "
+        f"f_R={opt.f_R:g} f_q={opt.f_q:g} f_p={opt.f_p:g} max_derivation={opt.max_derivation}",
+    ]
+    if r.switches:
+        lines.append("switches: " + ", ".join(
+            f"before episode {s.at} -> {s.to}{'' if s.observed else ' (unobserved)'}"
+            for s in r.switches))
+    if r.scenario is not None and r.scenario.transitions is not None:
+        lines.append(f"Markov state transitions "
+                     f"({'observed' if r.scenario.transitions_observed else 'unobserved'})")
+    return lines
+
+
+def _where_used(r: RunResult, name: str) -> list[str]:
+    """A line for automata used while the environment was really in another state."""
+    used = r.where_used()
+    info = None if used is None else used.get(name)
+    if info is None or set(info["true"]) == {name}:
+        return []
+    elsewhere = ", ".join(f"{t} ({100 * f:.0f}%)" for t, f in info["true"].items() if t != name)
+    who = ("the learner" if r.replicas == 1 else
+           f"{100 * info['believers']:.0f}% of the replicas")
+    return [f"  in the last episode {who} believed {name} while the environment was really "
+            f"in {elsewhere}: judged against the optimum of where they really were, "
+            f"{100 * info['at_optimum']:.1f}% at it"]
+
+
+def _format_single(r: RunResult) -> str:
+    """One learner's run: its own values (no spread), counts, and the optimum if known."""
+    lay, st, truth, opt = r.layout, r.state, r.truth, r.options
+    lines = _header(r, f"1 learner x {r.episodes} episodes")
+    lines.append("p/q: the learner's probabilities; R est: its reliability estimate (n: "
+                 "executions in the state); J est: its estimate"
+                 + ("; * marks the optimum" if truth is not None else ""))
+    at = r.at_optimum
+    nts = lay.learning_nonterminals(r.command)
+    prims = lay.used_primitives(r.command)
+    known = truth is not None
+    for s, name in enumerate(lay.states):
+        R_s, q_s = st.R[s], st.q[s]
+        believed = int(st.episodes[s].sum())
+        lines.append("")
+        head = f"state {name}: {believed} episode{'s' if believed != 1 else ''}"
+        if not believed:
+            head += " (never believed: initial values)"
+        if at is not None:
+            head += "; at the optimum" if at[name] == 1.0 else "; not at the optimum"
+        lines.append(head)
+        lines += _where_used(r, name)
+        rows = [["subset", "production", "", "p", "uses", "J est", *(["J true"] * known)]]
+        cache: Cache = {}
+        for x in nts:
+            best = truth.optimal_productions[s][x] if truth is not None else ()
+            for k, i in enumerate(lay.nonterminal_productions[x]):
+                J = production_cost(lay, R_s, q_s, i, opt.propagation, cache)
+                rows.append([lay.nonterminals[x] if k == 0 else "", lay.production_text[i],
+                             "*" if i in best else "", f"{float(st.p[s, i, 0]):.3f}",
+                             str(int(st.uses[s, i, 0])), _num(float(np.mean(J))),
+                             *([_num(float(truth.production_cost[s, i]))] if truth else [])])
+        if len(rows) > 1:
+            lines += _table(rows, {3, 4, 5, 6})
+        rows = [["primitive", "action", "", "q", "R est", "n", "J est", *(["J true"] * known)]]
+        for e in prims:
+            best = truth.optimal_actions[s][e] if truth is not None else ()
+            for k, a in enumerate(lay.primitive_actions[e]):
+                J = action_cost(lay, R_s, a)
+                rows.append([lay.primitives[e] if k == 0 else "", lay.actions[a],
+                             "*" if a in best else "", f"{float(st.q[s, a, 0]):.3f}",
+                             f"{float(st.R[s, a, 0]):.3f}", str(int(st.executions[s, a, 0])),
+                             _num(float(np.mean(J))),
+                             *([_num(float(truth.action_cost[s, a]))] if truth else [])])
+        lines += _table(rows, {3, 4, 5, 6, 7})
+        task = r.most_probable_task(s)
+        if task.task is None:
+            lines.append("  most probable task: none (its derivation never ends)")
+        else:
+            lines.append(f"  most probable task: {' '.join(task.task) or 'ε'} "
+                         f"(p = {task.probability:.3f}, J = {_num(task.J_mean)})")
+        if truth is not None:
+            best_task = truth.optimal_task_names(s)
+            if best_task is None:
+                lines.append("  optimal task: none (the optimal derivation never ends)")
+            else:
+                lines.append(f"  optimal task: {' '.join(best_task) or 'ε'} "
+                             f"(true J = {_num(truth.optimal_task_cost(s) or 0.0)})")
     return "\n".join(lines)

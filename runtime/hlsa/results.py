@@ -10,6 +10,11 @@ Definitions used throughout (and in the text report and plots):
   (exact ties included) among the optimal ones, and every multi-action
   primitive the command uses has all its most probable actions among the
   optimal ones; `at_optimum[s]` is the fraction of replicas that are;
+- after an unobserved change of state the machine goes on learning in the old
+  state's automata: *where used*, the automata of the state s that replicas
+  believed in the last episode are judged against the optimum of the state
+  the environment was really in then (`where_used()`;
+  `at_optimum_where_used[s]` is the fraction of those replicas at it);
 - the *most probable task* in a state is the task of greatest probability
   under the replicas' mean production probabilities (Viterbi over the
   right-linear grammar); its J is 1 - prod R_e + rho * sum C_e with each
@@ -19,9 +24,15 @@ Definitions used throughout (and in the text report and plots):
 "options", "final": {STATE: {"productions": {X: {"X -> ...": mean_p}},
 "actions": {e: {a: mean_q}}, "reliability": {a: mean_R}}}, "optimal": {STATE:
 {"productions": {X: "X -> ..."}, "actions": {e: a}}}, "at_optimum": {STATE:
-fraction}}`. "productions" lists the conflicting subsets reachable in the
+fraction}, "at_optimum_where_used": {STATE: fraction}}` (the last lists the
+states believed in the last episode). "productions" lists the conflicting subsets reachable in the
 command; "actions", "reliability" and "optimal.actions" list every primitive
-the command uses (single-action ones too) and their actions.
+the command uses (single-action ones too) and their actions. A single
+learner's run (`RunResult.of_learner`, what `grammarc run --db` or
+`--backend` reports) has the same schema with "replicas": 1, its own values
+as the means, and "optimal" and the "at_optimum"s null unless the environment was
+the simulator, which knows the optimum. So are they for `simulate` against a
+batch environment that exposes no true `reliability`.
 """
 
 from __future__ import annotations
@@ -31,8 +42,10 @@ from typing import Any
 
 import numpy as np
 
+from .errors import OptionsError
 from .estimates import string_cost
 from .layout import Layout
+from .learner import Learner
 from .options import Options
 from .scenario import Scenario, Switch
 from .state import LearningState
@@ -82,16 +95,39 @@ class RunResult:
 
     layout: Layout
     command: int
-    scenario: Scenario
+    #: The simulated scenario (None: a single learner against another environment).
+    scenario: Scenario | None
     episodes: int
     replicas: int
     seed: int
     options: Options
     #: Final per-replica learning arrays (p, q, R, weights, counters, beliefs).
     state: LearningState
-    truth: GroundTruth
-    #: Per-episode means and spreads (None when run with record=False).
+    #: The optimum, when the environment is a simulator that knows it (else None).
+    truth: GroundTruth | None
+    #: Per-episode means and spreads (None when run with record=False, or for one learner).
     trajectories: Trajectories | None
+    #: What a single learner ran against (e.g. "simulator", a backend name), or the batch
+    #: environment `simulate` ran against; None for `simulate` against a scenario.
+    environment: str | None = None
+    #: Per replica, the state the environment was really in at the last episode (None
+    #: when the environment does not say).
+    final_true: np.ndarray | None = None
+
+    @classmethod
+    def of_learner(cls, learner: Learner, *, seed: int, environment: str,
+                   scenario: Scenario | None = None,
+                   true_state: str | None = None) -> RunResult:
+        """The result of a single learner's run (replicas = 1); with the `scenario` it was
+        simulated from, the optimum too; `true_state`: where the environment really was at
+        the end, if it knows."""
+        lay, c = learner.layout, learner.command
+        truth = None if scenario is None else GroundTruth.compute(lay, scenario.reliability, c)
+        final_true = None if true_state is None else np.array([lay.state_index(true_state)])
+        return cls(layout=lay, command=c, scenario=scenario, episodes=learner.episodes,
+                   replicas=1, seed=seed, options=learner.options, state=learner.state.copy(),
+                   truth=truth, trajectories=None, environment=environment,
+                   final_true=final_true)
 
     # -- names ----------------------------------------------------------------
 
@@ -111,6 +147,8 @@ class RunResult:
     @property
     def switches(self) -> tuple[Switch, ...]:
         """The scenario's state switches (those before the run's last episode)."""
+        if self.scenario is None:
+            return ()
         return tuple(s for s in self.scenario.switches if s.at < self.episodes)
 
     def _nonterminals(self) -> tuple[int, ...]:
@@ -123,29 +161,65 @@ class RunResult:
 
     def at_optimum_replicas(self) -> np.ndarray:
         """[S, N] True where a replica's most probable choices in s are all optimal."""
+        return np.stack([self.optimal_in(s, s) for s in range(self.layout.n_states)])
+
+    def optimal_in(self, automata: int, truth_state: int) -> np.ndarray:
+        """[N] True where the replica's most probable choices in the `automata` state's
+        learning automata are all optimal for the true state `truth_state`."""
         lay, st, truth = self.layout, self.state, self.truth
-        out = np.ones((lay.n_states, self.replicas), dtype=bool)
-        for s in range(lay.n_states):
-            groups = [(st.p[s], lay.nonterminal_productions[x], truth.optimal_productions[s][x])
-                      for x in self._nonterminals()]
-            groups += [(st.q[s], lay.primitive_actions[e], truth.optimal_actions[s][e])
-                       for e in lay.learning_primitives(self.command)]
-            for probs, rows, best in groups:
-                top = probs[rows.start:rows.stop].max(axis=0)
-                for r in rows:
-                    if r not in best:
-                        out[s] &= probs[r] != top
+        if truth is None:
+            raise OptionsError("this run's environment does not know the optimum")
+        s, t = automata, truth_state
+        out = np.ones(self.replicas, dtype=bool)
+        groups = [(st.p[s], lay.nonterminal_productions[x], truth.optimal_productions[t][x])
+                  for x in self._nonterminals()]
+        groups += [(st.q[s], lay.primitive_actions[e], truth.optimal_actions[t][e])
+                   for e in lay.learning_primitives(self.command)]
+        for probs, rows, best in groups:
+            top = probs[rows.start:rows.stop].max(axis=0)
+            for r in rows:
+                if r not in best:
+                    out &= probs[r] != top
+        return out
+
+    def where_used(self) -> dict[str, dict[str, Any]] | None:
+        """Per state s: of the replicas that believed s in the last episode, where the
+        environment really was, and the fraction whose s automata are at the optimum of
+        that true state. None when the truth or the final true states are unknown."""
+        if self.truth is None or self.final_true is None:
+            return None
+        belief, true = self.state.belief, self.final_true
+        out: dict[str, dict[str, Any]] = {}
+        for s, name in enumerate(self.states):
+            mine = belief == s
+            n = int(mine.sum())
+            if n == 0:
+                continue
+            ok = np.zeros(self.replicas, dtype=bool)
+            for t in np.unique(true[mine]):
+                sel = mine & (true == t)
+                ok[sel] = self.optimal_in(s, int(t))[sel]
+            out[name] = {
+                "believers": n / self.replicas,
+                "true": {self.states[int(t)]: float((true[mine] == t).mean())
+                         for t in np.unique(true[mine])},
+                "at_optimum": float(ok[mine].mean()),
+            }
         return out
 
     @property
-    def at_optimum(self) -> dict[str, float]:
-        """Fraction of replicas at the optimum, per state (see the module docstring)."""
+    def at_optimum(self) -> dict[str, float] | None:
+        """Fraction of replicas at the optimum, per state (see the module docstring);
+        None when the environment does not know the optimum."""
+        if self.truth is None:
+            return None
         frac = self.at_optimum_replicas().mean(axis=1)
         return {name: float(frac[s]) for s, name in enumerate(self.states)}
 
-    def optimal(self) -> dict[str, dict[str, dict[str, str]]]:
-        """The ground truth's optimal production per subset and action per primitive."""
-        return self.truth.to_dict()
+    def optimal(self) -> dict[str, dict[str, dict[str, str]]] | None:
+        """The ground truth's optimal production per subset and action per primitive
+        (None when the environment does not know it)."""
+        return None if self.truth is None else self.truth.to_dict()
 
     # -- final means --------------------------------------------------------------
 
@@ -211,4 +285,6 @@ class RunResult:
             "final": self.final(),
             "optimal": self.optimal(),
             "at_optimum": self.at_optimum,
+            "at_optimum_where_used": (None if (w := self.where_used()) is None else
+                                      {s: v["at_optimum"] for s, v in w.items()}),
         }

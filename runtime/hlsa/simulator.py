@@ -2,7 +2,8 @@
 
 `Simulator` is one environment behind the small `Environment` interface
 (`observe`, `execute`, `close`) that the ask/tell learner and other backends
-share. `BatchSimulator` answers a whole batch of replicas at once for the
+share, with the `snapshot`/`restore` hooks that make a durable run resume
+exactly. `BatchSimulator` answers a whole batch of replicas at once for the
 vectorised engine. Both own their random stream (state transitions and
 outcomes), separate from the learner's choices.
 
@@ -17,14 +18,20 @@ outcomes), separate from the learner's choices.
 
 from __future__ import annotations
 
+import hashlib
+import json
+from typing import Any
+
 import numpy as np
 
 from .backends.base import Environment
-from .errors import OptionsError
+from .errors import OptionsError, StoreError
 from .learner import make_rng
 from .scenario import Scenario
 
-__all__ = ["BatchSimulator", "Environment", "Simulator"]
+__all__ = ["BatchSimulator", "Environment", "Simulator", "scenario_fingerprint"]
+
+_SNAPSHOT_VERSION = 1
 
 
 class _Dynamics:
@@ -77,6 +84,7 @@ class Simulator:
         self._dyn = _Dynamics(scenario, 1, self.rng)
         self._actions = {a: (i, scenario.action_primitives[i])
                          for i, a in enumerate(scenario.actions)}
+        self._scenario_sha256: str | None = None
 
     @property
     def episode(self) -> int:
@@ -109,6 +117,74 @@ class Simulator:
 
     def close(self) -> None:
         """Nothing to release."""
+
+    # -- durability (the optional snapshot/restore hooks of hlsa.backends) -------------
+
+    def _fingerprint(self) -> str:
+        if self._scenario_sha256 is None:
+            self._scenario_sha256 = scenario_fingerprint(self.scenario)
+        return self._scenario_sha256
+
+    def snapshot(self) -> dict[str, Any]:
+        """JSON-able state: the scenario's fingerprint, the episode, the true state, the
+        switches still to come and the random generator, so that a restored simulator
+        continues exactly where this one is."""
+        from .saved import generator_state
+
+        dyn = self._dyn
+        return {
+            "simulator": _SNAPSHOT_VERSION,
+            "scenario": self._fingerprint(),
+            "episode": dyn.episode,
+            "true_state": self.true_state,
+            "pending_switches": [{"at": at, "to": self.scenario.states[to], "observed": obs}
+                                 for at, (to, obs) in sorted(dyn._switch.items())
+                                 if at > dyn.episode],
+            "rng": generator_state(self.rng),
+        }
+
+    def restore(self, data: Any) -> None:
+        """Continue from a `snapshot` (StoreError if it is malformed or of another scenario)."""
+        from .saved import set_generator_state
+
+        def bad(why: str) -> StoreError:
+            return StoreError(f"simulator snapshot: {why}")
+
+        if not isinstance(data, dict) or data.get("simulator") != _SNAPSHOT_VERSION:
+            raise bad("not a snapshot of hlsa.Simulator (version "
+                      f"{_SNAPSHOT_VERSION})")
+        if data.get("scenario") != self._fingerprint():
+            raise bad(f"it was taken with another scenario than {self.scenario.name} (its "
+                      "reliabilities, initial state, switches or transitions differ)")
+        states = self.scenario.states
+        episode, true, pending = data.get("episode"), data.get("true_state"), \
+            data.get("pending_switches")
+        if isinstance(episode, bool) or not isinstance(episode, int) or episode < -1:
+            raise bad(f"bad episode {episode!r}")
+        if true not in states:
+            raise bad(f"unknown true state {true!r}")
+        switches: dict[int, tuple[int, bool]] = {}
+        if not isinstance(pending, list):
+            raise bad("pending_switches must be a list")
+        for sw in pending:
+            if (not isinstance(sw, dict) or not isinstance(sw.get("at"), int)
+                    or sw.get("to") not in states or not isinstance(sw.get("observed"), bool)):
+                raise bad(f"bad pending switch {sw!r}")
+            switches[sw["at"]] = (states.index(sw["to"]), sw["observed"])
+        set_generator_state(self.rng, data.get("rng"))
+        dyn = self._dyn
+        dyn.episode = episode
+        dyn.state[:] = states.index(true)
+        dyn.uniform = True
+        dyn._switch = switches
+
+
+def scenario_fingerprint(scenario: Scenario) -> str:
+    """sha256 of what a scenario simulates (everything but its name and episode count)."""
+    data = scenario.to_dict()
+    data["scenario"].pop("episodes", None)
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 class BatchSimulator:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hlsa import simulate
 
-from .conftest import act, machine, prod, scenario
+from .conftest import SPECS, act, machine, prod, scenario
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +20,7 @@ def run(paper, lights_on) -> hlsa.RunResult:
 def test_json_schema_is_exactly_the_documented_one(run) -> None:
     data = json.loads(json.dumps(run.to_json()))
     assert list(data) == ["command", "episodes", "replicas", "seed", "options", "final",
-                          "optimal", "at_optimum"]
+                          "optimal", "at_optimum", "at_optimum_where_used"]
     assert (data["command"], data["episodes"], data["replicas"], data["seed"]) == (
         "grab_strut", 150, 30, 0)
     assert data["options"] == hlsa.Options().to_dict()
@@ -90,3 +90,37 @@ def test_switches_listed_up_to_the_run_length(paper, lights_off) -> None:
     assert simulate(paper, lights_off, replicas=2, episodes=100).switches == ()
     assert simulate(paper, lights_off, replicas=2, episodes=151).switches == (
         hlsa.Switch(150, "lights_off", False),)
+
+
+def test_where_used_judges_automata_against_the_true_state() -> None:
+    from hlsa import Options, Scenario
+
+    import grammarc
+
+    m = grammarc.compile_file(SPECS / "grab_strut.hgd")
+    sc = Scenario.load(SPECS / "grab_strut_lights_off.toml", m)
+    r = simulate(m, sc, replicas=40, seed=3, options=Options(f_R=0.95, f_q=0.95))
+    used = r.where_used()
+    assert used is not None and set(used) == {"lights_on"}
+    assert used["lights_on"]["true"] == {"lights_off": 1.0}
+    assert used["lights_on"]["believers"] == 1.0
+    # by hand: the lights_on automata against the lights_off optimum, choice by choice
+    lay, st, truth = r.layout, r.state, r.truth
+    assert truth is not None
+    expected = np.ones(r.replicas, dtype=bool)
+    for x in lay.learning_nonterminals(r.command):
+        rows = lay.nonterminal_productions[x]
+        top = st.p[0, rows.start:rows.stop].max(axis=0)
+        for i in rows:
+            if i not in truth.optimal_productions[1][x]:
+                expected &= st.p[0, i] != top
+    for e in lay.learning_primitives(r.command):
+        rows = lay.primitive_actions[e]
+        top = st.q[0, rows.start:rows.stop].max(axis=0)
+        for a in rows:
+            if a not in truth.optimal_actions[1][e]:
+                expected &= st.q[0, a] != top
+    assert np.array_equal(r.optimal_in(0, 1), expected)
+    assert used["lights_on"]["at_optimum"] == expected.mean()
+    assert r.to_json()["at_optimum_where_used"] == {"lights_on": expected.mean()}
+    assert np.array_equal(r.at_optimum_replicas()[0], r.optimal_in(0, 0))

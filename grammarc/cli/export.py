@@ -1,0 +1,105 @@
+"""`grammarc export --db FILE [-o learned.hgd]`: the machine with what a durable run learned."""
+
+from __future__ import annotations
+
+import os
+import sys
+from contextlib import suppress
+from pathlib import Path
+from typing import Any
+
+from .common import add_colour_option, use_colour
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> None:
+    """Register the subcommand."""
+    p = sub.add_parser(
+        "export", help="write the machine of a learning database with what it learned",
+        description="Write the machine of a durable run (grammarc run --db) as HGD text with "
+                    "its learned per-state production and action probabilities (rounded to 9 "
+                    "decimals, every subset summing to exactly 1) and, as each action's prior "
+                    "and confidence, its learned reliability estimate and that estimate's "
+                    "weight. `grammarc check` accepts the result and `grammarc run` starts "
+                    "from it. Exit 1 when the database is refused or the learned machine does "
+                    "not pass the check (nothing is written then), 2 when a file cannot be "
+                    "read or written.")
+    p.add_argument("--db", required=True, metavar="FILE", help="the learning database")
+    p.add_argument("-o", "--output", metavar="OUT", default="-",
+                   help="the .hgd file to write (default: standard output)")
+    add_colour_option(p)
+    p.set_defaults(handler=run)
+
+
+def _is_database_file(out: Path, db: Path) -> bool:
+    for suffix in ("", "-wal", "-shm", ".lock"):
+        twin = db.with_name(db.name + suffix)
+        with suppress(OSError):
+            if out.exists() and twin.exists() and os.path.samefile(out, twin):
+                return True
+    return False
+
+
+def run(args: Any) -> int:
+    """Read the database, write the learned machine, check it."""
+    import datetime as dt
+
+    from hlsa import StoreError, StoreRefusedError
+    from hlsa.store import Store
+
+    from .. import __version__
+    from ..driver import check_text
+    from ..export import DIGITS, export_hgd
+    from ..render import Style, render_diagnostic
+
+    db = Path(args.db)
+    try:
+        with Store.read(db) as store:
+            info, state, episodes = store.info, store.state(), store.episodes
+    except StoreError as exc:
+        print(f"grammarc: error: {exc}", file=sys.stderr)
+        return 1 if isinstance(exc, StoreRefusedError) else 2
+    per_state = ", ".join(f"{s} {int(n)}" for s, n in
+                          zip(info.machine.states, state.episodes[:, 0], strict=True))
+    today = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    source = info.machine.source.file
+    comments = [
+        f"Exported by grammarc {__version__} from the learning database {db.name} on {today}:",
+        f"{episodes} episodes of command {info.command} learned ({per_state}), seed "
+        f"{info.seed}, backend {info.backend}.",
+        f"Machine {info.machine.name} (sha256 {info.machine_sha256[:16]}...)"
+        + (f", compiled from {Path(source).name}." if source else "."),
+        "Per state: each action's prior is its learned reliability estimate R and its",
+        "confidence the estimate's weight W_R; the probabilities are the learned ones, "
+        f"rounded to {DIGITS} decimals.",
+    ]
+    text = export_hgd(info.machine, state, comments=comments)
+    out_name = "<stdout>" if args.output == "-" else args.output
+    report = check_text(text, out_name)
+    if not report.ok:
+        style = Style(use_colour(args.color, sys.stderr))
+        for d in report.errors:
+            print(render_diagnostic(d, report.source, style), file=sys.stderr)
+        print(f"grammarc: error: the machine learned in {db} does not pass the check "
+              f"({len(report.errors)} error(s) above); nothing was written", file=sys.stderr)
+        return 1
+    if args.output == "-":
+        sys.stdout.write(text)
+        return 0
+    out = Path(args.output)
+    if _is_database_file(out, db):
+        print(f"grammarc: error: {out} is the database (or one of its files): refusing to "
+              f"overwrite it; give another -o", file=sys.stderr)
+        return 2
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(out)
+    except OSError as exc:
+        with suppress(OSError):
+            tmp.unlink()
+        print(f"grammarc: error: cannot write {out}: {exc.strerror}", file=sys.stderr)
+        return 2
+    print(f"grammarc: exported {db} ({episodes} episodes) -> {out}", file=sys.stderr)
+    return 0

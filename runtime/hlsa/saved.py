@@ -1,0 +1,257 @@
+"""One learner in one file, and the pieces of a run's identity shared with `hlsa.store`.
+
+`save_learner` writes a learner (learning state, random generator state,
+machine hash, command, options, a checksum) to one file atomically:
+temporary file, fsync, rename, so a crash leaves the old file or the new one.
+`load_learner` reads it back and refuses a file of another machine, command
+or options, a corrupt one or one of a newer format (`StoreRefusedError`).
+`Learner.save` and `Learner.load` call them. Random generators travel as JSON
+(`generator_state`, `set_generator_state`, `generator_from_state`), which is
+also how a learning database and the simulator's snapshot keep them.
+
+>>> import tempfile, pathlib
+>>> from hlsa.machine import EXAMPLE, Machine
+>>> m = Machine.model_validate(EXAMPLE)
+>>> learner = Learner(m, seed=1)
+>>> _ = learner.run_episode(lambda e, a: True)
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "robot.learner"
+>>> learner.save(path)
+>>> again = Learner.load(path, m)
+>>> again.state.equals(learner.state), again.rng.random() == learner.rng.random()
+(True, True)
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+from contextlib import suppress
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import OptionsError, StoreError, StoreRefusedError
+from .layout import Layout
+from .learner import Learner
+from .machine import Machine
+from .options import Options
+from .state import LearningState
+
+__all__ = [
+    "FILE_VERSION",
+    "generator_from_state",
+    "generator_state",
+    "load_learner",
+    "save_learner",
+    "set_generator_state",
+]
+
+#: Version of the snapshot file format this runtime writes and reads (it refuses newer ones).
+FILE_VERSION = 1
+_FILE_MAGIC = b"HLSA-LEARNER 1\n"
+_FILE_FORMAT = "hlsa-learner"
+_BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
+
+
+def now() -> str:
+    """The current UTC time, ISO 8601 to the second."""
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds").replace("+00:00", "Z")
+
+
+def dumps(data: Any) -> str:
+    """Compact JSON text (no NaN: what is stored must read back everywhere)."""
+    return json.dumps(data, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
+
+
+# -- random generators as JSON ---------------------------------------------------------
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, np.ndarray):
+        return {"__ndarray__": x.tolist(), "dtype": str(x.dtype)}
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def _unplain(x: Any) -> Any:
+    if isinstance(x, dict):
+        if "__ndarray__" in x:
+            return np.array(x["__ndarray__"], dtype=np.dtype(x["dtype"]))
+        return {k: _unplain(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_unplain(v) for v in x]
+    return x
+
+
+def generator_state(rng: np.random.Generator) -> dict[str, Any]:
+    """The state of a numpy Generator's bit generator as JSON-able data."""
+    return _plain(rng.bit_generator.state)  # type: ignore[no-any-return]
+
+
+def set_generator_state(rng: np.random.Generator, data: Any) -> None:
+    """Put a Generator back to a `generator_state` (StoreError if it does not fit)."""
+    name = type(rng.bit_generator).__name__
+    if not isinstance(data, dict) or data.get("bit_generator") != name:
+        got = data.get("bit_generator") if isinstance(data, dict) else type(data).__name__
+        raise StoreRefusedError(f"random generator state is not that of a {name} (it is {got!r})")
+    try:
+        rng.bit_generator.state = _unplain(data)
+    except (TypeError, ValueError, KeyError, OverflowError) as exc:
+        raise StoreRefusedError(f"corrupt random generator state: {exc}") from None
+
+
+def generator_from_state(data: Any) -> np.random.Generator:
+    """A new Generator in the state `data` (from `generator_state`)."""
+    name = data.get("bit_generator") if isinstance(data, dict) else None
+    if name not in _BIT_GENERATORS:
+        raise StoreRefusedError(f"unknown random bit generator {name!r} (known: "
+                                f"{', '.join(_BIT_GENERATORS)})")
+    rng = np.random.Generator(getattr(np.random, name)())
+    set_generator_state(rng, data)
+    return rng
+
+
+# -- what a run is ---------------------------------------------------------------------
+
+def identity(machine: Machine, command: str, options: Options, seed: int | None,
+              backend: str | None) -> dict[str, Any]:
+    out: dict[str, Any] = {"machine_name": machine.name, "machine_sha256": machine.sha256(),
+                           "command": command, "options": options.to_dict()}
+    if seed is not None:
+        out["seed"] = seed
+    if backend is not None:
+        out["backend"] = backend
+    return out
+
+
+def differences(stored: dict[str, Any], given: dict[str, Any],
+                 has: str = "the database has") -> list[str]:
+    """What differs between the identity of a stored run and of the run asked for."""
+    out = []
+    if stored.get("machine_sha256") != given["machine_sha256"]:
+        out.append(f"machine: {has} {stored.get('machine_name')} (sha256 "
+                   f"{str(stored.get('machine_sha256'))[:12]}...), this run "
+                   f"{given['machine_name']} (sha256 {given['machine_sha256'][:12]}...)")
+    if stored.get("command") != given["command"]:
+        out.append(f"command: {has} {stored.get('command')}, this run "
+                   f"{given['command']}")
+    try:
+        so = Options.from_dict(stored.get("options") or {}).to_dict()
+    except OptionsError as exc:
+        raise StoreRefusedError(f"corrupt record of the options: {exc}") from None
+    go = given["options"]
+    for key in go:
+        if so[key] != go[key]:
+            out.append(f"option {key}: {has} {so[key]}, this run {go[key]}")
+    for key in ("seed", "backend"):
+        if key in given and stored.get(key) != given[key]:
+            out.append(f"{key}: {has} {stored.get(key)}, this run {given[key]}")
+    return out
+
+
+# -- one learner in one file -------------------------------------------------------------
+
+def save_learner(learner: Learner, path: str | Path) -> None:
+    """Write `learner` to `path` atomically (temporary file, fsync, rename).
+
+    The file holds a header (machine sha256, command, options, random
+    generator state, episodes, a checksum) and the learning state's bytes.
+    """
+    if learner.open_episode is not None:
+        raise OptionsError(f"episode {learner.open_episode.index} is open: end() or discard() "
+                           f"it before saving the learner")
+    lay = learner.layout
+    blob = learner.state.to_bytes()
+    header = {"format": _FILE_FORMAT, "version": FILE_VERSION, "machine": lay.machine.name,
+              "machine_sha256": lay.machine.sha256(), "command": lay.commands[learner.command],
+              "options": learner.options.to_dict(), "rng": generator_state(learner.rng),
+              "episodes": learner.episodes, "saved": now(), "state_bytes": len(blob),
+              "state_sha256": hashlib.sha256(blob).hexdigest()}
+    data = _FILE_MAGIC + dumps(header).encode("utf-8") + b"\n" + blob
+    p = Path(path)
+    tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, p)
+        _fsync_dir(p.parent)
+    except OSError as exc:
+        with suppress(OSError):
+            tmp.unlink()
+        raise StoreError(f"{p}: cannot save the learner: {exc.strerror}") from None
+
+
+def _fsync_dir(d: Path) -> None:
+    try:
+        fd = os.open(d, os.O_RDONLY)
+    except OSError:  # pragma: no cover - platforms without directory handles
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+def load_learner(path: str | Path, machine: Machine | Layout, *, command: str | None = None,
+                 options: Options | None = None) -> Learner:
+    """The learner `save_learner` wrote, validated against `machine` and, when given,
+    `command` and `options` (StoreError says what differs)."""
+    p = Path(path)
+    try:
+        with open(p, "rb") as f:
+            data = f.read()
+    except OSError as exc:
+        raise StoreError(f"{p}: cannot read the saved learner: {exc.strerror}") from None
+    header, blob = _parse_file(p, data)
+    layout = Layout.of(machine)
+    cmd = header["command"] if command is None else layout.commands[
+        layout.command_index(command)]
+    try:
+        stored_opts = Options.from_dict(header["options"])
+    except OptionsError as exc:
+        raise StoreRefusedError(f"{p}: corrupt saved learner: {exc}") from None
+    opts = stored_opts if options is None else options
+    diffs = differences({**header, "machine_name": header.get("machine")},
+                         identity(layout.machine, cmd, opts, None, None),
+                         has="the file has")
+    if diffs:
+        raise StoreRefusedError(f"{p} is a learner of another run:\n  " + "\n  ".join(diffs))
+    state = LearningState.from_bytes(blob, layout)
+    rng = generator_from_state(header["rng"])
+    learner = Learner(layout, cmd, opts, seed=rng, state=state)
+    if learner.episodes != header.get("episodes"):
+        raise StoreRefusedError(f"{p}: corrupt saved learner (episode count differs)")
+    return learner
+
+
+def _parse_file(p: Path, data: bytes) -> tuple[dict[str, Any], bytes]:
+    first = data[:data.find(b"\n") + 1] if b"\n" in data[:64] else data[:64]
+    if not first.startswith(b"HLSA-LEARNER "):
+        raise StoreRefusedError(f"{p} is not a saved learner (no HLSA-LEARNER header)")
+    if first != _FILE_MAGIC:
+        found = first.strip().decode("ascii", "replace")
+        raise StoreRefusedError(f"{p} was saved by a newer hlsa ({found}; this one reads "
+                                f"{_FILE_MAGIC.strip().decode()}): upgrade grammarc")
+    end = data.find(b"\n", len(_FILE_MAGIC))
+    try:
+        header = json.loads(data[len(_FILE_MAGIC):end])
+        if not isinstance(header, dict) or header.get("format") != _FILE_FORMAT:
+            raise ValueError("bad header")
+        blob = data[end + 1:]
+        if len(blob) != header["state_bytes"] or \
+                hashlib.sha256(blob).hexdigest() != header["state_sha256"]:
+            raise ValueError("the learning state does not match its checksum")
+    except (ValueError, KeyError, TypeError) as exc:
+        raise StoreRefusedError(f"{p}: corrupt saved learner: {exc}") from None
+    return header, blob

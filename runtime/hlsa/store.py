@@ -1,0 +1,621 @@
+"""Durable learning: a learner's state and its episode log in one SQLite database.
+
+A learning database (the standard library's sqlite3, WAL journal,
+`synchronous=FULL`) holds what a run is (the machine and its sha256, the
+command, the options, the seed, the backend), a log row per completed
+episode, and one snapshot of the learner after the last of them: its
+learning state, its random generator's state and the environment's own
+snapshot (when it has the `snapshot` hook). Each episode commits its log row
+and the new snapshot in one transaction, so a run killed at any moment loses
+at most the episode in flight, and reopening the database resumes exactly
+where the last committed episode left off. A database of another run
+(machine, command, options, seed or backend) is refused, never changed; so is
+anything that is not a learning database. One run at a time: a run holds an
+exclusive lock (on the side file `FILE.lock`) until it closes the store;
+readers (`Store.read`, `grammarc log`, `grammarc export`) need no lock.
+
+`Learner.save`/`Learner.load` (`hlsa.saved`) keep one learner in a single
+snapshot file instead, written atomically.
+
+>>> import tempfile, pathlib
+>>> from hlsa.machine import EXAMPLE, Machine
+>>> m = Machine.model_validate(EXAMPLE)
+>>> db = pathlib.Path(tempfile.mkdtemp()) / "learn.db"
+>>> with Store.open(db, m, seed=1) as store:
+...     learner = store.learner()
+...     record = learner.run_episode(lambda e, a: a != "a3")
+...     store.commit(learner, record)
+>>> with Store.open(db, m, seed=1) as store:
+...     store.episodes, store.learner().episodes
+(1, 1)
+>>> Store.open(db, m, seed=2)  # doctest: +ELLIPSIS
+Traceback (most recent call last):
+hlsa.errors.StoreRefusedError: ...learn.db belongs to another run and was not changed:
+  seed: the database has 1, this run 2
+to continue that run, give the same machine, command, options, seed and backend; ...
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sqlite3
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .errors import HlsaError, MachineError, OptionsError, StoreError, StoreRefusedError
+from .layout import Layout
+from .learner import EpisodeRecord, Learner
+from .machine import Machine
+from .options import Options
+from .saved import (
+    differences,
+    dumps,
+    generator_from_state,
+    generator_state,
+    identity,
+    now,
+)
+from .state import LearningState
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "LogEntry",
+    "Store",
+    "StoreInfo",
+]
+
+FORMAT = "hlsa-learning-db"
+#: Version of the database layout this runtime writes and reads (it refuses newer ones).
+VERSION = 1
+#: `PRAGMA application_id` of a learning database ("HLSA").
+APPLICATION_ID = 0x484C5341
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+
+_SCHEMA = """
+CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE episodes (
+    idx INTEGER PRIMARY KEY,
+    believed TEXT NOT NULL,
+    reported TEXT,
+    true_state TEXT,
+    task TEXT NOT NULL,
+    derivation TEXT NOT NULL,
+    actions TEXT NOT NULL,
+    outcomes TEXT NOT NULL,
+    aborted INTEGER NOT NULL,
+    action_costs TEXT NOT NULL,
+    production_costs TEXT NOT NULL,
+    wall_time REAL NOT NULL,
+    finished TEXT NOT NULL
+);
+CREATE TABLE snapshot (
+    id INTEGER PRIMARY KEY CHECK (id = 1),
+    episodes INTEGER NOT NULL,
+    state BLOB NOT NULL,
+    rng TEXT NOT NULL,
+    environment TEXT
+);
+CREATE TABLE runs (
+    id INTEGER PRIMARY KEY,
+    started TEXT NOT NULL,
+    episodes_at_start INTEGER NOT NULL,
+    backend_options TEXT NOT NULL,
+    note TEXT NOT NULL
+);
+"""
+_TABLES = {"meta", "episodes", "snapshot", "runs"}
+_ADVICE = ("to continue that run, give the same machine, command, options, seed and backend; "
+           "to start a new one, use another database file")
+
+
+# -- the lock ----------------------------------------------------------------------------
+
+class _Lock:
+    """An exclusive advisory lock on `FILE.lock`, released by the OS if the process dies."""
+
+    def __init__(self, db: Path) -> None:
+        self.path = db.with_name(db.name + ".lock")
+        try:
+            self.fd: int | None = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise StoreError(f"{db}: cannot create the lock file {self.path.name}: "
+                             f"{exc.strerror}") from None
+        try:
+            _lock_fd(self.fd)
+        except OSError:
+            holder = ""
+            try:
+                os.lseek(self.fd, 0, os.SEEK_SET)
+                text = os.read(self.fd, 64).decode("ascii", "replace").strip()
+                holder = f" (process {text})" if text.isdigit() else ""
+            except OSError:
+                pass
+            os.close(self.fd)
+            self.fd = None
+            raise StoreError(f"{db} is in use by another run{holder}: one run at a time "
+                             f"may learn into a database; wait for it to finish or stop it") \
+                from None
+        try:
+            os.ftruncate(self.fd, 0)
+            os.lseek(self.fd, 0, os.SEEK_SET)
+            os.write(self.fd, str(os.getpid()).encode("ascii"))
+        except OSError:
+            pass  # the pid is only informative
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # closing drops the lock
+            self.fd = None
+
+
+def _lock_fd(fd: int) -> None:
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - Windows
+        import msvcrt
+
+        msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)  # type: ignore[attr-defined]
+        return
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+
+
+# -- rows ------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class StoreInfo:
+    """What a learning database says about its run."""
+
+    path: str
+    version: int
+    machine: Machine
+    machine_sha256: str
+    command: str
+    options: Options
+    seed: int
+    backend: str
+    backend_options: dict[str, Any]
+    created: str
+    hlsa_version: str
+
+
+@dataclass(frozen=True)
+class LogEntry:
+    """One completed episode as the log keeps it."""
+
+    episode: int
+    believed: str
+    reported: str | None
+    true_state: str | None
+    task: tuple[str, ...]
+    derivation: tuple[str, ...]
+    actions: tuple[str, ...]
+    outcomes: tuple[bool, ...]
+    aborted: bool
+    action_costs: dict[str, float]
+    production_costs: dict[str, dict[str, float]]
+    wall_time: float
+    finished: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready data (what `grammarc log --format json` prints)."""
+        return {"episode": self.episode, "believed": self.believed, "reported": self.reported,
+                "true_state": self.true_state, "task": list(self.task),
+                "derivation": list(self.derivation), "actions": list(self.actions),
+                "outcomes": list(self.outcomes), "aborted": self.aborted,
+                "action_costs": dict(self.action_costs),
+                "production_costs": {k: dict(v) for k, v in self.production_costs.items()},
+                "wall_time": self.wall_time, "finished": self.finished}
+
+
+_LOG_COLUMNS = ("idx, believed, reported, true_state, task, derivation, actions, outcomes, "
+                "aborted, action_costs, production_costs, wall_time, finished")
+
+
+def _entry(row: tuple[Any, ...]) -> LogEntry:
+    (idx, believed, reported, true, task, derivation, actions, outcomes, aborted, ac, pc,
+     wall, finished) = row
+    return LogEntry(int(idx), believed, reported, true, tuple(json.loads(task)),
+                    tuple(json.loads(derivation)), tuple(json.loads(actions)),
+                    tuple(bool(o) for o in json.loads(outcomes)), bool(aborted),
+                    json.loads(ac), json.loads(pc), float(wall), finished)
+
+
+# -- the store -----------------------------------------------------------------------------
+
+class Store:
+    """An open learning database: resume a learner from it, commit episodes, read the log.
+
+    Make one with `Store.open` (to learn: validates and locks) or `Store.read`
+    (to look: no lock, no writes). Close it (or use it as a context manager).
+    """
+
+    def __init__(self, conn: sqlite3.Connection, path: Path, info: StoreInfo,
+                 layout: Layout | None, lock: _Lock | None) -> None:
+        self._conn = conn
+        self.path = path
+        self.info = info
+        self._layout = layout
+        self._lock = lock
+        self._episodes = self._read_episodes()
+
+    # -- opening ----------------------------------------------------------------------
+
+    @classmethod
+    def open(cls, path: str | Path, machine: Machine | Layout, *, command: str | None = None,
+             options: Options | None = None, seed: int = 0, backend: str = "python",
+             backend_options: dict[str, Any] | None = None, note: str = "") -> Store:
+        """Open (or create) the database of a run, to learn into it.
+
+        A new file (or an empty one) becomes a new database of this run; an
+        existing database must be of the same machine (sha256), command,
+        options, seed and backend, else StoreError says what differs (and the
+        file is not changed). `backend_options` and `note` are recorded for
+        this session in the `runs` table; they may change between sessions.
+        """
+        layout = Layout.of(machine)
+        m = layout.machine
+        opts = Options() if options is None else options
+        if not isinstance(opts, Options):
+            raise OptionsError(f"options must be hlsa.Options, not {type(options).__name__}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise OptionsError(f"seed must be a non-negative whole number, not {seed!r}")
+        cmd = layout.commands[layout.command_index(command)]
+        bopts = dict(backend_options or {})
+        p = Path(path)
+        _check_file(p, must_exist=False)
+        lock = _Lock(p)
+        conn = None
+        try:
+            _check_file(p, must_exist=False)  # it may have appeared while we waited
+            with _sqlite(p, "open"):
+                conn = sqlite3.connect(str(p), timeout=10.0, isolation_level=None)
+                given = identity(m, cmd, opts, seed, backend)
+                tables = _tables(conn)
+                if tables:  # look before writing anything: a foreign file stays untouched
+                    _refuse_other_runs(p, _read_meta(conn, p, tables), given)
+                mode = conn.execute("PRAGMA journal_mode=WAL").fetchone()[0]
+                if str(mode).lower() != "wal":
+                    raise StoreError(f"{p}: SQLite cannot use its WAL journal here "
+                                     f"(journal mode {mode}); use a local file system")
+                conn.execute("PRAGMA synchronous=FULL")
+                conn.execute("BEGIN IMMEDIATE")
+                try:
+                    tables = _tables(conn)
+                    if not tables:
+                        _create(conn, m, given, bopts)
+                    stored = _read_meta(conn, p, tables or _TABLES)
+                    _refuse_other_runs(p, stored, given)
+                    conn.execute("INSERT INTO runs (started, episodes_at_start, "
+                                 "backend_options, note) VALUES (?, ?, ?, ?)",
+                                 (now(), _snapshot_episodes(conn), dumps(bopts), note))
+                    conn.execute("COMMIT")
+                except BaseException:
+                    if conn.in_transaction:
+                        conn.execute("ROLLBACK")
+                    raise
+                info = _info(p, stored)
+                store = cls(conn, p, info, layout, lock)
+            return store
+        except BaseException:
+            if conn is not None:
+                conn.close()
+            lock.release()
+            raise
+
+    @classmethod
+    def read(cls, path: str | Path) -> Store:
+        """Open an existing database to look at it (no lock, never written)."""
+        p = Path(path)
+        _check_file(p, must_exist=True)
+        conn = None
+        try:
+            with _sqlite(p, "read"):
+                uri = p.absolute().as_uri()
+                try:  # rw (never creates): a WAL reader may have to make the -shm file
+                    conn = sqlite3.connect(uri + "?mode=rw", uri=True, timeout=10.0,
+                                           isolation_level=None)
+                except sqlite3.OperationalError:
+                    conn = sqlite3.connect(uri + "?mode=ro", uri=True, timeout=10.0,
+                                           isolation_level=None)
+                conn.execute("BEGIN")
+                tables = _tables(conn)
+                stored = _read_meta(conn, p, tables)
+                conn.execute("COMMIT")
+                store = cls(conn, p, _info(p, stored), None, None)
+            return store
+        except BaseException:
+            if conn is not None:
+                conn.close()
+            raise
+
+    def close(self) -> None:
+        """Close the database and release the run's lock (idempotent)."""
+        try:
+            self._conn.close()
+        finally:
+            if self._lock is not None:
+                self._lock.release()
+                self._lock = None
+
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- reading --------------------------------------------------------------------------
+
+    @property
+    def episodes(self) -> int:
+        """Completed episodes the database holds."""
+        return self._episodes
+
+    @property
+    def layout(self) -> Layout:
+        """The machine's layout (from the database's own machine when opened with `read`)."""
+        if self._layout is None:
+            self._layout = Layout.of(self.info.machine)
+        return self._layout
+
+    def refresh(self) -> int:
+        """Re-read how many episodes the database holds (after an interrupted commit)."""
+        self._episodes = self._read_episodes()
+        return self._episodes
+
+    def _read_episodes(self) -> int:
+        with _sqlite(self.path, "read"):
+            return _snapshot_episodes(self._conn)
+
+    def _snapshot(self) -> tuple[int, bytes, str, str | None] | None:
+        with _sqlite(self.path, "read"):
+            row = self._conn.execute(
+                "SELECT episodes, state, rng, environment FROM snapshot WHERE id = 1").fetchone()
+        return None if row is None else (int(row[0]), bytes(row[1]), row[2], row[3])
+
+    def state(self) -> LearningState:
+        """The learning state after the last committed episode (initial if none)."""
+        snap = self._snapshot()
+        if snap is None:
+            return LearningState.initial(self.layout, 1)
+        state = LearningState.from_bytes(snap[1], self.layout)
+        if state.n_replicas != 1 or int(state.episodes.sum()) != snap[0]:
+            raise StoreRefusedError(f"{self.path}: the snapshot is inconsistent (its learning "
+                                    f"state does not hold {snap[0]} episodes)")
+        return state
+
+    def learner(self) -> Learner:
+        """A learner at the last committed episode: its state and random generator restored
+        (a new database: the initial state and the seed's learner stream)."""
+        from .session import seed_streams
+
+        info = self.info
+        snap = self._snapshot()
+        if snap is None:
+            rng = seed_streams(info.seed)[0]
+        else:
+            try:
+                rng = generator_from_state(json.loads(snap[2]))
+            except ValueError as exc:
+                raise StoreRefusedError(f"{self.path}: corrupt random generator state: {exc}") \
+                    from None
+        return Learner(self.layout, info.command, info.options, seed=rng, state=self.state())
+
+    def environment_snapshot(self) -> Any:
+        """The environment's snapshot saved with the last committed episode, or None."""
+        snap = self._snapshot()
+        if snap is None or snap[3] is None:
+            return None
+        try:
+            return json.loads(snap[3])
+        except ValueError as exc:
+            raise StoreRefusedError(f"{self.path}: corrupt environment snapshot: {exc}") from None
+
+    def restore_environment(self, env: Any) -> bool:
+        """Give the saved environment snapshot to `env.restore` (if any); True if restored."""
+        data = self.environment_snapshot()
+        if data is None:
+            return False
+        restore = getattr(env, "restore", None)
+        if not callable(restore):
+            raise StoreRefusedError(f"{self.path} holds a snapshot of its environment, but this "
+                                    f"environment ({type(env).__name__}) has no restore() hook to "
+                                    f"continue from it")
+        try:
+            restore(data)
+        except HlsaError as exc:
+            raise StoreRefusedError(f"{self.path}: the environment cannot continue from the saved "
+                                    f"snapshot: {exc}") from None
+        return True
+
+    def log(self, last: int | None = None) -> list[LogEntry]:
+        """The episode log, oldest first (only the `last` ones when given)."""
+        with _sqlite(self.path, "read"):
+            if last is None:
+                rows = self._conn.execute(
+                    f"SELECT {_LOG_COLUMNS} FROM episodes ORDER BY idx").fetchall()
+            else:
+                rows = self._conn.execute(
+                    f"SELECT {_LOG_COLUMNS} FROM episodes ORDER BY idx DESC LIMIT ?",
+                    (max(0, int(last)),)).fetchall()[::-1]
+        try:
+            return [_entry(r) for r in rows]
+        except (ValueError, TypeError) as exc:
+            raise StoreRefusedError(f"{self.path}: corrupt episode log: {exc}") from None
+
+    def runs(self) -> list[dict[str, Any]]:
+        """Every session that opened the database to learn: start time, episodes then,
+        backend options and note."""
+        with _sqlite(self.path, "read"):
+            rows = self._conn.execute("SELECT started, episodes_at_start, backend_options, "
+                                      "note FROM runs ORDER BY id").fetchall()
+        return [{"started": s, "episodes_at_start": e, "backend_options": json.loads(b),
+                 "note": n} for s, e, b, n in rows]
+
+    # -- writing ------------------------------------------------------------------------
+
+    def commit(self, learner: Learner, record: EpisodeRecord, *, env_snapshot: Any = None,
+               reported: str | None = None, true_state: str | None = None,
+               wall_time: float = 0.0) -> None:
+        """Store a completed episode atomically: its log row and the learner's new snapshot.
+
+        `learner` must be the store's run just after `record` was learned
+        (one episode past the database); `env_snapshot` is the environment's
+        JSON-able `snapshot()` after the episode, if it has one.
+        """
+        if self._lock is None:
+            raise StoreError(f"{self.path} was opened to read (Store.read): it cannot learn")
+        if record.index != self._episodes or learner.episodes != self._episodes + 1:
+            raise StoreError(f"{self.path}: cannot commit episode {record.index} of a learner "
+                             f"that has learned {learner.episodes} episodes: the database "
+                             f"holds {self._episodes}, so the next is episode {self._episodes}")
+        if learner.layout is not self.layout and not learner.layout.same_machine(self.layout):
+            raise StoreError(f"{self.path}: the learner is of another machine")
+        if learner.open_episode is not None:
+            raise StoreError(f"{self.path}: episode {learner.open_episode.index} is open")
+        try:
+            env_text = None if env_snapshot is None else dumps(env_snapshot)
+            rng_text = dumps(generator_state(learner.rng))
+        except (TypeError, ValueError) as exc:
+            raise StoreError(f"the environment's snapshot() is not JSON data: {exc}") from None
+        ex = record.executions
+        row = (record.index, record.state, reported, true_state, dumps(list(record.task)),
+               dumps(list(record.derivation)), dumps([x.action for x in ex]),
+               dumps([x.success for x in ex]), int(record.aborted),
+               dumps(record.action_costs), dumps(record.production_costs),
+               float(wall_time), now())
+        blob = learner.state.to_bytes()
+        conn = self._conn
+        try:
+            with _sqlite(self.path, "write"):
+                conn.execute("BEGIN IMMEDIATE")
+                conn.execute(f"INSERT INTO episodes ({_LOG_COLUMNS}) VALUES "
+                             "(?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", row)
+                conn.execute("INSERT OR REPLACE INTO snapshot (id, episodes, state, rng, "
+                             "environment) VALUES (1, ?, ?, ?, ?)",
+                             (self._episodes + 1, blob, rng_text, env_text))
+                conn.execute("COMMIT")
+        except BaseException:
+            try:
+                if conn.in_transaction:
+                    conn.execute("ROLLBACK")
+                self._episodes = self._read_episodes()
+            except Exception:  # the original error says more
+                pass
+            raise
+        self._episodes += 1
+
+
+# -- helpers ---------------------------------------------------------------------------------
+
+@contextmanager
+def _sqlite(path: Path, what: str) -> Iterator[None]:
+    """sqlite3 errors as StoreErrors that name the file."""
+    try:
+        yield
+    except sqlite3.Error as exc:
+        msg = str(exc)
+        if "locked" in msg or "busy" in msg:
+            raise StoreError(f"{path} is busy (another program holds it): {msg}") from None
+        if "not a database" in msg or "malformed" in msg or "corrupt" in msg:
+            raise StoreRefusedError(f"{path} is not a usable learning database ({msg}); it was not "
+                                    f"changed: use another database file") from None
+        raise StoreError(f"{path}: cannot {what} the learning database: {msg}") from None
+
+
+def _check_file(p: Path, must_exist: bool) -> None:
+    if p.is_dir():
+        raise StoreError(f"{p} is a directory, not a learning database")
+    try:
+        with open(p, "rb") as f:
+            head = f.read(len(_SQLITE_MAGIC))
+    except FileNotFoundError:
+        if must_exist:
+            raise StoreError(f"{p}: no such learning database") from None
+        if not p.parent.is_dir():
+            raise StoreError(f"{p}: cannot create the learning database: no directory "
+                             f"{p.parent}") from None
+        return
+    except OSError as exc:
+        raise StoreError(f"{p}: cannot read: {exc.strerror}") from None
+    if head and head != _SQLITE_MAGIC:
+        raise StoreRefusedError(f"{p} is not a learning database (not an SQLite file); it was not "
+                                f"changed: use another database file")
+    if not head and must_exist:
+        raise StoreRefusedError(f"{p} is empty: not a learning database yet")
+
+
+def _refuse_other_runs(p: Path, stored: dict[str, Any], given: dict[str, Any]) -> None:
+    try:
+        diffs = differences(stored, given)
+    except StoreRefusedError as exc:
+        raise StoreRefusedError(f"{p}: {exc}") from None
+    if diffs:
+        raise StoreRefusedError(f"{p} belongs to another run and was not changed:\n  "
+                                + "\n  ".join(diffs) + f"\n{_ADVICE}")
+
+
+def _tables(conn: sqlite3.Connection) -> set[str]:
+    return {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+
+
+def _create(conn: sqlite3.Connection, m: Machine, given: dict[str, Any],
+            backend_options: dict[str, Any]) -> None:
+    from . import __version__
+
+    conn.execute(f"PRAGMA application_id = {APPLICATION_ID}")
+    for stmt in _SCHEMA.split(";"):
+        if stmt.strip():
+            conn.execute(stmt)
+    meta = {"format": FORMAT, "version": VERSION, "machine": m.to_data(), **given,
+            "backend_options": backend_options, "created": now(), "hlsa_version": __version__}
+    conn.executemany("INSERT INTO meta (key, value) VALUES (?, ?)",
+                     [(k, dumps(v)) for k, v in meta.items()])
+
+
+def _read_meta(conn: sqlite3.Connection, p: Path, tables: set[str]) -> dict[str, Any]:
+    if "meta" not in tables:
+        listed = ", ".join(sorted(tables)) or "none"
+        raise StoreRefusedError(f"{p} is an SQLite database but not a learning database (its "
+                                f"tables: {listed}); it was not changed: use another database "
+                                f"file")
+    try:
+        meta = {k: json.loads(v) for k, v in conn.execute("SELECT key, value FROM meta")}
+    except (ValueError, TypeError) as exc:
+        raise StoreRefusedError(f"{p}: corrupt metadata: {exc}") from None
+    if meta.get("format") != FORMAT:
+        raise StoreRefusedError(f"{p} is not a learning database (format {meta.get('format')!r})")
+    version = meta.get("version")
+    if not isinstance(version, int) or version > VERSION:
+        raise StoreRefusedError(f"{p} was written by a newer hlsa (database format version "
+                                f"{version}; this one reads version {VERSION}): upgrade grammarc, "
+                                f"or use another database file")
+    missing = _TABLES - tables
+    if missing:
+        raise StoreRefusedError(f"{p}: incomplete learning database (no table "
+                                f"{', '.join(sorted(missing))})")
+    return meta
+
+
+def _info(p: Path, meta: dict[str, Any]) -> StoreInfo:
+    try:
+        machine = Machine.from_data(meta["machine"], name=f"{p} (machine)")
+        return StoreInfo(path=str(p), version=int(meta["version"]), machine=machine,
+                         machine_sha256=str(meta["machine_sha256"]),
+                         command=str(meta["command"]),
+                         options=Options.from_dict(meta["options"]), seed=int(meta["seed"]),
+                         backend=str(meta["backend"]),
+                         backend_options=dict(meta.get("backend_options") or {}),
+                         created=str(meta.get("created", "")),
+                         hlsa_version=str(meta.get("hlsa_version", "")))
+    except (KeyError, TypeError, ValueError, MachineError, OptionsError) as exc:
+        raise StoreRefusedError(f"{p}: corrupt metadata: {exc}") from None
+
+
+def _snapshot_episodes(conn: sqlite3.Connection) -> int:
+    row = conn.execute("SELECT episodes FROM snapshot WHERE id = 1").fetchone()
+    return 0 if row is None else int(row[0])
