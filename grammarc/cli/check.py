@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-from .common import add_colour_option, read_error, use_colour
+from .common import add_colour_option, positive, read_error, use_colour
 
 __all__ = ["add_parser", "run"]
 
@@ -23,20 +23,11 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--strict", action="store_true", help="count warnings as errors")
     p.add_argument("--format", choices=["text", "json"], default="text",
                    help="text (default) or json: one object per file, a list for several files")
-    p.add_argument("--ambiguity-budget", type=_positive, default=None, metavar="N",
+    p.add_argument("--ambiguity-budget", type=positive, default=None, metavar="N",
                    help="states the ambiguity search may visit (default 1,000,000)")
     add_colour_option(p)
     p.set_defaults(handler=run)
 
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value <= 0:
-        raise argparse.ArgumentTypeError("must be positive")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:

@@ -7,7 +7,7 @@ import os
 import sys
 from typing import TextIO
 
-__all__ = ["add_colour_option", "use_colour"]
+__all__ = ["add_colour_option", "natural", "positive", "read_error", "use_colour"]
 
 
 def add_colour_option(p: argparse.ArgumentParser) -> None:
@@ -33,3 +33,22 @@ def read_error(path: str, exc: OSError) -> str:
     if isinstance(exc, IsADirectoryError):
         reason = "is a directory"
     return f"cannot read {path}: {reason}"
+
+
+def natural(text: str) -> int:
+    """An argparse type: a whole number, 0 or more."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError("must not be negative")
+    return value
+
+
+def positive(text: str) -> int:
+    """An argparse type: a whole number, 1 or more."""
+    value = natural(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError("must be at least 1")
+    return value

@@ -7,6 +7,8 @@ import json
 import sys
 from typing import Any
 
+from .common import positive
+
 __all__ = ["add_parser", "format_log", "run"]
 
 
@@ -20,20 +22,11 @@ def add_parser(sub: Any) -> None:
                     "every field, the J estimates after learning included. Works while a run "
                     "is learning into the database.")
     p.add_argument("--db", required=True, metavar="FILE", help="the learning database")
-    p.add_argument("--last", type=_positive, metavar="N", help="only the last N episodes")
+    p.add_argument("--last", type=positive, metavar="N", help="only the last N episodes")
     p.add_argument("--format", choices=["text", "json"], default="text",
                    help="an aligned table (default) or a JSON list of objects")
     p.set_defaults(handler=run)
 
-
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError("must be at least 1")
-    return value
 
 
 def format_log(entries: list[Any]) -> str:

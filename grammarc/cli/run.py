@@ -14,7 +14,7 @@ import json
 import sys
 from typing import TYPE_CHECKING, Any
 
-from .common import add_colour_option, read_error
+from .common import add_colour_option, natural, positive, read_error
 
 if TYPE_CHECKING:
     from hlsa import Machine, Options, RunResult, Scenario
@@ -46,17 +46,17 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--db", metavar="FILE",
                    help="learn into this database (SQLite): every completed episode is kept; "
                         "run again to resume (one learner; --episodes N: until it holds N)")
-    p.add_argument("--retries", type=_natural, default=0, metavar="N",
+    p.add_argument("--retries", type=natural, default=0, metavar="N",
                    help="after an environment failure, reconnect and run the same episode "
                         "again, up to N failures in a row (default 0: stop)")
     p.add_argument("--command", "-c", metavar="C", help="the command (default: the first one)")
-    p.add_argument("--episodes", "-n", type=_positive, metavar="N",
+    p.add_argument("--episodes", "-n", type=positive, metavar="N",
                    help="episodes (task runs) per replica (default: the scenario's); with "
                         "--db: until the database holds N episodes")
-    p.add_argument("--replicas", "-r", type=_positive, default=None, metavar="R",
+    p.add_argument("--replicas", "-r", type=positive, default=None, metavar="R",
                    help="independent learners run at once by the simulator (default 50; "
                         "1 with --db or --backend)")
-    p.add_argument("--seed", type=_natural, default=0, metavar="S",
+    p.add_argument("--seed", type=natural, default=0, metavar="S",
                    help="the run's seed: same seed, same results (default 0)")
     p.add_argument("--forgetting", type=_factor, default=1.0, metavar="F",
                    help="forgetting factor of the bottom stage (reliabilities and action "
@@ -67,7 +67,7 @@ def add_parser(sub: Any) -> None:
                    help="how a primitive task's R and C come from its actions (default expected)")
     p.add_argument("--on-failure", choices=["continue", "abort"], default="continue",
                    help="after a failed action: apply the rest of the task, or stop it")
-    p.add_argument("--max-derivation", type=_positive, default=10000, metavar="N",
+    p.add_argument("--max-derivation", type=positive, default=10000, metavar="N",
                    help="most productions one task derivation may use (default 10000)")
     p.add_argument("--format", choices=["text", "json"], default="text")
     p.add_argument("--plot", metavar="FILE.png",
@@ -80,21 +80,6 @@ def add_parser(sub: Any) -> None:
     p.set_defaults(handler=run)
 
 
-def _positive(text: str) -> int:
-    value = _natural(text)
-    if value == 0:
-        raise argparse.ArgumentTypeError("must be at least 1")
-    return value
-
-
-def _natural(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError("must not be negative")
-    return value
 
 
 def _factor(text: str) -> float:

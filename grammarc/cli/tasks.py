@@ -9,7 +9,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-from .common import add_colour_option, read_error, use_colour
+from .common import add_colour_option, natural, read_error, use_colour
 
 __all__ = ["add_parser", "run"]
 
@@ -25,21 +25,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("file", metavar="FILE", help="the .hgd file")
     p.add_argument("--command", "-c", metavar="C", help="the command (default: the first one)")
     p.add_argument("--state", "-s", metavar="S", help="the state to sort by (default: the first)")
-    p.add_argument("--top", "-n", type=_count, default=10, metavar="N",
+    p.add_argument("--top", "-n", type=natural, default=10, metavar="N",
                    help="how many tasks to list (default 10; 0 for all of a finite language)")
     p.add_argument("--format", choices=["text", "json"], default="text")
     add_colour_option(p)
     p.set_defaults(handler=run)
 
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError("must be 0 or more")
-    return value
 
 
 def run(args: argparse.Namespace) -> int:
