@@ -149,12 +149,12 @@ def main() -> None:
     print(f"\npaper spec, whole `grammarc check` process: cold cache {cold:.3f} s; warm: median "
           f"{statistics.median(warm):.3f} s, min {min(warm):.3f} s, max {max(warm):.3f} s "
           f"(goal < 0.3 s)")
-    if len(rows) > 1:
-        a, b = rows[0], rows[-1]
-        growth = (b["grammarc_process"] / a["grammarc_process"]) / (b["productions"]
-                                                                    / a["productions"])
-        print(f"growth from {a['productions']:,} to {b['productions']:,} productions: "
-              f"{growth:.2f} x linear (1.00 = exactly linear)")
+    for a, b in zip(rows, rows[1:], strict=False):
+        # In-process times: the process adds a constant start-up that hides the growth.
+        growth = (b["grammarc"]["total"] / a["grammarc"]["total"]) / (b["productions"]
+                                                                     / a["productions"])
+        print(f"growth of the in-process check from {a['productions']:,} to "
+              f"{b['productions']:,} productions: {growth:.2f} x linear (1.00: linear)")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({
