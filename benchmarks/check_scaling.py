@@ -18,6 +18,7 @@ slower than NLTK's reading alone; the paper's spec checks in under 0.3 s.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import platform
@@ -149,7 +150,7 @@ def main() -> None:
     print(f"\npaper spec, whole `grammarc check` process: cold cache {cold:.3f} s; warm: median "
           f"{statistics.median(warm):.3f} s, min {min(warm):.3f} s, max {max(warm):.3f} s "
           f"(goal < 0.3 s)")
-    for a, b in zip(rows, rows[1:], strict=False):
+    for a, b in itertools.pairwise(rows):
         # In-process times: the process adds a constant start-up that hides the growth.
         growth = (b["grammarc"]["total"] / a["grammarc"]["total"]) / (b["productions"]
                                                                      / a["productions"])
