@@ -36,3 +36,26 @@ def test_lights_off_unobserved_switch_turns_to_the_rough_pose(paper, lights_off)
     assert traj.J_mean[399, 0, s_e3a] > traj.J_mean[399, 0, s_a]      # S -> A now looks best
     assert traj.p_mean[399, 0, s_a] > 0.5                            # and is being learned
     assert run.optimal()["lights_off"]["productions"]["S"] == "S -> A"
+
+
+def _spec_of(scenario: str) -> str:
+    """The machine a scenario file is for: the longest spec stem its name starts with."""
+    stems = sorted((p.stem for p in SPECS.glob("*.hgd")), key=len, reverse=True)
+    return next(s for s in stems if scenario == s or scenario.startswith(s + "_"))
+
+
+def test_every_scenario_runs_with_its_machine() -> None:
+    import grammarc
+    import hlsa
+
+    files = sorted(SPECS.glob("*.toml"))
+    # every machine but the paper's variant with priors has a scenario of its own
+    assert {_spec_of(p.stem) for p in files} == {p.stem for p in SPECS.glob("*.hgd")} - {
+        "grab_strut_accelerated"}
+    for path in files:
+        m = grammarc.compile_file(SPECS / f"{_spec_of(path.stem)}.hgd")
+        sc = hlsa.Scenario.load(path, m)
+        run = simulate(m, sc, replicas=20, seed=1)
+        assert run.episodes == sc.episodes
+        at = run.at_optimum
+        assert at is not None and all(0.0 <= v <= 1.0 for v in at.values())
