@@ -37,8 +37,10 @@ def check_cycles(ctx: Context) -> None:
                 msg = (f"derivations of command `{cmd.name}` can cycle through `{name}` without "
                        f"producing a primitive task ({shown})")
             ctx.sink.add("W503", msg, cmd.nonterminals[first].decl.span,
-                         "learning may push derivations towards one that never ends; the runtime "
-                         "stops a derivation after its length limit (10,000 productions)")
+                         "learning values a production by its own terminals only, so the loop "
+                         "can look better than ending and be pushed towards derivations that "
+                         "never end; the runtime stops one after 10,000 productions "
+                         "(--max-derivation)")
         if cyclic:
             facts["tasks"] = "infinite"
             continue
