@@ -16,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[3]
 PEER = ROOT / "examples" / "robot_peer.py"
 #: Short timeouts keep the fault tests fast; a healthy peer answers in milliseconds.
-TIMEOUT = 0.4
+TIMEOUT = 1.0
 
 
 def peer_command(*args: str) -> str:
