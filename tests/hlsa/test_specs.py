@@ -45,8 +45,9 @@ def _spec_of(scenario: str) -> str:
 
 
 def test_every_scenario_runs_with_its_machine() -> None:
-    import grammarc
     import hlsa
+
+    import grammarc
 
     files = sorted(SPECS.glob("*.toml"))
     # every machine but the paper's variant with priors has a scenario of its own
