@@ -66,19 +66,7 @@ def format_report(result: RunResult) -> str:
     opt = r.options
     source = f"scenario {scenario.name}" if scenario is not None else \
         (r.environment or "a batch environment")
-    lines = [
-        f"{lay.machine.name} / {r.command_name}: {r.replicas} replicas x {r.episodes} episodes, "
-        f"seed {r.seed}, {source}",
-        f"options: propagation={opt.propagation} on_failure={opt.on_failure} "
-        f"f_R={opt.f_R:g} f_q={opt.f_q:g} f_p={opt.f_p:g} max_derivation={opt.max_derivation}",
-    ]
-    if r.switches:
-        lines.append("switches: " + ", ".join(
-            f"before episode {s.at} -> {s.to}{'' if s.observed else ' (unobserved)'}"
-            for s in r.switches))
-    if scenario is not None and scenario.transitions is not None:
-        lines.append(f"Markov state transitions "
-                     f"({'observed' if scenario.transitions_observed else 'unobserved'})")
+    lines = _header(r, f"{r.replicas} replicas x {r.episodes} episodes", source)
     lines.append("p/q: mean ± standard deviation over replicas; J est: mean estimate; "
                  + ("* marks the optimum" if truth is not None else
                     "the optimum is unknown (the environment gives no true reliabilities)"))
@@ -137,11 +125,11 @@ def format_report(result: RunResult) -> str:
     return "\n".join(lines)
 
 
-def _header(r: RunResult, what: str) -> list[str]:
+def _header(r: RunResult, what: str, source: str) -> list[str]:
+    """The run's first lines: machine, command, size, seed, source; options; changes of state."""
     opt = r.options
     lines = [
-        f"{r.layout.machine.name} / {r.command_name}: {what}, seed {r.seed}, "
-        f"{r.environment or 'an environment that does not know the optimum'}",
+        f"{r.layout.machine.name} / {r.command_name}: {what}, seed {r.seed}, {source}",
         f"options: propagation={opt.propagation} on_failure={opt.on_failure} "
         f"f_R={opt.f_R:g} f_q={opt.f_q:g} f_p={opt.f_p:g} max_derivation={opt.max_derivation}",
     ]
@@ -172,7 +160,8 @@ def _where_used(r: RunResult, name: str) -> list[str]:
 def _format_single(r: RunResult) -> str:
     """One learner's run: its own values (no spread), counts, and the optimum if known."""
     lay, st, truth, opt = r.layout, r.state, r.truth, r.options
-    lines = _header(r, f"1 learner x {r.episodes} episodes")
+    lines = _header(r, f"1 learner x {r.episodes} episodes",
+                    r.environment or "an environment that does not know the optimum")
     lines.append("p/q: the learner's probabilities; R est: its reliability estimate (n: "
                  "executions in the state); J est: its estimate"
                  + ("; * marks the optimum" if truth is not None else ""))
