@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .common import add_colour_option, read_error, use_colour
+from .common import add_colour_option
 
 __all__ = ["add_parser", "run"]
 
@@ -27,23 +27,15 @@ def add_parser(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Compile, or print the diagnostics that prevent it."""
-    from ..driver import check_bytes
-    from ..render import Style, render_diagnostic
+    from ..lower import lower
+    from .machine_input import InputError, checked_report
 
     try:
-        data = Path(args.file).read_bytes()
-    except OSError as exc:
-        print(f"grammarc: error: {read_error(args.file, exc)}", file=sys.stderr)
-        return 2
-    report = check_bytes(data, args.file)
-    style = Style(use_colour(args.color, sys.stderr))
-    for d in report.diagnostics:
-        print(render_diagnostic(d, report.source, style), file=sys.stderr)
-    if not report.ok or report.machine is None:
-        print(f"grammarc: {args.file}: not compiled: {len(report.errors)} error(s)",
-              file=sys.stderr)
-        return 1
-    from ..lower import lower
+        report = checked_report(args.file, args.color,
+                                "grammarc: {path}: not compiled: {errors} error(s)")
+    except InputError as exc:
+        return exc.status
+    assert report.machine is not None
 
     machine = lower(report.machine, report.source)
     out = args.output or str(Path(args.file).with_suffix(".json"))

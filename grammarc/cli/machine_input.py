@@ -1,4 +1,4 @@
-"""Load the machine a subcommand works on: an `.hgd` file (compiled) or a machine JSON file."""
+"""Load the machine a subcommand works on: an `.hgd` file (checked) or a machine JSON file."""
 
 from __future__ import annotations
 
@@ -11,7 +11,9 @@ from .common import read_error, use_colour
 if TYPE_CHECKING:
     from hlsa import Machine
 
-__all__ = ["InputError", "load_machine"]
+    from ..report import Report
+
+__all__ = ["InputError", "checked_report", "load_machine", "read_input"]
 
 
 class InputError(Exception):
@@ -22,32 +24,47 @@ class InputError(Exception):
         self.status = status
 
 
-def load_machine(path: str, colour: str = "auto", quiet_warnings: bool = False) -> Machine:
-    """Compile `path` (`.hgd`) or load it (`.json`); print problems on stderr."""
-    from hlsa import Machine, MachineError
-
+def read_input(path: str) -> bytes:
+    """The file's bytes; on failure say why on stderr and raise InputError(2)."""
     try:
-        data = Path(path).read_bytes()
+        return Path(path).read_bytes()
     except OSError as exc:
         print(f"grammarc: error: {read_error(path, exc)}", file=sys.stderr)
         raise InputError(2) from None
+
+
+def checked_report(path: str, colour: str, failure: str, *, warnings: bool = True,
+                   data: bytes | None = None) -> Report:
+    """Check an `.hgd` file, print its diagnostics on stderr (errors only without
+    `warnings`); with errors print `failure` (formatted with `path` and `errors`) and
+    raise InputError(1)."""
+    from ..driver import check_bytes
+    from ..render import Style, render_diagnostic
+
+    report = check_bytes(read_input(path) if data is None else data, path)
+    style = Style(use_colour(colour, sys.stderr))
+    for d in report.diagnostics if warnings else report.errors:
+        print(render_diagnostic(d, report.source, style), file=sys.stderr)
+    if not report.ok or report.machine is None:
+        print(failure.format(path=path, errors=len(report.errors)), file=sys.stderr)
+        raise InputError(1)
+    return report
+
+
+def load_machine(path: str, colour: str = "auto") -> Machine:
+    """Compile `path` (`.hgd`) or load it (`.json`); print problems on stderr."""
+    from hlsa import Machine, MachineError
+
+    data = read_input(path)
     if path.endswith(".json") or data.lstrip()[:1] == b"{":
         try:
             return Machine.loads(data, name=path)
         except MachineError as exc:
             print(f"grammarc: error: {exc}", file=sys.stderr)
             raise InputError(1) from None
-    from ..driver import check_bytes
     from ..lower import lower
-    from ..render import Style, render_diagnostic
 
-    report = check_bytes(data, path)
-    style = Style(use_colour(colour, sys.stderr))
-    shown = report.errors if quiet_warnings else report.diagnostics
-    for d in shown:
-        print(render_diagnostic(d, report.source, style), file=sys.stderr)
-    if not report.ok or report.machine is None:
-        print(f"grammarc: {path} has {len(report.errors)} error(s); nothing was run",
-              file=sys.stderr)
-        raise InputError(1)
+    report = checked_report(path, colour, "grammarc: {path} has {errors} error(s); nothing was run",
+                            data=data)
+    assert report.machine is not None
     return lower(report.machine, report.source)

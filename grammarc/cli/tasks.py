@@ -6,10 +6,9 @@ import argparse
 import json
 import sys
 from fractions import Fraction
-from pathlib import Path
 from typing import Any
 
-from .common import add_colour_option, natural, read_error, use_colour
+from .common import add_colour_option, natural
 
 __all__ = ["add_parser", "run"]
 
@@ -35,25 +34,18 @@ def add_parser(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Check the machine, then enumerate the command's tasks."""
-    from ..driver import check_bytes
-    from ..render import Style, render_diagnostic
     from ..suggest import did_you_mean
     from ..tasks import enumerate_tasks
+    from .machine_input import InputError, checked_report
 
     try:
-        data = Path(args.file).read_bytes()
-    except OSError as exc:
-        print(f"grammarc: error: {read_error(args.file, exc)}", file=sys.stderr)
-        return 2
-    report = check_bytes(data, args.file)
-    if not report.ok or report.machine is None:
-        style = Style(use_colour(args.color, sys.stderr))
-        for d in report.errors:
-            print(render_diagnostic(d, report.source, style), file=sys.stderr)
-        print(f"grammarc: {args.file} has errors; run `grammarc check {args.file}`",
-              file=sys.stderr)
-        return 1
+        report = checked_report(args.file, args.color,
+                                "grammarc: {path} has errors; run `grammarc check {path}`",
+                                warnings=False)
+    except InputError as exc:
+        return exc.status
     m = report.machine
+    assert m is not None
     names = [c.name for c in m.commands]
     if args.command is None:
         cmd = m.commands[0]
