@@ -37,9 +37,12 @@ def _lark() -> Lark:
 
 
 def _cache_path() -> str | bool:
-    """Lark's table cache in the user's cache directory (or none when it is not writable)."""
+    """Lark's table cache in the user's cache directory (none when it cannot be made).
+
+    Lark itself carries on without the cache when reading or writing it fails, so
+    a folder that exists but is not writable needs no probe here.
+    """
     import os
-    import tempfile
 
     import lark
 
@@ -49,8 +52,6 @@ def _cache_path() -> str | bool:
     folder = os.path.join(base, "grammarc")
     try:
         os.makedirs(folder, exist_ok=True)
-        with tempfile.TemporaryFile(dir=folder):
-            pass
     except OSError:
         return False
     return os.path.join(folder, f"hgd-lalr-{__version__}-lark{lark.__version__}.cache")
