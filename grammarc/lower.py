@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 
 from hlsa import Machine
-from hlsa.machine import FORMAT, VERSION
+from hlsa.model.machine import FORMAT, VERSION
 
 from . import __version__
 from .ir import IrMachine

@@ -32,7 +32,7 @@ from typing import Any
 import hlsa
 import numpy as np
 import paperlib as pl
-from hlsa.estimates import production_cost
+from hlsa.learning.estimates import production_cost
 
 EPISODES = 400
 SWITCH = 150

@@ -46,7 +46,7 @@ def run(args: Any) -> int:
     import datetime as dt
 
     from hlsa import StoreError, StoreRefusedError
-    from hlsa.store import Store
+    from hlsa.durable.store import Store
 
     from .. import __version__
     from ..driver import check_text

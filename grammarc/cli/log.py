@@ -50,7 +50,7 @@ def format_log(entries: list[Any]) -> str:
 def run(args: argparse.Namespace) -> int:
     """Read the log and print it."""
     from hlsa import StoreError, StoreRefusedError
-    from hlsa.store import Store
+    from hlsa.durable.store import Store
 
     try:
         with Store.read(args.db) as store:

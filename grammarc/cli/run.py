@@ -276,8 +276,8 @@ def _run_single(args: argparse.Namespace, machine: Machine, scenario: Scenario |
         run_session,
         seed_streams,
     )
-    from hlsa.simulator import scenario_fingerprint
-    from hlsa.store import Store
+    from hlsa.durable.store import Store
+    from hlsa.simulation.simulator import scenario_fingerprint
 
     from .. import __version__
     from .progress import ProgressBar

@@ -11,6 +11,13 @@ loop you own, and `run_session` its loop against any environment backend.
 `Store` keeps a learner and its episode log in a database, durably.
 """
 
+from . import _compat
+from ._version import __version__
+from .backends.base import Environment
+from .durable.session import EpisodeFailed, SessionResult, run_session
+from .durable.store import LogEntry, Store, StoreInfo
+from .engines.learner import Episode, EpisodeRecord, Execution, Learner, Step
+from .engines.vectorized import simulate
 from .errors import (
     BackendError,
     DerivationLimitError,
@@ -21,20 +28,17 @@ from .errors import (
     StoreError,
     StoreRefusedError,
 )
-from .layout import Layout
-from .learner import Episode, EpisodeRecord, Execution, Learner, Step
-from .machine import Machine
-from .options import Options
-from .plot import plot_run
-from .report import format_report
-from .results import RunResult, TaskSummary, Trajectories
-from .scenario import Scenario, Switch
-from .session import EpisodeFailed, SessionResult, run_session, seed_streams
-from .simulator import BatchSimulator, Environment, Simulator
-from .state import LearningState
-from .store import LogEntry, Store, StoreInfo
-from .truth import GroundTruth
-from .vectorized import simulate
+from .learning.options import Options
+from .learning.state import LearningState
+from .model.layout import Layout
+from .model.machine import Machine
+from .results.plot import plot_run
+from .results.report import format_report
+from .results.run_result import RunResult, TaskSummary, Trajectories
+from .rng import seed_streams
+from .simulation.scenario import Scenario, Switch
+from .simulation.simulator import BatchSimulator, Simulator
+from .simulation.truth import GroundTruth
 
 __all__ = [
     "BackendError",
@@ -68,6 +72,7 @@ __all__ = [
     "Switch",
     "TaskSummary",
     "Trajectories",
+    "__version__",
     "format_report",
     "plot_run",
     "run_session",
@@ -75,4 +80,4 @@ __all__ = [
     "simulate",
 ]
 
-__version__ = "0.1.0"
+_compat.install()

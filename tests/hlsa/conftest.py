@@ -8,7 +8,7 @@ from typing import Any
 import hlsa
 import numpy as np
 import pytest
-from hlsa.learner import Episode
+from hlsa.engines.learner import Episode
 
 DATA = Path(__file__).parent / "data"
 ROOT = Path(__file__).resolve().parents[2]

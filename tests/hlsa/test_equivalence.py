@@ -21,7 +21,7 @@ from collections.abc import Callable
 import hlsa
 import numpy as np
 import pytest
-from hlsa import _kernel
+from hlsa.engines import _kernel
 
 N = 160          # learners on each side
 EPISODES = 80

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from hlsa import Layout
-from hlsa.estimates import (
+from hlsa.learning.estimates import (
     action_cost,
     primitive_estimate,
     production_cost,

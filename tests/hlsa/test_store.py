@@ -25,8 +25,8 @@ from hlsa import (
     run_session,
     seed_streams,
 )
-from hlsa.saved import generator_from_state, generator_state, set_generator_state
-from hlsa.simulator import scenario_fingerprint
+from hlsa.rng import generator_from_state, generator_state, set_generator_state
+from hlsa.simulation.simulator import scenario_fingerprint
 
 from .conftest import act, machine, prod, scenario
 

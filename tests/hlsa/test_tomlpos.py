@@ -5,7 +5,7 @@ from __future__ import annotations
 import textwrap
 import tomllib
 
-from hlsa._tomlpos import key_lines, line_of
+from hlsa.simulation._tomlpos import key_lines, line_of
 
 TEXT = textwrap.dedent('''\
     # a comment with [brackets] and key = value

@@ -9,8 +9,8 @@ import hlsa
 import numpy as np
 import pytest
 from hlsa import DerivationLimitError, Layout, Learner, Options, OptionsError, simulate
-from hlsa._kernel import Engine
-from hlsa.simulator import BatchSimulator
+from hlsa.engines._kernel import Engine
+from hlsa.simulation.simulator import BatchSimulator
 
 from .conftest import act, assert_valid_distributions, machine, prod, replay, scenario
 from .test_learner import hand_machine

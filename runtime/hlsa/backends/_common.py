@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import BackendError
-from ..machine import Machine
+from ..model.machine import Machine
 
 __all__ = ["EpisodeCounter", "MachineNames", "describe", "success_value"]
 

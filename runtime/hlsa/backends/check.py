@@ -22,7 +22,7 @@ once, in an order drawn from `seed`, then the hooks, the refusals and close.
 By default it raises `ConformanceError` listing every problem; with
 `strict=False` it returns the list (empty: the environment conforms).
 
->>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.model.machine import EXAMPLE, Machine
 >>> from hlsa.backends.python import make
 >>> m = Machine.model_validate(EXAMPLE)
 >>> check_environment(make(m, execute=lambda p, a: True), m)
@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import BackendError
-from ..machine import Machine
+from ..model.machine import Machine
 from ._common import describe
 from .base import hook
 

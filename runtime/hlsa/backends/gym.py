@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import BackendError
-from ..machine import Machine
+from ..model.machine import Machine
 from ._common import EpisodeCounter, MachineNames, describe
 from ._options import as_float, as_int, as_json, as_str, is_attr_spec, load_attr, resolve_object
 

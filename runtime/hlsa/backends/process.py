@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from ..errors import BackendError
-from ..machine import Machine
+from ..model.machine import Machine
 from ._channel import Channel, ChannelError
 from ._common import EpisodeCounter, MachineNames, describe
 from ._options import as_float, as_int, as_str

@@ -16,7 +16,7 @@ From the command line: `--backend-arg object=package.module:attr` (a class
 or a factory, called with no arguments, or an instance), or
 `--backend-arg execute=package.module:func [--backend-arg observe=package.module:func]`.
 
->>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.model.machine import EXAMPLE, Machine
 >>> env = make(Machine.model_validate(EXAMPLE), execute=lambda p, a: a != "a2")
 >>> env.observe(), env.execute("e2", "a3"), env.execute("e2", "a2")
 (None, True, False)
@@ -31,7 +31,7 @@ from collections.abc import Callable
 from typing import Any
 
 from ..errors import BackendError
-from ..machine import Machine
+from ..model.machine import Machine
 from ._common import EpisodeCounter, MachineNames, describe, success_value
 from ._options import resolve_object
 

@@ -21,7 +21,7 @@ from importlib.metadata import entry_points
 from typing import Any
 
 from ..errors import BackendError
-from ..machine import Machine
+from ..model.machine import Machine
 from .base import Environment
 
 __all__ = ["BUILTIN", "ENTRY_POINT_GROUP", "available", "create", "find"]

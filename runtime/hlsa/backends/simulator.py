@@ -4,8 +4,8 @@
 scenario is read and validated against the machine (problems are reported as
 `file:line: message`, all at once, as `hlsa.ScenarioError`).
 
->>> from hlsa.machine import EXAMPLE, Machine
->>> from hlsa.scenario import Scenario
+>>> from hlsa.model.machine import EXAMPLE, Machine
+>>> from hlsa.simulation.scenario import Scenario
 >>> m = Machine.model_validate(EXAMPLE)
 >>> sc = Scenario.parse('[scenario]\\nepisodes = 3\\n[reliability]\\n'
 ...                     'a1 = 1.0\\na2 = 0.0\\na3 = 1.0\\n', m)
@@ -19,10 +19,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import BackendError
-from ..layout import Layout
-from ..machine import Machine
-from ..scenario import Scenario
-from ..simulator import Simulator
+from ..model.layout import Layout
+from ..model.machine import Machine
+from ..simulation.scenario import Scenario
+from ..simulation.simulator import Simulator
 from ._options import as_int
 
 __all__ = ["make"]

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from hlsa import BackendError, Layout, Learner, Options, OptionsError, ScenarioError, simulate
 from hlsa.backends import BatchEnvironment
-from hlsa.simulator import BatchSimulator
+from hlsa.simulation.simulator import BatchSimulator
 
 from ..conftest import replay
 

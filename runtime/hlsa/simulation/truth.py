@@ -10,7 +10,7 @@ minimum tie; where optimal actions tie, the first declared one gives the
 production values.
 
 >>> import numpy as np
->>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.model.machine import EXAMPLE, Machine
 >>> lay = Layout.of(Machine.model_validate(EXAMPLE))
 >>> t = GroundTruth.compute(lay, np.array([[0.2, 0.5, 0.8]]))
 >>> t.to_dict()["nominal"]
@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from .layout import Layout
+from ..model.layout import Layout
 
 __all__ = ["GroundTruth"]
 

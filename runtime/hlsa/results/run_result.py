@@ -38,18 +38,20 @@ batch environment that exposes no true `reliability`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import OptionsError
-from .estimates import string_cost
-from .layout import Layout
-from .learner import Learner
-from .options import Options
-from .scenario import Scenario, Switch
-from .state import LearningState
-from .truth import GroundTruth
+from ..errors import OptionsError
+from ..learning.estimates import string_cost
+from ..learning.options import Options
+from ..learning.state import LearningState
+from ..model.layout import Layout
+from ..simulation.scenario import Scenario, Switch
+from ..simulation.truth import GroundTruth
+
+if TYPE_CHECKING:
+    from ..engines.learner import Learner
 
 __all__ = ["RunResult", "TaskSummary", "Trajectories"]
 

@@ -1,16 +1,15 @@
-"""One learner in one file, and the pieces of a run's identity shared with `hlsa.store`.
+"""One learner in one file, and the pieces of a run's identity shared with `hlsa.durable.store`.
 
 `save_learner` writes a learner (learning state, random generator state,
 machine hash, command, options, a checksum) to one file atomically:
 temporary file, fsync, rename, so a crash leaves the old file or the new one.
-`load_learner` reads it back and refuses a file of another machine, command
+`read_learner` reads it back and refuses a file of another machine, command
 or options, a corrupt one or one of a newer format (`StoreRefusedError`).
-`Learner.save` and `Learner.load` call them. Random generators travel as JSON
-(`generator_state`, `set_generator_state`, `generator_from_state`), which is
-also how a learning database and the simulator's snapshot keep them.
+`Learner.save` and `Learner.load` call them.
 
 >>> import tempfile, pathlib
->>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.engines.learner import Learner
+>>> from hlsa.model.machine import EXAMPLE, Machine
 >>> m = Machine.model_validate(EXAMPLE)
 >>> learner = Learner(m, seed=1)
 >>> _ = learner.run_episode(lambda e, a: True)
@@ -29,31 +28,30 @@ import json
 import os
 from contextlib import suppress
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import OptionsError, StoreError, StoreRefusedError
-from .layout import Layout
-from .learner import Learner
-from .machine import Machine
-from .options import Options
-from .state import LearningState
+from ..errors import OptionsError, StoreError, StoreRefusedError
+from ..learning.options import Options
+from ..learning.state import LearningState
+from ..model.layout import Layout
+from ..model.machine import Machine
+from ..rng import generator_from_state, generator_state
+
+if TYPE_CHECKING:
+    from .learner import Learner
 
 __all__ = [
     "FILE_VERSION",
-    "generator_from_state",
-    "generator_state",
-    "load_learner",
+    "read_learner",
     "save_learner",
-    "set_generator_state",
 ]
 
 #: Version of the snapshot file format this runtime writes and reads (it refuses newer ones).
 FILE_VERSION = 1
 _FILE_MAGIC = b"HLSA-LEARNER 1\n"
 _FILE_FORMAT = "hlsa-learner"
-_BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
 
 
 def now() -> str:
@@ -66,56 +64,6 @@ def dumps(data: Any) -> str:
     return json.dumps(data, separators=(",", ":"), ensure_ascii=False, allow_nan=False)
 
 
-# -- random generators as JSON ---------------------------------------------------------
-
-def _plain(x: Any) -> Any:
-    if isinstance(x, np.ndarray):
-        return {"__ndarray__": x.tolist(), "dtype": str(x.dtype)}
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_plain(v) for v in x]
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
-def _unplain(x: Any) -> Any:
-    if isinstance(x, dict):
-        if "__ndarray__" in x:
-            return np.array(x["__ndarray__"], dtype=np.dtype(x["dtype"]))
-        return {k: _unplain(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_unplain(v) for v in x]
-    return x
-
-
-def generator_state(rng: np.random.Generator) -> dict[str, Any]:
-    """The state of a numpy Generator's bit generator as JSON-able data."""
-    return _plain(rng.bit_generator.state)  # type: ignore[no-any-return]
-
-
-def set_generator_state(rng: np.random.Generator, data: Any) -> None:
-    """Put a Generator back to a `generator_state` (StoreError if it does not fit)."""
-    name = type(rng.bit_generator).__name__
-    if not isinstance(data, dict) or data.get("bit_generator") != name:
-        got = data.get("bit_generator") if isinstance(data, dict) else type(data).__name__
-        raise StoreRefusedError(f"random generator state is not that of a {name} (it is {got!r})")
-    try:
-        rng.bit_generator.state = _unplain(data)
-    except (TypeError, ValueError, KeyError, OverflowError) as exc:
-        raise StoreRefusedError(f"corrupt random generator state: {exc}") from None
-
-
-def generator_from_state(data: Any) -> np.random.Generator:
-    """A new Generator in the state `data` (from `generator_state`)."""
-    name = data.get("bit_generator") if isinstance(data, dict) else None
-    if name not in _BIT_GENERATORS:
-        raise StoreRefusedError(f"unknown random bit generator {name!r} (known: "
-                                f"{', '.join(_BIT_GENERATORS)})")
-    rng = np.random.Generator(getattr(np.random, name)())
-    set_generator_state(rng, data)
-    return rng
 
 
 # -- what a run is ---------------------------------------------------------------------
@@ -203,10 +151,13 @@ def _fsync_dir(d: Path) -> None:
         os.close(fd)
 
 
-def load_learner(path: str | Path, machine: Machine | Layout, *, command: str | None = None,
-                 options: Options | None = None) -> Learner:
-    """The learner `save_learner` wrote, validated against `machine` and, when given,
-    `command` and `options` (StoreError says what differs)."""
+def read_learner(path: str | Path, machine: Machine | Layout, *, command: str | None = None,
+                 options: Options | None = None
+                 ) -> tuple[Layout, str, Options, LearningState, np.random.Generator, int]:
+    """What `save_learner` wrote, validated against `machine` and, when given, `command`
+    and `options` (StoreError says what differs): layout, command, options, learning
+    state, random generator and episode count, from which `Learner.load` builds the
+    learner."""
     p = Path(path)
     try:
         with open(p, "rb") as f:
@@ -229,10 +180,10 @@ def load_learner(path: str | Path, machine: Machine | Layout, *, command: str | 
         raise StoreRefusedError(f"{p} is a learner of another run:\n  " + "\n  ".join(diffs))
     state = LearningState.from_bytes(blob, layout)
     rng = generator_from_state(header["rng"])
-    learner = Learner(layout, cmd, opts, seed=rng, state=state)
-    if learner.episodes != header.get("episodes"):
-        raise StoreRefusedError(f"{p}: corrupt saved learner (episode count differs)")
-    return learner
+    episodes = header.get("episodes")
+    if isinstance(episodes, bool) or not isinstance(episodes, int):
+        raise StoreRefusedError(f"{p}: corrupt saved learner (bad episode count)")
+    return layout, cmd, opts, state, rng, episodes
 
 
 def _parse_file(p: Path, data: bytes) -> tuple[dict[str, Any], bytes]:

@@ -21,7 +21,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .layout import Layout
+from ..model.layout import Layout
 from .options import Propagation
 
 __all__ = [

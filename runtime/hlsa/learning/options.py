@@ -20,7 +20,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from .errors import OptionsError
+from ..errors import OptionsError
 
 __all__ = ["Options"]
 

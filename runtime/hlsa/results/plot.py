@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import HlsaError
-from .results import RunResult
+from ..errors import HlsaError
+from .run_result import RunResult
 
 __all__ = ["plot_run"]
 

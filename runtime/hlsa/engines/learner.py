@@ -14,7 +14,7 @@ not executed give no signal (no R or q update), but the derivation was
 complete before the task ran, so every use of a conflicting nonterminal in it
 still updates p.
 
->>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.model.machine import EXAMPLE, Machine
 >>> learner = Learner(Machine.model_validate(EXAMPLE), seed=3)
 >>> ep = learner.begin()
 >>> ep.task
@@ -39,27 +39,20 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from .errors import DerivationLimitError, OptionsError
-from .estimates import action_cost, production_cost, tie_lambda
-from .layout import Layout
-from .machine import Machine
-from .options import Options
-from .state import LearningState
+from ..errors import DerivationLimitError, OptionsError, StoreRefusedError
+from ..learning.estimates import action_cost, production_cost, tie_lambda
+from ..learning.options import Options
+from ..learning.state import LearningState
+from ..model.layout import Layout
+from ..model.machine import Machine
+from ..rng import make_rng
 
 if TYPE_CHECKING:
-    from .simulator import Environment
+    from ..backends.base import Environment
 
-__all__ = ["Episode", "EpisodeRecord", "Execution", "Learner", "Step", "make_rng"]
+__all__ = ["Episode", "EpisodeRecord", "Execution", "Learner", "Step"]
 
 
-def make_rng(seed: int | np.random.Generator) -> np.random.Generator:
-    """A Generator from a seed (or the Generator itself); no global random state."""
-    if isinstance(seed, np.random.Generator):
-        return seed
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise OptionsError(f"seed must be a non-negative whole number or a numpy Generator, "
-                           f"not {seed!r}")
-    return np.random.default_rng(int(seed))
 
 
 class Step(NamedTuple):
@@ -217,7 +210,7 @@ class Learner:
         """Write the learner (state, random generator, machine hash, command, options) to
         one snapshot file, atomically: a crash leaves the old file or the new one.
 
-        See `hlsa.saved.save_learner`; `Learner.load` reads it back.
+        See `hlsa.engines.saved`; `Learner.load` reads it back.
         """
         from .saved import save_learner
 
@@ -228,9 +221,14 @@ class Learner:
              options: Options | None = None) -> Learner:
         """A learner from a `save`d file, validated against `machine` (its sha256) and,
         when given, `command` and `options` (StoreError says what differs)."""
-        from .saved import load_learner
+        from .saved import read_learner
 
-        return load_learner(path, machine, command=command, options=options)
+        layout, cmd, opts, state, rng, episodes = read_learner(path, machine, command=command,
+                                                               options=options)
+        learner = cls(layout, cmd, opts, seed=rng, state=state)
+        if learner.episodes != episodes:
+            raise StoreRefusedError(f"{path}: corrupt saved learner (episode count differs)")
+        return learner
 
     # -- what it knows --------------------------------------------------------------
 

@@ -9,9 +9,9 @@ single learner's run (`RunResult.of_learner`) shows its own values instead
 of means and spreads, with its reliability estimates and counts, and the
 optimum only when its environment knew it.
 
->>> from hlsa.machine import EXAMPLE, Machine
->>> from hlsa.scenario import Scenario
->>> from hlsa.vectorized import simulate
+>>> from hlsa.model.machine import EXAMPLE, Machine
+>>> from hlsa.simulation.scenario import Scenario
+>>> from hlsa.engines.vectorized import simulate
 >>> m = Machine.model_validate(EXAMPLE)
 >>> sc = Scenario.parse('[scenario]\\nepisodes = 200\\n[reliability]\\n'
 ...                     'a1 = 0.2\\na2 = 0.5\\na3 = 0.9\\n', m)
@@ -36,8 +36,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .estimates import Cache, action_cost, production_cost
-from .results import RunResult
+from ..learning.estimates import Cache, action_cost, production_cost
+from .run_result import RunResult
 
 __all__ = ["format_report"]
 

@@ -7,7 +7,7 @@ replica's believed state. It serialises to bytes bit-exactly (a small
 deterministic header plus the raw little-endian arrays), so that a learning
 database can store it after every episode.
 
->>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.model.machine import EXAMPLE, Machine
 >>> lay = Layout.of(Machine.model_validate(EXAMPLE))
 >>> st = LearningState.initial(lay, replicas=3)
 >>> st.q.shape, st.W_q[0, :, 0].tolist()
@@ -24,8 +24,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .errors import OptionsError, StoreError
-from .layout import Layout
+from ..errors import OptionsError, StoreError
+from ..model.layout import Layout
 
 __all__ = ["LearningState"]
 

@@ -4,7 +4,7 @@ Actions are numbered flat, grouped contiguously by primitive in declaration
 order; nonterminals of all commands are numbered flat, grouped by command,
 and productions flat, grouped by nonterminal. Names are kept for reporting.
 
->>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.model.machine import EXAMPLE, Machine
 >>> lay = Layout.of(Machine.model_validate(EXAMPLE))
 >>> lay.actions, lay.primitive_actions
 (('a1', 'a2', 'a3'), (range(0, 1), range(1, 3)))
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import OptionsError
+from ..errors import OptionsError
 from .machine import Machine
 
 __all__ = ["Layout"]

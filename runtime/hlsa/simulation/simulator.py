@@ -7,7 +7,7 @@ exactly. `BatchSimulator` answers a whole batch of replicas at once for the
 vectorised engine. Both own their random stream (state transitions and
 outcomes), separate from the learner's choices.
 
->>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.model.machine import EXAMPLE, Machine
 >>> m = Machine.model_validate(EXAMPLE)
 >>> sc = Scenario.parse('[scenario]\\nepisodes = 3\\n[reliability]\\n'
 ...                     'a1 = 1.0\\na2 = 0.0\\na3 = 1.0\\n', m)
@@ -24,12 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from .backends.base import Environment
-from .errors import OptionsError, StoreError
-from .learner import make_rng
+from ..errors import OptionsError, StoreError
+from ..rng import generator_state, make_rng, set_generator_state
 from .scenario import Scenario
 
-__all__ = ["BatchSimulator", "Environment", "Simulator", "scenario_fingerprint"]
+__all__ = ["BatchSimulator", "Simulator", "scenario_fingerprint"]
 
 _SNAPSHOT_VERSION = 1
 
@@ -129,8 +128,6 @@ class Simulator:
         """JSON-able state: the scenario's fingerprint, the episode, the true state, the
         switches still to come and the random generator, so that a restored simulator
         continues exactly where this one is."""
-        from .saved import generator_state
-
         dyn = self._dyn
         return {
             "simulator": _SNAPSHOT_VERSION,
@@ -145,8 +142,6 @@ class Simulator:
 
     def restore(self, data: Any) -> None:
         """Continue from a `snapshot` (StoreError if it is malformed or of another scenario)."""
-        from .saved import set_generator_state
-
         def bad(why: str) -> StoreError:
             return StoreError(f"simulator snapshot: {why}")
 

@@ -26,7 +26,7 @@ state, unless an unobserved switch at 0 replaces it), at every observed switch,
 and, with `observed = true` transitions, whenever a transition changed it.
 Every problem is reported as `file:line: message`, all at once.
 
->>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.model.machine import EXAMPLE, Machine
 >>> m = Machine.model_validate(EXAMPLE)
 >>> sc = Scenario.parse('[scenario]\\nepisodes = 10\\n[reliability]\\n'
 ...                     'a1 = 0.9\\na2 = 0.5\\na3 = 0.7\\n', m, "tiny.toml")
@@ -51,10 +51,10 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ScenarioError
+from ..model.layout import Layout
+from ..model.machine import Machine
 from ._tomlpos import KeyPath, key_lines, line_of
-from .errors import ScenarioError
-from .layout import Layout
-from .machine import Machine
 
 __all__ = ["Scenario", "Switch"]
 

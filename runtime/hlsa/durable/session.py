@@ -17,9 +17,9 @@ the loop instead calls the environment's `reconnect()` (then `restore()`s the
 snapshot of the last completed episode, when the environment has both hooks)
 and runs the same episode again, up to N failures in a row.
 
->>> from hlsa.machine import EXAMPLE, Machine
->>> from hlsa.scenario import Scenario
->>> from hlsa.simulator import Simulator
+>>> from hlsa.model.machine import EXAMPLE, Machine
+>>> from hlsa.simulation.scenario import Scenario
+>>> from hlsa.simulation.simulator import Simulator
 >>> m = Machine.model_validate(EXAMPLE)
 >>> sc = Scenario.parse('[scenario]\\nepisodes = 50\\n[reliability]\\n'
 ...                     'a1 = 0.2\\na2 = 0.5\\na3 = 0.9\\n', m)
@@ -38,10 +38,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .backends.base import Environment, hook
-from .errors import BackendError, OptionsError, StoreError
-from .learner import EpisodeRecord, Learner
-from .state import LearningState
+from ..backends.base import Environment, hook
+from ..engines.learner import EpisodeRecord, Learner
+from ..errors import BackendError, OptionsError, StoreError
+from ..learning.state import LearningState
+from ..rng import seed_streams
 
 if TYPE_CHECKING:
     from .store import Store
@@ -53,14 +54,6 @@ OnRecord = Callable[[EpisodeRecord], None]
 OnRetry = Callable[["EpisodeFailed"], None]
 
 
-def seed_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """The learner's and the environment's independent random generators for a run's seed
-    (derived as `simulate` derives its streams)."""
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise OptionsError(f"seed must be a non-negative whole number, not {seed!r}")
-    learn_seq, env_seq = np.random.SeedSequence(int(seed)).spawn(2)
-    return (np.random.Generator(np.random.PCG64(learn_seq)),
-            np.random.Generator(np.random.PCG64(env_seq)))
 
 
 class EpisodeFailed(BackendError):

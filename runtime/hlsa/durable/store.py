@@ -14,11 +14,11 @@ anything that is not a learning database. One run at a time: a run holds an
 exclusive lock (on the side file `FILE.lock`) until it closes the store;
 readers (`Store.read`, `grammarc log`, `grammarc export`) need no lock.
 
-`Learner.save`/`Learner.load` (`hlsa.saved`) keep one learner in a single
+`Learner.save`/`Learner.load` (`hlsa.engines.saved`) keep one learner in a single
 snapshot file instead, written atomically.
 
 >>> import tempfile, pathlib
->>> from hlsa.machine import EXAMPLE, Machine
+>>> from hlsa.model.machine import EXAMPLE, Machine
 >>> m = Machine.model_validate(EXAMPLE)
 >>> db = pathlib.Path(tempfile.mkdtemp()) / "learn.db"
 >>> with Store.open(db, m, seed=1) as store:
@@ -46,20 +46,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .errors import HlsaError, MachineError, OptionsError, StoreError, StoreRefusedError
-from .layout import Layout
-from .learner import EpisodeRecord, Learner
-from .machine import Machine
-from .options import Options
-from .saved import (
-    differences,
-    dumps,
-    generator_from_state,
-    generator_state,
-    identity,
-    now,
-)
-from .state import LearningState
+from .._version import __version__
+from ..engines.learner import EpisodeRecord, Learner
+from ..engines.saved import differences, dumps, identity, now
+from ..errors import HlsaError, MachineError, OptionsError, StoreError, StoreRefusedError
+from ..learning.options import Options
+from ..learning.state import LearningState
+from ..model.layout import Layout
+from ..model.machine import Machine
+from ..rng import generator_from_state, generator_state, seed_streams
 
 __all__ = [
     "FORMAT",
@@ -391,8 +386,6 @@ class Store:
     def learner(self) -> Learner:
         """A learner at the last committed episode: its state and random generator restored
         (a new database: the initial state and the seed's learner stream)."""
-        from .session import seed_streams
-
         info = self.info
         snap = self._snapshot()
         if snap is None:
@@ -565,8 +558,6 @@ def _tables(conn: sqlite3.Connection) -> set[str]:
 
 def _create(conn: sqlite3.Connection, m: Machine, given: dict[str, Any],
             backend_options: dict[str, Any]) -> None:
-    from . import __version__
-
     conn.execute(f"PRAGMA application_id = {APPLICATION_ID}")
     for stmt in _SCHEMA.split(";"):
         if stmt.strip():

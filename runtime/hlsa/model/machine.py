@@ -23,7 +23,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .errors import MachineError
+from ..errors import MachineError
 
 __all__ = [
     "FORMAT",

@@ -20,13 +20,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .backends.base import BatchEnvironment
-from .errors import BackendError, DerivationLimitError
-from .estimates import Cache, action_cost, production_cost, tie_lambda
-from .layout import Layout
-from .options import Options
-from .simulator import BatchSimulator
-from .state import LearningState
+from ..backends.base import BatchEnvironment
+from ..errors import BackendError, DerivationLimitError
+from ..learning.estimates import Cache, action_cost, production_cost, tie_lambda
+from ..learning.options import Options
+from ..learning.state import LearningState
+from ..model.layout import Layout
+from ..simulation.simulator import BatchSimulator
 
 __all__ = ["Engine", "TraceRow"]
 

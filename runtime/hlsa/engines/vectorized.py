@@ -30,8 +30,8 @@ they are None: unknown), `true_state` ([N] state indices) fills the
 trajectories' `true` occupancy and the trace's "true" (else NaN and null).
 The caller owns the environment: `simulate` does not close it.
 
->>> from hlsa.machine import EXAMPLE, Machine
->>> from hlsa.scenario import Scenario
+>>> from hlsa.model.machine import EXAMPLE, Machine
+>>> from hlsa.simulation.scenario import Scenario
 >>> m = Machine.model_validate(EXAMPLE)
 >>> sc = Scenario.parse('[scenario]\\nepisodes = 200\\n[reliability]\\n'
 ...                     'a1 = 0.2\\na2 = 0.5\\na3 = 0.9\\n', m)
@@ -53,18 +53,18 @@ from typing import IO
 
 import numpy as np
 
+from ..backends.base import BatchEnvironment
+from ..errors import OptionsError, ScenarioError
+from ..learning.estimates import Cache, production_cost
+from ..learning.options import Options
+from ..learning.state import LearningState
+from ..model.layout import Layout
+from ..model.machine import Machine
+from ..results.run_result import RunResult, Trajectories
+from ..simulation.scenario import Scenario
+from ..simulation.simulator import BatchSimulator
+from ..simulation.truth import GroundTruth
 from ._kernel import Engine, TraceRow
-from .backends.base import BatchEnvironment
-from .errors import OptionsError, ScenarioError
-from .estimates import Cache, production_cost
-from .layout import Layout
-from .machine import Machine
-from .options import Options
-from .results import RunResult, Trajectories
-from .scenario import Scenario
-from .simulator import BatchSimulator
-from .state import LearningState
-from .truth import GroundTruth
 
 __all__ = ["simulate"]
 

@@ -1,0 +1,3 @@
+"""The version of the hlsa runtime (that of the grammarc distribution)."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,144 @@
+"""The runtime's layout: subpackages of one concept each, no import circles, old paths kept.
+
+The import graph is read from the source (every `import` and `from ... import`
+that runs, at module level or inside functions; `if TYPE_CHECKING:` blocks
+are for type checkers only and do not count). It must be acyclic between
+modules and between subpackages, so that each part can be read, tested and
+replaced on its own.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib
+from pathlib import Path
+
+import hlsa
+import pytest
+
+RUNTIME = Path(hlsa.__file__).parent
+SUBPACKAGES = {"model", "learning", "simulation", "engines", "durable", "results", "backends"}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(RUNTIME.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _is_type_checking(node: ast.If) -> bool:
+    t = node.test
+    return (isinstance(t, ast.Name) and t.id == "TYPE_CHECKING") or (
+        isinstance(t, ast.Attribute) and t.attr == "TYPE_CHECKING")
+
+
+def _imports(path: Path) -> set[str]:
+    """Modules of hlsa that `path` imports when it runs."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and _is_type_checking(child):
+                for sub in child.orelse:
+                    visit(sub)
+                continue
+            if isinstance(child, ast.ImportFrom):
+                if child.level:
+                    base = package.split(".")
+                    base = base[: len(base) - (child.level - 1)]
+                    mod = ".".join([*base, *([child.module] if child.module else [])])
+                else:
+                    mod = child.module or ""
+                if mod.split(".")[0] == "hlsa":
+                    for alias in child.names:
+                        candidate = f"{mod}.{alias.name}"
+                        out.add(candidate if _exists(candidate) else mod)
+            elif isinstance(child, ast.Import):
+                out.update(a.name for a in child.names if a.name.split(".")[0] == "hlsa")
+            visit(child)
+
+    visit(ast.parse(path.read_text(encoding="utf-8")))
+    out.discard(name)
+    return out
+
+
+def _exists(module: str) -> bool:
+    rel = Path(*module.split(".")[1:])
+    return (RUNTIME / rel).with_suffix(".py").exists() or (RUNTIME / rel / "__init__.py").exists()
+
+
+def _graph() -> dict[str, set[str]]:
+    return {_module_name(p): _imports(p) for p in RUNTIME.rglob("*.py")}
+
+
+def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """A cycle of the directed graph, if it has one."""
+    colour: dict[str, int] = {}
+    stack: list[str] = []
+
+    def dfs(u: str) -> list[str] | None:
+        colour[u] = 1
+        stack.append(u)
+        for v in sorted(graph.get(u, ())):
+            if colour.get(v) == 1:
+                return [*stack[stack.index(v):], v]
+            if colour.get(v) is None and (found := dfs(v)) is not None:
+                return found
+        stack.pop()
+        colour[u] = 2
+        return None
+
+    for node in sorted(graph):
+        if colour.get(node) is None and (found := dfs(node)) is not None:
+            return found
+    return None
+
+
+def _part(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "hlsa"
+
+
+def test_no_import_circle_between_modules() -> None:
+    cycle = _cycle(_graph())
+    assert cycle is None, "import circle: " + " -> ".join(cycle or [])
+
+
+def test_no_import_circle_between_subpackages() -> None:
+    parts: dict[str, set[str]] = {}
+    for mod, deps in _graph().items():
+        if mod == "hlsa":       # the public facade imports every part
+            continue
+        src = _part(mod)
+        parts.setdefault(src, set()).update(
+            _part(d) for d in deps if d != "hlsa" and _part(d) != src)
+    cycle = _cycle(parts)
+    assert cycle is None, "subpackages import each other: " + " -> ".join(cycle or [])
+
+
+def test_the_cycle_finder_finds_cycles() -> None:
+    assert _cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert _cycle({"a": {"b"}, "b": set()}) is None
+
+
+def test_every_module_lives_in_a_subpackage() -> None:
+    top = {p.stem for p in RUNTIME.glob("*.py")}
+    assert top <= {"__init__", "errors", "rng", "_version", "_compat"}, sorted(top)
+    dirs = {p.name for p in RUNTIME.iterdir() if (p / "__init__.py").exists()}
+    assert dirs == SUBPACKAGES
+
+
+@pytest.mark.parametrize("old, new", sorted(importlib.import_module("hlsa._compat")
+                                            .ALIASES.items()))
+def test_old_module_paths_still_import(old: str, new: str) -> None:
+    assert importlib.import_module(f"hlsa.{old}") is importlib.import_module(f"hlsa.{new}")
+
+
+def test_old_from_imports_still_work() -> None:
+    from hlsa.learner import Learner
+    from hlsa.store import Store
+
+    assert Learner is hlsa.Learner and Store is hlsa.Store
