@@ -21,7 +21,7 @@ from collections.abc import Callable
 import hlsa
 import numpy as np
 import pytest
-from hlsa.engines import _kernel
+from hlsa.engines import _kernel, _learn
 
 N = 160          # learners on each side
 EPISODES = 80
@@ -109,26 +109,27 @@ def test_both_engines_are_statistically_indistinguishable(paper, lights_on, refe
 
 
 def _stale_lambda(original: Callable) -> Callable:
-    """Break step b: lambda of q from the J of the first action only (argmin ignored)."""
-    def broken(costs):
-        lam = original(costs)
-        if len(costs) > 2:
-            return [np.ones_like(costs[0])] + [np.zeros_like(c) for c in costs[1:]]
+    """Break the lambdas of groups of more than 2: the first choice, whatever J says."""
+    def broken(J):
+        lam = original(J)
+        if J.shape[0] > 2:
+            lam = np.zeros_like(J)
+            lam[0] = 1.0
         return lam
     return broken
 
 
 def _slow_step(original: Callable) -> Callable:
     """Break the closed form: every q/p step half as long as it should be."""
-    def broken(W, row, k, f, fk):
-        return original(W, row, k, f, fk) * 0.5
+    def broken(self, w, k, f, which):
+        return original(self, w, k, f, which) * 0.5
     return broken
 
 
 def _biased_choice(original: Callable) -> Callable:
-    """Break the action sampling: a uniform draw in [0, 0.9) instead of [0, 1)."""
-    def broken(self, e, u):
-        return original(self, e, u * 0.9)
+    """Break the sampling: a uniform draw in [0, 0.9) instead of [0, 1)."""
+    def broken(u, rows):
+        return original(u * 0.9, rows)
     return broken
 
 
@@ -136,11 +137,11 @@ def _biased_choice(original: Callable) -> Callable:
 @pytest.mark.parametrize("breakage", ["stale_lambda", "slow_step", "biased_choice"])
 def test_the_test_can_fail(paper, lights_on, reference, monkeypatch, breakage: str) -> None:
     if breakage == "stale_lambda":
-        monkeypatch.setattr(_kernel, "tie_lambda", _stale_lambda(_kernel.tie_lambda))
+        monkeypatch.setattr(_learn, "tie_block", _stale_lambda(_learn.tie_block))
     elif breakage == "slow_step":
-        monkeypatch.setattr(_kernel, "_closed_form", _slow_step(_kernel._closed_form))
+        monkeypatch.setattr(_learn.Learning, "_step", _slow_step(_learn.Learning._step))
     else:
-        monkeypatch.setattr(_kernel.Engine, "_below", _biased_choice(_kernel.Engine._below))
+        monkeypatch.setattr(_kernel, "_pick_rows", _biased_choice(_kernel._pick_rows))
     p, _ = compare(reference, vectorised(paper, lights_on, hlsa.Options(), seed=2))
     assert p < ALPHA, f"a broken engine passed ({breakage}): corrected p = {p:.2g}"
 

@@ -1,17 +1,33 @@
-"""The vectorised episode kernel behind `simulate` (see vectorized.py for the why).
+"""The vectorised episode kernel behind `simulate`: its cost follows the work.
 
-One `Engine` runs one episode for every replica: derive each replica's task
-production by production (sampling conflicting productions from p),
-execute each primitive task at each position (sampling actions from q,
-drawing outcomes from the simulator's true reliabilities), updating R and
-its weight in execution order, then learn q (step b) and p (step c) in
-closed form. Every operation is a dense ufunc over a group of replicas;
-Python loops run over positions, productions and actions only.
+One `Engine` runs one episode for every replica. Each replica's task is
+derived step by step: at each step every active replica is at some
+nonterminal; its production is sampled from its own p (gathered from the
+`[S, P, N]` array at `(s*P + production)*N + replica`), the terminals of the
+chosen productions are executed position by position (actions sampled from
+the replica's own q, outcomes drawn from the simulator's true
+reliabilities), and R and its weight are updated in execution order. After
+the task, each replica's executed primitives and used conflicting
+nonterminals are learned from in closed form (`_learn`). Every operation
+works on the gathered (replica, choice) pairs: a step costs what its
+replicas do there (their alternatives, their executions), never the size of
+the machine.
 
-Against the built-in `BatchSimulator` the engine draws outcomes itself from
-the true reliabilities (no action ids needed); against any other
-`BatchEnvironment` it asks the environment, position by position, with the
-flat action id chosen by every replica that executes there.
+Random numbers (what makes a seed reproduce a run): the replicas of one
+believed state run together, states in order. At each step the engine draws,
+from the learners' stream, one uniform per active replica for the choice of
+production (when some nonterminal present has several), then one per active
+replica for each (alternative index, position) of the present nonterminals'
+alternatives whose primitive has several actions; from the simulator's
+stream, one per active replica for each (alternative index, position) that
+holds a terminal; a replica uses the row of its own alternative and position.
+When all replicas are at the same nonterminal at every step (as in the
+paper's machine), this is exactly the draw of the engine this one replaced,
+so seeds give the same runs as before.
+
+Against any other `BatchEnvironment` the engine asks the environment for the
+outcomes, once per position of each step, with the flat action ids chosen by
+every replica that executes there.
 """
 
 from __future__ import annotations
@@ -22,17 +38,16 @@ import numpy as np
 
 from ..backends.base import BatchEnvironment
 from ..errors import BackendError, DerivationLimitError
-from ..learning.estimates import Cache, action_cost, production_cost, tie_lambda
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
 from ..simulation.simulator import BatchSimulator
+from . import _learn
+from ._group import Group
+from ._tables import Tables
 
 __all__ = ["Engine", "TraceRow"]
 
-Mask = np.ndarray | None  # bool over the group's replicas; None: all of them
-_COUNTERS = ("executions", "successes", "uses")
-_PENDING = ("pending_q", "pending_p")
 #: Renormalise a state's distributions after this many episodes in it: each closed-form
 #: update adds at most a few ulps to |sum - 1|, so the sums stay within 1e-13 of 1.
 RENORMALISE_EVERY = 64
@@ -47,94 +62,64 @@ class TraceRow:
     executions: list[tuple[int, bool]] = field(default_factory=list)
 
 
-class _Group:
-    """One believed state's slice of the arrays, for all replicas (views) or some (copies)."""
+@dataclass
+class Episode:
+    """What one group of replicas (one believed state) did in an episode, for learning.
 
-    def __init__(self, eng: Engine, s: int, idx: np.ndarray | None) -> None:
-        self.s, self.idx = s, idx
-        st = eng.st
-        self.arrays = {k: getattr(st, k)[s] for k in ("R", "W_R", "q", "W_q", "p", "W_p")}
-        self.arrays.update({k: eng.counts[k][s] for k in (*_COUNTERS, *_PENDING)})
-        if idx is not None:
-            self.arrays = {k: a[:, idx] for k, a in self.arrays.items()}
-        a = self.arrays
-        self.R, self.W_R, self.q, self.W_q = a["R"], a["W_R"], a["q"], a["W_q"]
-        self.p, self.W_p = a["p"], a["W_p"]
-        self.ex, self.ok, self.uses = a["executions"], a["successes"], a["uses"]
-        self.pending_q, self.pending_p = a["pending_q"], a["pending_p"]
-        self.n = self.R.shape[1]
-        # true success probabilities: one float per action, or [A, n] rows; None: the
-        # environment answers each execution itself
-        self.r: list[float] | np.ndarray | None = None
-        sim = eng.sim
-        if sim is None:
-            return
-        shared = sim.shared_state
-        if shared is not None:
-            self.r = sim.scenario.reliability[shared].tolist()
-        else:
-            true = sim.true_state if idx is None else sim.true_state[idx]
-            self.r = sim.scenario.reliability[true].T.copy()
+    Steps where every replica of the group is at the same nonterminal are run on whole
+    rows and counted in rows (`rows_e`, `rows_x`: per primitive executed / conflicting
+    nonterminal used, how often each replica of the group did); the other steps are
+    run on gathered replicas and listed as pairs (`ex_*`, `use_*`).
+    """
 
-    def scatter(self, eng: Engine) -> None:
-        if self.idx is None:
-            return
-        st = eng.st
-        for k, a in self.arrays.items():
-            target = eng.counts[k] if k in eng.counts else getattr(st, k)
-            target[self.s][:, self.idx] = a
+    group: Group
+    rows_e: dict[int, np.ndarray] = field(default_factory=dict)
+    rows_x: dict[int, np.ndarray] = field(default_factory=dict)
+    #: executions in gathered steps: replica (global id), primitive
+    ex_r: list[np.ndarray] = field(default_factory=list)
+    ex_e: list[np.ndarray] = field(default_factory=list)
+    #: uses of conflicting nonterminals in gathered steps: replica (global id), nonterminal
+    use_r: list[np.ndarray] = field(default_factory=list)
+    use_x: list[np.ndarray] = field(default_factory=list)
+    #: derivation steps the longest derivation took
+    steps: int = 0
+
+    @property
+    def s(self) -> int:
+        return self.group.s
+
+    @property
+    def rid(self) -> np.ndarray:
+        return self.group.rid
 
 
 class Engine:
     """Runs episodes for all replicas of a `LearningState` against a batch environment."""
 
     def __init__(self, lay: Layout, command: int, opt: Options, st: LearningState,
-                 rng: np.random.Generator, env: BatchSimulator | BatchEnvironment) -> None:
+                 rng: np.random.Generator, env: BatchSimulator | BatchEnvironment,
+                 recorder: _learn.Listener | None = None) -> None:
         self.lay, self.c, self.opt, self.st, self.rng, self.env = lay, command, opt, st, rng, env
+        self.tab = Tables(lay)
         #: the built-in simulator, whose true reliabilities the engine draws outcomes from
         self.sim = env if isinstance(env, BatchSimulator) else None
         self.simulated = self.sim is not None
-        self._outcome_rng = rng if self.sim is None else self.sim.rng
         self.abort = opt.on_failure == "abort"
         self.limit = opt.max_derivation
         self.trace: dict[int, TraceRow] = {}
         self.t = 0
-        # counters as float64 while running (exact below 2**53; dense float ufuncs are fast)
-        self.counts = {k: getattr(st, k).astype(np.float64) for k in _COUNTERS}
-        # closed-form updates applied since the last renormalisation, per group and replica
-        self.counts["pending_q"] = np.zeros(st.W_q.shape)
-        self.counts["pending_p"] = np.zeros(st.W_p.shape)
+        self.N = st.n_replicas
+        self.all = np.arange(self.N, dtype=np.int64)
+        self.learn = _learn.Learning(lay, opt, st, self.tab, recorder)
         self.since = [0] * lay.n_states    # episodes in each state since its renormalisation
-        self.prods = [[(i, lay.production_terminals[i], int(lay.production_next[i]))
-                       for i in lay.nonterminal_productions[x]]
-                      for x in range(lay.n_nonterminals)]
-        self.common_next = [nx[0] if len(set(nx)) == 1 else None
-                            for nx in ([n for _, _, n in ps] for ps in self.prods)]
-        # per (state, action): is W_R >= 1 for every replica? (then it stays so: W <- f*W + 1)
-        self.safe = [[False] * lay.n_actions for _ in range(lay.n_states)]
-        #: After an episode in which every replica believed one state: the primitive
-        #: estimates and the J of the conflicting productions used, after learning.
-        self.last_cache: Cache | None = None
-        self.last_costs: dict[int, np.ndarray] = {}
+        self.start = lay.command_start[command]
+        if self.sim is not None:
+            self._rel = np.ascontiguousarray(self.sim.scenario.reliability, dtype=np.float64)
 
     def finish(self) -> None:
-        """Renormalise what is pending; write the counters back into the state (as int64)."""
+        """Renormalise what is pending (the state is then complete)."""
         for s in range(self.lay.n_states):
-            self._renormalise(s)
-        for k in _COUNTERS:
-            getattr(self.st, k)[...] = self.counts[k].astype(np.int64)
-
-    def _renormalise(self, s: int) -> None:
-        """Divide every group of q and p updated since the last time by its sum."""
-        lay, st = self.lay, self.st
-        self.since[s] = 0
-        for prob, pend, groups in ((st.q[s], self.counts["pending_q"][s], lay.primitive_actions),
-                                   (st.p[s], self.counts["pending_p"][s],
-                                    lay.nonterminal_productions)):
-            for row, rows in enumerate(groups):
-                if len(rows) > 1 and pend[row].any():
-                    _renormalise(prob, rows, pend[row])
-                    pend[row] = 0.0
+            self.learn.renormalise(s)
 
     # -- one episode --------------------------------------------------------------
 
@@ -149,221 +134,339 @@ class Engine:
         b = st.belief
         s0 = int(b[0])
         if (b == s0).all():
-            self._run(_Group(self, s0, None))
-            touched = [s0]
+            groups = [(s0, self.all)]
         else:
-            self.last_cache, self.last_costs = None, {}
-            touched = []
-            for s in range(self.lay.n_states):
-                idx = np.flatnonzero(b == s)
-                if idx.size:
-                    g = _Group(self, s, idx)
-                    self._run(g)
-                    g.scatter(self)
-                    touched.append(s)
+            groups = [(s, idx) for s in range(self.lay.n_states)
+                      if (idx := np.flatnonzero(b == s)).size]
+        episodes = []
+        for s, rid in groups:
+            ep = Episode(Group(s, rid, self.N))
+            self._derive_and_apply(ep)
+            self.learn.episode(ep)
+            episodes.append(ep)
+        touched = [ep.s for ep in episodes]
         for s in touched:
             self.since[s] += 1
             if self.since[s] >= RENORMALISE_EVERY:
-                self._renormalise(s)
+                self.since[s] = 0
+                self.learn.renormalise(s)
         return touched
 
-    def _run(self, g: _Group) -> None:
-        lay, rng = self.lay, self.rng
+    def _derive_and_apply(self, ep: Episode) -> None:
+        tab, rng = self.tab, self.rng
+        g = ep.group
         n = g.n
-        self.g = g
-        self.alive = np.ones(n, dtype=bool) if self.abort else None
-        self.k_q: dict[int, np.ndarray] = {}      # executions per multi-action primitive
-        self.fk: dict[int, np.ndarray] = {}       # f_q ** executions, when f_q < 1
-        self.cum: dict[int, list[np.ndarray]] = {}
-        safe = self.safe[g.s]
-        for a in range(lay.n_actions):
-            if not safe[a]:
-                safe[a] = bool(self.st.W_R[g.s, a].min() >= 1.0)
-        self.local = self._local_trace(g.idx)
-        k_p: dict[int, np.ndarray] = {}           # uses per conflicting nonterminal
-        at = lay.command_start[self.c]            # every replica is at `at` (-1: all done)
-        cur: np.ndarray | None = None            # or: each replica's nonterminal (-1: done)
-        present: list[int] = []                   # then: the nonterminals some replica is at
+        self._traced_now = self._traced(g.rid)
+        sim_rng = self.sim.rng if self.sim is not None else None
+        act = np.arange(n, dtype=np.int64)       # positions (in the group) of active replicas
+        x = np.full(n, self.start, dtype=np.int64)
+        same = True                              # every active replica at x[0]
+        alive = np.ones(n, dtype=bool) if self.abort else None
         steps = 0
-        while True:
-            if cur is None:
-                if at < 0:
-                    break
-                groups: list[tuple[int, Mask]] = [(at, None)]
-            else:
-                groups = [(x, cur == x) for x in present]
-                if not groups:
-                    break
+        while act.size:
             if steps >= self.limit:
-                self._limit_error(g, cur)
+                self._limit_error(int(g.rid[act[0]]))
             steps += 1
-            moves: list[tuple[int, Mask]] = []
-            for x, mx in groups:
-                prods = self.prods[x]
-                if len(prods) == 1:
-                    chosen: list[tuple[tuple[int, tuple[int, ...], int], Mask]] = [
-                        (prods[0], mx)]
+            m = act.size
+            present = x[:1] if same else np.flatnonzero(np.bincount(x))
+            plan = tab.plan(present, same)
+            choose, lrow, srow = plan.choose, plan.lrow, plan.srow
+            Dl = rng.random((plan.n_learn, m)) if plan.n_learn else None
+            Ds = (sim_rng.random((plan.n_sim, m))
+                  if sim_rng is not None and plan.n_sim else None)
+            if same and m == n:
+                nxt = self._dense_step(ep, int(x[0]), choose, Dl, Ds, lrow, srow, alive)
+            else:
+                nxt = self._gathered_step(ep, act, x, same, choose, Dl, Ds, lrow, srow, alive)
+            keep = nxt >= 0
+            if keep.all():
+                x = nxt
+            else:
+                act, x = act[keep], nxt[keep]
+            same = bool(x.size) and bool((x == x[0]).all())
+        ep.steps = steps
+
+    # -- a step where the whole group is at one nonterminal: whole rows ---------------
+
+    def _dense_step(self, ep: Episode, x: int, choose: bool, Dl: np.ndarray | None,
+                    Ds: np.ndarray | None, lrow: np.ndarray, srow: np.ndarray,
+                    alive: np.ndarray | None) -> np.ndarray:
+        """Every replica of the group at nonterminal x; the next nonterminal of each."""
+        tab, st, g, lay = self.tab, self.st, ep.group, self.lay
+        n, i0, K = g.n, int(tab.first_prod[x]), int(tab.n_alt[x])
+        if choose:
+            assert Dl is not None
+            k = _pick_rows(Dl[0], [g.get(st.p, i0 + j) for j in range(K - 1)])
+            row = ep.rows_x.get(x)
+            if row is None:
+                ep.rows_x[x] = np.ones(n)
+            else:
+                row += 1.0
+        else:
+            k = np.zeros(n, dtype=np.int64)
+        chosen = [k == kk for kk in range(K)] if K > 1 else [None]
+        for kk in range(K):
+            i = i0 + kk
+            m = chosen[kk]
+            uses = g.get(st.uses, i)
+            uses += 1 if m is None else m
+            g.put(st.uses, i, uses)
+            for pos, gg in self._traced_now:
+                if m is None or m[gg]:
+                    self.trace[pos].derivation.append(i)
+                    self.trace[pos].task.extend(lay.production_terminals[i])
+        for kk in range(K):
+            i = i0 + kk
+            for j in range(int(tab.n_terms[i])):
+                m = chosen[kk]
+                if alive is not None:
+                    m = alive.copy() if m is None else m & alive
+                self._dense_execute(ep, int(tab.terms[i, j]), m,
+                                    None if lrow[kk, j] < 0 else Dl[lrow[kk, j]],  # type: ignore[index]
+                                    None if Ds is None else Ds[srow[kk, j]], alive)
+        nx = tab.next[i0:i0 + K]
+        return np.full(n, nx[0], dtype=np.int64) if (nx == nx[0]).all() else nx[k]
+
+    def _dense_execute(self, ep: Episode, e: int, m: np.ndarray | None, u: np.ndarray | None,
+                       u_out: np.ndarray | None, alive: np.ndarray | None) -> None:
+        """Primitive e executed by the replicas m of the group (None: all of them)."""
+        tab, st, g = self.tab, self.st, ep.group
+        a0, K = int(tab.first_act[e]), int(tab.n_act[e])
+        if K > 1:
+            assert u is not None
+            c = _pick_rows(u, [g.get(st.q, a0 + j) for j in range(K - 1)])
+        else:
+            c = None
+        if u_out is not None:
+            shared = self.sim.shared_state  # type: ignore[union-attr]
+            if shared is not None:
+                rel = self._rel[shared, a0:a0 + K]
+                r_true = rel[0] if c is None else rel.take(c)
+            else:
+                true = self.sim.true_state[g.rid]  # type: ignore[union-attr]
+                r_true = self._rel.take(true * self.lay.n_actions + (a0 if c is None else a0 + c))
+            o = u_out < r_true
+        else:
+            chosen = np.full(g.n, a0, dtype=np.int64) if c is None else a0 + c
+            rows = np.arange(g.n) if m is None else np.flatnonzero(m)
+            o = np.zeros(g.n, dtype=bool)
+            if rows.size:
+                o[rows] = self._ask(chosen[rows], g.rid[rows])
+        if m is not None:
+            o &= m
+        if K == 1:
+            self._apply_rows(g, a0, m, o)
+        else:
+            assert c is not None
+            count = g.n if m is None else int(np.count_nonzero(m))
+            if 40 * count < 11 * K * g.n:        # few executions: update them only
+                pp = np.flatnonzero(m) if m is not None else None
+                cc = c if pp is None else c[pp]
+                self._apply(g.s, a0 + cc,
+                            g.rid if pp is None else g.rid[pp], o if pp is None else o[pp])
+            else:
+                w = c[None, :] == np.arange(K)[:, None]    # [K, n] one-hot of the choice
+                if m is not None:
+                    w &= m
+                self._apply_block(g, a0, w, o)
+        row = ep.rows_e.get(e)
+        add = np.ones(g.n) if m is None else m.astype(np.float64)
+        if row is None:
+            ep.rows_e[e] = add
+        else:
+            row += add
+        if alive is not None and m is not None:
+            alive &= o | ~m
+        for pos, gg in self._traced_now:
+            if m is None or m[gg]:
+                self.trace[pos].executions.append((a0 + (0 if c is None else int(c[gg])),
+                                                   bool(o[gg])))
+
+    # -- a step where replicas are at different nonterminals: gathered pairs ----------
+
+    def _gathered_step(self, ep: Episode, act: np.ndarray, x: np.ndarray, same: bool,
+                       choose: bool, Dl: np.ndarray | None, Ds: np.ndarray | None,
+                       lrow: np.ndarray, srow: np.ndarray,
+                       alive: np.ndarray | None) -> np.ndarray:
+        """The active replicas (positions `act`) at nonterminals x; their next nonterminals."""
+        lay, tab, st = self.lay, self.tab, self.st
+        g = ep.group
+        s, N = g.s, self.N
+        P, A = lay.n_productions, lay.n_actions
+        p, q = st.p.reshape(-1), st.q.reshape(-1)
+        uses = st.uses.reshape(-1)
+        m = act.size
+        r = g.rid[act]
+        n_alt = tab.n_alt[x]
+        k = np.zeros(m, dtype=np.int64)
+        if choose:
+            assert Dl is not None
+            u = Dl[0]
+            for c, sel in _by_value(n_alt):
+                if c < 2:
+                    continue
+                if sel is None:
+                    k = _pick(p, (s * P + tab.first_prod[x]) * N + r, u, c, N)
                 else:
-                    chosen = self._choose(g.p, prods, rng.random(n), mx)
-                    if x in k_p:
-                        k_p[x] += 1.0 if mx is None else mx
-                    else:
-                        k_p[x] = np.ones(n) if mx is None else mx.astype(np.float64)
-                for (i, terms, nxt), m in chosen:
-                    g.uses[i] += 1.0 if m is None else m
-                    if self.local:
-                        self._trace_production(i, terms, m)
-                    for e in terms:
-                        self._execute(e, m)
-                    moves.append((nxt, m))
-            if cur is None and self.common_next[groups[0][0]] is not None:
-                at = self.common_next[groups[0][0]]
+                    k[sel] = _pick(p, (s * P + tab.first_prod[x[sel]]) * N + r[sel], u[sel],
+                                   c, N)
+        i = tab.first_prod[x] + k
+        uses[(s * P + i) * N + r] += 1
+        if choose:
+            cs = np.flatnonzero(n_alt > 1)
+            ep.use_r.append(r[cs])
+            ep.use_x.append(x[cs])
+        for pos, gg in self._traced_now:
+            if (hit := np.searchsorted(act, gg)) < m and act[hit] == gg:
+                ip = int(i[hit])
+                self.trace[pos].derivation.append(ip)
+                self.trace[pos].task.extend(lay.production_terminals[ip])
+        nt = tab.n_terms[i]
+        shared = self.sim.shared_state if self.sim is not None else None
+        for j in range(int(nt.max(initial=0))):
+            part = nt > j
+            if alive is not None:
+                part &= alive[act]
+            pp = np.flatnonzero(part)
+            if pp.size == 0:
                 continue
-            if cur is None:
-                cur = np.full(n, at, dtype=np.int64)
-            for nxt, m in moves:
-                np.copyto(cur, nxt, where=m if m is not None else True)
-            c0 = int(cur[0])
-            if (cur == c0).all():
-                cur, at = None, c0
+            rp = r[pp]
+            e = tab.terms[i[pp], j]
+            a = tab.first_act[e]
+            na = tab.n_act[e]
+            if na.max() > 1:
+                assert Dl is not None
+                u = Dl[lrow[k[pp], j], pp]
+                a = a.copy()
+                for K, sel in _by_value(na):
+                    if K < 2:
+                        continue
+                    if sel is None:
+                        a += _pick(q, (s * A + a) * N + rp, u, K, N)
+                    else:
+                        a[sel] += _pick(q, (s * A + a[sel]) * N + rp[sel], u[sel], K, N)
+            if Ds is not None:
+                u = Ds[srow[k[pp], j], pp]
+                if shared is not None:
+                    o = u < self._rel[shared].take(a)
+                else:
+                    o = u < self._rel.take(self.sim.true_state[rp] * A + a)  # type: ignore[union-attr]
             else:
-                present = sorted({nxt for nxt, m in moves
-                                  if nxt >= 0 and (m is None or bool(m.any()))})
-        self._learn(g, k_p)
+                o = self._ask(a, rp)
+            self._apply(s, a, rp, o)
+            ep.ex_r.append(rp)
+            ep.ex_e.append(e)
+            if alive is not None:
+                alive[act[pp[~o]]] = False
+            for pos, gg in self._traced_now:
+                ap = act[pp]
+                if (hit := np.searchsorted(ap, gg)) < pp.size and ap[hit] == gg:
+                    self.trace[pos].executions.append((int(a[hit]), bool(o[hit])))
+        return tab.next[i]
 
-    @staticmethod
-    def _choose(p: np.ndarray, prods: list, u: np.ndarray, mx: Mask) -> list:
-        """Sample one production per replica: the k-th where u < p_0 + ... + p_k first holds."""
-        chosen = []
-        cum = None
-        below = None
-        last = len(prods) - 1
-        for k, prod in enumerate(prods):
-            if k < last:
-                cum = p[prod[0]] if cum is None else cum + p[prod[0]]
-                g = u < cum
-                m = g if below is None else g & ~below
-                below = g
+    def _apply(self, s: int, a: np.ndarray, rp: np.ndarray, o: np.ndarray) -> None:
+        """Step a for the executions of actions a by replicas rp with outcomes o."""
+        st, N = self.st, self.N
+        flat = (s * self.lay.n_actions + a) * N + rp
+        W_R, R = st.W_R.reshape(-1), st.R.reshape(-1)
+        w = W_R[flat]
+        if self.opt.f_R != 1.0:
+            w *= self.opt.f_R
+        w += 1.0
+        W_R[flat] = w
+        rv = R[flat]
+        rv += (o - rv) / w
+        R[flat] = rv
+        ex, ok = st.executions.reshape(-1), st.successes.reshape(-1)
+        ex[flat] += 1
+        ok[flat] += o
+
+    def _apply_rows(self, g: Group, a: int, w: np.ndarray | None, o: np.ndarray) -> None:
+        """Step a on whole rows for action a, executed where w (None: by every replica)."""
+        st, f_R = self.st, self.opt.f_R
+        R, W = g.get(st.R, a), g.get(st.W_R, a)
+        ex, ok = g.get(st.executions, a), g.get(st.successes, a)
+        if w is None:
+            if f_R != 1.0:
+                W *= f_R
+            W += 1.0
+            d = o - R
+            d /= W
+            R += d
+            ex += 1
+            ok += o
+        else:
+            wf = w.astype(np.float64)
+            if f_R == 1.0:
+                W += wf
             else:
-                m = ~below
-            if mx is not None:
-                m = m & mx
-            chosen.append((prod, m))
-        return chosen
+                W *= _factor(f_R, wf)
+                W += wf
+            d = wf * R
+            np.subtract(o & w, d, out=d)        # w*(o - R): exact, w is 0 or 1
+            d /= np.maximum(W, 1.0)             # rows not executed may have W = 0
+            R += d
+            ex += w
+            ok += o & w
+        if not g.full:
+            for arr, row in ((st.R, R), (st.W_R, W), (st.executions, ex), (st.successes, ok)):
+                g.put(arr, a, row)
 
-    def _limit_error(self, g: _Group, cur: np.ndarray | None) -> None:
-        j = 0 if cur is None else int(np.flatnonzero(cur >= 0)[0])
-        r = j if g.idx is None else int(g.idx[j])
+    def _apply_block(self, g: Group, a0: int, w: np.ndarray, o: np.ndarray) -> None:
+        """Step a on the rows a0.. of K actions of a primitive, executed where w ([K, n])."""
+        st, f_R = self.st, self.opt.f_R
+        K = w.shape[0]
+        R, W = g.block(st.R, a0, K), g.block(st.W_R, a0, K)
+        ex, ok = g.block(st.executions, a0, K), g.block(st.successes, a0, K)
+        wf = w.astype(np.float64)
+        if f_R == 1.0:
+            W += wf
+        else:
+            W *= _factor(f_R, wf)
+            W += wf
+        ow = w & o
+        d = wf * R
+        np.subtract(ow, d, out=d)               # w*(o - R): exact, w is 0 or 1
+        d /= np.maximum(W, 1.0)                 # rows not executed may have W = 0
+        R += d
+        ex += w
+        ok += ow
+        if not g.full:
+            for arr, block in ((st.R, R), (st.W_R, W), (st.executions, ex),
+                               (st.successes, ok)):
+                g.put_block(arr, a0, block)
+
+    def _traced(self, rid: np.ndarray) -> list[tuple[int, int]]:
+        """(global id, position in the group) of the traced replicas in this group."""
+        out = []
+        for g in self.trace:
+            j = int(np.searchsorted(rid, g))
+            if j < rid.size and rid[j] == g:
+                out.append((g, j))
+        return out
+
+    def _limit_error(self, replica: int) -> None:
         raise DerivationLimitError(
-            f"command {self.lay.commands[self.c]}: in episode {self.t}, replica {r}'s "
+            f"command {self.lay.commands[self.c]}: in episode {self.t}, replica {replica}'s "
             f"derivation used more than {self.limit} productions (max_derivation); the run "
             f"stops and nothing is learned from that episode")
 
-    # -- one primitive task at one position ----------------------------------------
-
-    def _execute(self, e: int, m: Mask) -> None:
-        g, opt = self.g, self.opt
-        n = g.n
-        if self.alive is not None:
-            m = self.alive.copy() if m is None else m & self.alive
-        mf = None if m is None else m.astype(np.float64)
-        acts = self.lay.primitive_actions[e]
-        K = len(acts)
-        r = g.r
-        picks: list[tuple[int, np.ndarray | None]]
-        below: list[np.ndarray] | None = None
-        if K == 1:
-            picks = [(acts.start, mf)]
-            if r is not None:
-                rc = r[acts.start]
-        else:
-            below = self._below(e, self.rng.random(n))   # K-1 floats: 1 where choice <= k
-            chosen = [below[0]]                          # 1 where action k is chosen
-            chosen += [below[k] - below[k - 1] for k in range(1, K - 1)]
-            chosen.append(1.0 - below[-1])
-            if r is not None:
-                rc = chosen[0] * r[acts.start]           # exact: one term is nonzero
-                for w, a in zip(chosen[1:], acts[1:], strict=True):
-                    rc += w * r[a]
-            picks = [(a, w if mf is None else w * mf) for a, w in zip(acts, chosen, strict=True)]
-        o = self._ask(acts, below, m) if r is None else self._outcome_rng.random(n) < rc
-        if m is not None:
-            o &= m
-        of = o.astype(np.float64)
-        fR = opt.f_R
-        safe = self.safe[g.s]
-        for a, w in picks:
-            R, W = g.R[a], g.W_R[a]
-            if w is None:                       # every replica executes a
-                if fR != 1.0:
-                    W *= fR
-                W += 1.0
-                d = of - R
-                d /= W
-                R += d
-                g.ex[a] += 1.0
-                g.ok[a] += of
-                continue
-            if fR == 1.0:
-                W += w
-            else:
-                W *= _factor(fR, w)
-                W += w
-            ow = w * of
-            g.ok[a] += ow
-            g.ex[a] += w
-            d = w * R
-            np.subtract(ow, d, out=d)           # w*(o - R): exact, w is 0 or 1
-            d /= W if safe[a] else np.maximum(W, 1.0)   # unpicked rows may still have W = 0
-            R += d
-        if K > 1:
-            k = self.k_q.get(e)
-            if k is None:
-                self.k_q[e] = np.ones(n) if mf is None else mf
-            else:
-                k += 1.0 if mf is None else mf
-            if opt.f_q != 1.0:
-                step = np.full(n, opt.f_q) if mf is None else _factor(opt.f_q, mf)
-                fk = self.fk.get(e)
-                if fk is None:
-                    self.fk[e] = step
-                else:
-                    fk *= step
-        if self.alive is not None and m is not None:
-            self.alive &= o | ~m
-        if self.local:
-            self._trace_execution(acts, picks, m, o)
-
-    def _ask(self, acts: range, below: list[np.ndarray] | None, m: Mask) -> np.ndarray:
-        """Outcomes from the environment for the replicas of the group that execute (m)."""
-        g = self.g
-        if below is None:
-            ids = np.full(g.n, acts.start, dtype=np.int64)
-        else:   # the chosen action is the last one less one per k with choice <= k
-            ids = (acts.stop - 1) - np.add.reduce(below).astype(np.int64)
-        rows = None if m is None else np.flatnonzero(m)
-        if rows is not None:
-            ids = ids[rows]
-            if ids.size == 0:
-                return np.zeros(g.n, dtype=bool)
-        replicas = rows if g.idx is None else (g.idx if rows is None else g.idx[rows])
-        got = self.env.execute(ids, replicas)
+    def _ask(self, actions: np.ndarray, replicas: np.ndarray) -> np.ndarray:
+        """Outcomes from the environment for these replicas' chosen actions."""
+        got = self.env.execute(actions, replicas)
         out = np.asarray(got)
-        if out.shape != ids.shape or out.dtype != np.bool_:
-            prim = self.lay.primitives[int(self.lay.action_primitive[acts.start])]
+        if out.shape != actions.shape or out.dtype != np.bool_:
+            prims = sorted({self.lay.primitives[e] for e in self.tab.act_prim[actions].tolist()})
+            what = f"primitive{'s' if len(prims) > 1 else ''} {', '.join(prims)}"
             raise BackendError(
-                f"{type(self.env).__name__}.execute: in episode {self.t}, asked for {ids.size} "
-                f"executions of primitive {prim}, it returned {_shape(got)}; expected a bool "
-                f"array of shape ({ids.size},)")
-        if rows is None:
-            return out.copy()
-        o = np.zeros(g.n, dtype=bool)
-        o[rows] = out
-        return o
+                f"{type(self.env).__name__}.execute: in episode {self.t}, asked for "
+                f"{actions.size} executions of {what}, it returned {_shape(got)}; expected a "
+                f"bool array of shape ({actions.size},)")
+        return out.copy()
 
     def _check_observed(self, reported: object) -> np.ndarray:
         """A batch environment's reported states, checked: [N] ints in -1..S-1."""
-        n, S = self.st.belief.shape[0], self.lay.n_states
+        n, S = self.N, self.lay.n_states
         arr = np.asarray(reported)
         if arr.shape != (n,) or not np.issubdtype(arr.dtype, np.integer):
             raise BackendError(f"{type(self.env).__name__}.observe: in episode {self.t} it "
@@ -376,76 +479,14 @@ class Engine:
                                f"(-1: none reported)")
         return arr.astype(np.int64, copy=False)
 
-    def _below(self, e: int, u: np.ndarray) -> list[np.ndarray]:
-        """[u < q_0 + ... + q_k as float for k < K-1] (cumulative sums cached per episode)."""
-        cum = self.cum.get(e)
-        if cum is None:
-            q = self.g.q
-            acts = self.lay.primitive_actions[e]
-            cum = [q[acts.start]]
-            for a in acts[1:-1]:
-                cum.append(cum[-1] + q[a])
-            self.cum[e] = cum
-        return [(u < c).astype(np.float64) for c in cum]
 
-    # -- learning after the task ---------------------------------------------------
-
-    def _learn(self, g: _Group, k_p: dict[int, np.ndarray]) -> None:
-        lay, opt = self.lay, self.opt
-        # b. q of every multi-action primitive executed: lambda from argmin J after a
-        for e, k in self.k_q.items():
-            acts = lay.primitive_actions[e]
-            lam = tie_lambda([action_cost(lay, g.R, a) for a in acts])
-            step = _closed_form(g.W_q, e, k, opt.f_q, self.fk.get(e))
-            _nikolic_fu(g.q, acts, lam, step)
-            g.pending_q[e] += k
-        # c. p of every conflicting nonterminal used: lambda from argmin J after a and b
-        cache: Cache = {}
-        costs: dict[int, np.ndarray] = {}
-        for x, k in k_p.items():
-            prods = lay.nonterminal_productions[x]
-            for i in prods:
-                costs[i] = production_cost(lay, g.R, g.q, i, opt.propagation, cache)
-            lam = tie_lambda([costs[i] for i in prods])
-            fk = None if opt.f_p == 1.0 else np.power(opt.f_p, k)
-            step = _closed_form(g.W_p, x, k, opt.f_p, fk)
-            _nikolic_fu(g.p, prods, lam, step)
-            g.pending_p[x] += k
-        self.last_cache, self.last_costs = (cache, costs) if g.idx is None else (None, {})
-        self.st.episodes[g.s, g.idx if g.idx is not None else slice(None)] += 1
-
-    # -- tracing -----------------------------------------------------------------
-
-    def _local_trace(self, idx: np.ndarray | None) -> list[tuple[int, int]]:
-        if not self.trace:
-            return []
-        if idx is None:
-            return [(r, r) for r in self.trace]
-        out = []
-        for r in self.trace:
-            j = int(np.searchsorted(idx, r))
-            if j < idx.size and idx[j] == r:
-                out.append((r, j))
-        return out
-
-    def _trace_production(self, i: int, terms: tuple[int, ...], m: Mask) -> None:
-        for r, j in self.local:
-            if m is None or m[j]:
-                self.trace[r].derivation.append(i)
-                self.trace[r].task.extend(terms)
-
-    def _trace_execution(self, acts: range, picks: list, m: Mask, o: np.ndarray) -> None:
-        for r, j in self.local:
-            if m is None or m[j]:
-                a = next(a for a, w in picks if w is None or w[j] == 1.0)
-                self.trace[r].executions.append((a, bool(o[j])))
-
-
-def _shape(x: object) -> str:
-    """What a batch environment returned, for messages."""
-    if isinstance(x, np.ndarray):
-        return f"an array of shape {x.shape} and dtype {x.dtype}"
-    return f"a {type(x).__name__}"
+def _by_value(v: np.ndarray) -> list[tuple[int, np.ndarray | None]]:
+    """The distinct values of a small-integer array with where each occurs (None: all)."""
+    lo, hi = int(v.min()), int(v.max())
+    if lo == hi:
+        return [(lo, None)]
+    counts = np.bincount(v - lo)
+    return [(lo + int(c), np.flatnonzero(v == lo + c)) for c in np.flatnonzero(counts)]
 
 
 def _factor(f: float, w: np.ndarray) -> np.ndarray:
@@ -455,39 +496,24 @@ def _factor(f: float, w: np.ndarray) -> np.ndarray:
     return w * f + (1.0 - w)
 
 
-def _closed_form(W: np.ndarray, row: int, k: np.ndarray, f: float,
-                 fk: np.ndarray | None) -> np.ndarray:
-    """Apply k updates `W <- f*W + 1` to W[row]; return the step G/W_k of `p += (lam-p)*step`.
-
-    With M = W*p, k updates give M_k = f^k M + lam*G and W_k = f^k W + G where
-    G = 1 + f + ... + f^(k-1); hence p_k = p + (lam - p) * G / W_k. Where k = 0
-    the step is exactly 0, so p stays exactly as it was.
-    """
-    if f == 1.0:
-        W[row] += k
-        return k / W[row]
-    assert fk is not None
-    G = (1.0 - fk) / (1.0 - f)
-    W[row] *= fk
-    W[row] += G
-    return G / W[row]
+def _pick(prob: np.ndarray, base: np.ndarray, u: np.ndarray, K: int, N: int) -> np.ndarray:
+    """`_pick_rows` for gathered groups: row k of each at flat index `base + k*N`."""
+    return _pick_rows(u, [prob[base + j * N] for j in range(K - 1)])
 
 
-def _nikolic_fu(prob: np.ndarray, rows: range, lam: list[np.ndarray], step: np.ndarray) -> None:
-    """`p += (lam - p) * step` over a group (step 0: p stays exactly as it was)."""
-    for lk, r in zip(lam, rows, strict=True):
-        d = lk - prob[r]
-        d *= step
-        prob[r] += d
+def _pick_rows(u: np.ndarray, rows: list[np.ndarray]) -> np.ndarray:
+    """Index of the choice among len(rows) + 1 options whose probabilities are `rows` (the
+    last one's omitted): the first k with u < p_0 + ... + p_k, the last taking the rest."""
+    cum = rows[0]
+    k = (u >= cum).astype(np.int64)
+    for row in rows[1:]:
+        cum = cum + row
+        k += u >= cum
+    return k
 
 
-def _renormalise(prob: np.ndarray, rows: range, pending: np.ndarray) -> None:
-    """Divide a group by its sum where `pending` > 0 (elsewhere by exactly 1)."""
-    total = prob[rows.start] + prob[rows.start + 1]
-    for r in rows[2:]:
-        total += prob[r]
-    total -= 1.0                       # exact (Sterbenz): the sum is within ulps of 1
-    total *= np.minimum(pending, 1.0)  # 0 where nothing was updated
-    total += 1.0
-    for r in rows:
-        prob[r] /= total
+def _shape(x: object) -> str:
+    """What a batch environment returned, for messages."""
+    if isinstance(x, np.ndarray):
+        return f"an array of shape {x.shape} and dtype {x.dtype}"
+    return f"a {type(x).__name__}"

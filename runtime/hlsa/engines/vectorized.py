@@ -55,7 +55,6 @@ import numpy as np
 
 from ..backends.base import BatchEnvironment
 from ..errors import OptionsError, ScenarioError
-from ..learning.estimates import Cache, production_cost
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
@@ -65,6 +64,7 @@ from ..simulation.scenario import Scenario
 from ..simulation.simulator import BatchSimulator
 from ..simulation.truth import GroundTruth
 from ._kernel import Engine, TraceRow
+from ._record import Recorder
 
 __all__ = ["simulate"]
 
@@ -139,7 +139,8 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
     rng = np.random.Generator(np.random.PCG64(learn_seq))
     engine = Engine(lay, c, opt, state, rng, env)
     traj = Trajectories.empty(lay, c, T) if record else None
-    stats = _Stats(lay, c, opt, state, traj) if traj is not None else None
+    stats = Recorder(lay, c, state, traj, engine.learn) if traj is not None else None
+    engine.learn.listener = stats
     sink = _open_trace(trace) if trace is not None else None
     stride = max(1, T // 1000)
     try:
@@ -147,7 +148,7 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
             engine.trace = {r: TraceRow() for r in traced}
             touched = engine.episode(t)
             if stats is not None:
-                stats.record(t, touched, engine)
+                stats.record(t, touched, env)
             if sink is not None:
                 _write_trace(sink[0], lay, t, engine.trace, state.belief,
                              getattr(env, "true_state", None))
@@ -229,73 +230,3 @@ def _write_trace(out: IO[str], lay: Layout, t: int, rows: dict[int, TraceRow],
             "actions": [lay.actions[a] for a, _ in row.executions],
             "outcomes": [o for _, o in row.executions],
         }) + "\n")
-
-
-class _Stats:
-    """Per-episode mean and spread over all replicas, recomputed for states that learned.
-
-    Rows that cannot change (a lone production's p, a lone action's q, the J of a
-    null production) are filled once; the J of the conflicting productions used
-    come from the engine when every replica learned in the same state.
-    """
-
-    def __init__(self, lay: Layout, command: int, opt: Options, st: LearningState,
-                 traj: Trajectories) -> None:
-        self.lay, self.opt, self.st, self.traj = lay, opt, st, traj
-        self.prods = lay.command_productions(command)
-        P = self.prods
-        self.p_rows = [i for i in P
-                       if len(lay.nonterminal_productions[lay.production_nonterminal[i]]) > 1]
-        self.J_rows = [i for i in P if lay.production_terminals[i]]
-        self.q_rows = [a for e in range(lay.n_primitives) if len(lay.primitive_actions[e]) > 1
-                       for a in lay.primitive_actions[e]]
-        self.last: dict[int, tuple[np.ndarray, ...]] = {}
-        traj.p_mean[...] = lay.p0[None, :, P.start:P.stop]
-        traj.q_mean[...] = lay.q0[None]
-        traj.J_mean[...] = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
-
-    def _compute(self, s: int, cache: Cache | None,
-                 costs: dict[int, np.ndarray]) -> tuple[np.ndarray, ...]:
-        st, lay = self.st, self.lay
-        cache = {} if cache is None else cache
-        J = np.stack([costs[i] if i in costs else
-                      production_cost(lay, st.R[s], st.q[s], i, self.opt.propagation, cache)
-                      for i in self.J_rows]) if self.J_rows else np.zeros((0, 1))
-        p = st.p[s, self.p_rows] if self.p_rows else np.zeros((0, 1))
-        q = st.q[s, self.q_rows] if self.q_rows else np.zeros((0, 1))
-        return (*_mean_std(p), *_mean_std(J), *_mean_std(q))
-
-    def record(self, t: int, touched: list[int], engine: Engine) -> None:
-        traj, S, P0 = self.traj, self.lay.n_states, self.prods.start
-        for s in range(S):
-            if s in touched or s not in self.last:
-                shared = touched == [s] and engine.last_cache is not None
-                self.last[s] = self._compute(s, engine.last_cache if shared else None,
-                                             engine.last_costs if shared else {})
-            pm, ps, jm, js, qm, qs = self.last[s]
-            p_cols = [i - P0 for i in self.p_rows]
-            J_cols = [i - P0 for i in self.J_rows]
-            traj.p_mean[t, s, p_cols], traj.p_std[t, s, p_cols] = pm, ps
-            traj.J_mean[t, s, J_cols], traj.J_std[t, s, J_cols] = jm, js
-            traj.q_mean[t, s, self.q_rows], traj.q_std[t, s, self.q_rows] = qm, qs
-        belief, true = self.st.belief, getattr(engine.env, "true_state", None)
-        n = belief.shape[0]
-        if len(touched) == 1:
-            traj.believed[t, touched[0]] = 1.0
-        else:
-            traj.believed[t] = np.bincount(belief, minlength=S) / n
-        shared_true = getattr(engine.env, "shared_state", None)
-        if shared_true is not None:
-            traj.true[t, shared_true] = 1.0
-        elif true is not None:
-            traj.true[t] = np.bincount(np.asarray(true), minlength=S) / n
-        else:
-            traj.true[t] = np.nan   # the environment does not tell its true states
-
-
-def _mean_std(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and population standard deviation over the last axis (one pass for each)."""
-    n = x.shape[-1]
-    mean = x.sum(axis=-1) / n
-    var = np.einsum("ij,ij->i", x, x) / n - mean * mean
-    return mean, np.sqrt(np.maximum(var, 0.0))

@@ -22,13 +22,13 @@ p/q: mean ± standard deviation over replicas; J est: mean estimate; * marks the
 <BLANKLINE>
 state nominal: 100.0% of replicas at the optimum
   subset  production                 p  J est  J true
-  S       S -> e1 S      0.009 ± 0.014  0.945   0.900
-          S -> e2     *  0.991 ± 0.014  0.421   0.400
+  S       S -> e1 S      0.005 ± 0.008  0.934   0.900
+          S -> e2     *  0.995 ± 0.008  0.402   0.400
   primitive  action                 q  J est  J true
-  e1         a1      *  1.000 ± 0.000  0.945   0.900
-  e2         a2         0.032 ± 0.051  0.811   0.700
-             a3      *  0.968 ± 0.051  0.411   0.400
-  most probable task: e2 (p = 0.991, J = 0.421 ± 0.027)
+  e1         a1      *  1.000 ± 0.000  0.934   0.900
+  e2         a2         0.020 ± 0.034  0.870   0.700
+             a3      *  0.980 ± 0.034  0.395   0.400
+  most probable task: e2 (p = 0.995, J = 0.402 ± 0.027)
   optimal task: e2 (true J = 0.400)
 """
 

@@ -1,0 +1,436 @@
+"""Learning after an episode, on what the episode touched only.
+
+Steps b and c of the semantics for a group of replicas (one believed state):
+every multi-action primitive a replica executed k times moves its q towards
+the one-hot of the least-J action in closed form (k updates sharing one
+lambda: with M = W*q, `M <- f*M + lambda`, `W <- f*W + 1`, k times), and every
+conflicting nonterminal it used k times moves its p the same way towards the
+least-J production. A primitive (or nonterminal) that many replicas of the
+group touched is learned on whole rows (a replica that did not touch it gets
+a step of exactly 0, so its values do not change); one that few touched is
+learned on the gathered (replica, primitive) pairs. Both give the same
+numbers bit for bit. The primitive estimates (R and C of every primitive
+task, per state and replica) are kept in a cache, updated where they change,
+so valuing a production costs a gather per terminal.
+
+Each closed-form update moves a group's sum away from 1 by a few ulps, so
+the groups updated since the last time are divided by their sums every 64
+episodes in a state and at the end of a run (`renormalise`).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Literal, Protocol
+
+import numpy as np
+
+from ..learning.options import Options
+from ..learning.state import LearningState
+from ..model.layout import Layout
+from ._group import Group
+from ._tables import Tables
+
+if TYPE_CHECKING:
+    from ._kernel import Episode
+
+__all__ = ["Learning", "Listener", "tie_block"]
+
+Kind = Literal["p", "q"]
+
+
+class Listener(Protocol):
+    """What a statistics recorder hears about, as it happens."""
+
+    def changed_rows(self, g: Group, kind: Kind, start: int, old: np.ndarray | None,
+                     new: np.ndarray) -> None:
+        """Rows start.. (production or action ids) of p or q changed for the whole group:
+        `new` ([K, n]) holds their values now; `old` what they were, or None when the group
+        is every replica (then `new` is all there is to know)."""
+
+    def changed_pairs(self, s: int, kind: Kind, rows: np.ndarray, r: np.ndarray,
+                      old: np.ndarray, new: np.ndarray) -> None:
+        """p or q of row `rows[..., j]` and replica `r[j]` went from `old[..., j]` to
+        `new[..., j]` (rows, old and new of shape [m] or [K, m])."""
+
+    def changed_estimates(self, s: int, e: np.ndarray, r: np.ndarray | None,
+                          g: Group | None) -> None:
+        """The cached R and C of primitives e changed: for replicas r (pairs), or for the
+        whole group g (then e lists primitives and r is None)."""
+
+
+def tie_block(J: np.ndarray) -> np.ndarray:
+    """`tie` on a [K, n] block of costs: one-hot of the argmin of each column, ties sharing."""
+    if J.shape[0] == 2:
+        lam = np.empty_like(J)
+        both = np.less(J[0], J[1]).view(np.uint8) + np.less_equal(J[0], J[1]).view(np.uint8)
+        np.multiply(both, 0.5, out=lam[0])      # 1 where the first is less, 0.5 on a tie
+        np.subtract(1.0, lam[0], out=lam[1])
+        return lam
+    flags = J.min(axis=0) == J
+    return flags * (1.0 / flags.sum(axis=0))
+
+
+def by_value(v: np.ndarray) -> list[tuple[int, np.ndarray | None]]:
+    """The distinct values of a small-integer array with where each occurs (None: all)."""
+    lo, hi = int(v.min()), int(v.max())
+    if lo == hi:
+        return [(lo, None)]
+    counts = np.bincount(v - lo)
+    return [(lo + int(c), np.flatnonzero(v == lo + c)) for c in np.flatnonzero(counts)]
+
+
+class _Pairs:
+    """Distinct keys of a key array, with how often each occurs (O(size of the array))."""
+
+    def __init__(self, size: int) -> None:
+        self.count = np.zeros(size, dtype=np.int64)
+        self.stamp = np.zeros(size, dtype=np.int64)
+
+    def __call__(self, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if keys.size == 0:
+            return keys, keys
+        np.add.at(self.count, keys, 1)
+        pos = np.arange(keys.size, dtype=np.int64)
+        self.stamp[keys] = pos                 # some position of each key wins
+        uniq = keys[self.stamp[keys] == pos]
+        k = self.count[uniq]
+        self.count[uniq] = 0
+        return uniq, k
+
+
+class Learning:
+    """Steps b and c for the engine, the estimate cache and renormalisation."""
+
+    #: learn on whole rows when at least this fraction of the group touched the row
+    DENSE = 1 / 3
+
+    def __init__(self, lay: Layout, opt: Options, st: LearningState, tab: Tables,
+                 listener: Listener | None = None) -> None:
+        self.lay, self.opt, self.st, self.tab = lay, opt, st, tab
+        self.listener = listener
+        self.N = N = st.n_replicas
+        S, E, X = lay.n_states, lay.n_primitives, lay.n_nonterminals
+        self.S, self.E, self.A, self.P, self.X = S, E, lay.n_actions, lay.n_productions, X
+        self.rho = lay.rho
+        self.null_J = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
+        self.greedy = opt.propagation == "greedy"
+        for k in ("R", "W_R", "q", "W_q", "p", "W_p", "executions", "successes", "uses",
+                  "episodes", "belief"):
+            a = getattr(st, k)
+            if not a.flags.c_contiguous:
+                setattr(st, k, np.ascontiguousarray(a))
+        self.pairs_e = _Pairs(E * N)
+        self.pairs_x = _Pairs(X * N)
+        #: groups updated since their last renormalisation, per state
+        self.pending_q = np.zeros((S, E, N), dtype=bool)
+        self.pending_p = np.zeros((S, X, N), dtype=bool)
+        self._pow_q = np.ones(1)
+        self._pow_p = np.ones(1)
+        # the estimate cache, [S, E, N] and one sentinel (R 1, C 0) for padded terminals
+        self.sentinel = S * E * N
+        self.Rest = np.empty(S * E * N + 1)
+        self.Cest = np.empty(S * E * N + 1)
+        self.Rest[-1], self.Cest[-1] = 1.0, 0.0
+        self.R3 = self.Rest[:-1].reshape(S, E, N)
+        self.C3 = self.Cest[:-1].reshape(S, E, N)
+        everyone = np.arange(N, dtype=np.int64)
+        for s in range(S):
+            g = Group(s, everyone, N)
+            for e in range(E):
+                self._estimate_row(g, e)
+
+    # -- estimates --------------------------------------------------------------------
+
+    def _estimate_row(self, g: Group, e: int) -> None:
+        """R and C of primitive e for the whole group, into the cache."""
+        st, tab = self.st, self.tab
+        a0, K = int(tab.first_act[e]), int(tab.n_act[e])
+        if K == 1:
+            Re = g.copy(st.R, a0)
+            Ce = np.full(g.n, tab.cost[a0])
+        else:
+            R = g.block(st.R, a0, K)
+            cost = tab.cost[a0:a0 + K, None]
+            w = tie_block((1.0 - R) + self.rho * cost) if self.greedy else g.block(st.q, a0, K)
+            Re = (w * R).sum(axis=0)            # over K rows: in order, as the learner adds
+            Ce = (w * cost).sum(axis=0)
+        if g.full:
+            self.R3[g.s, e] = Re
+            self.C3[g.s, e] = Ce
+        else:
+            self.R3[g.s, e, g.rid] = Re
+            self.C3[g.s, e, g.rid] = Ce
+
+    def _estimate_pairs(self, s: int, e: np.ndarray, r: np.ndarray) -> None:
+        """R and C of primitive e[j] for replica r[j], into the cache."""
+        tab, N, A = self.tab, self.N, self.A
+        Rf, qf = self.st.R.reshape(-1), self.st.q.reshape(-1)
+        a0 = tab.first_act[e]
+        Re = Rf[(s * A + a0) * N + r]           # fresh copies (fancy indexing)
+        Ce = tab.cost[a0]
+        for K, sel in by_value(tab.n_act[e]):
+            if K < 2:
+                continue
+            rows = (a0 if sel is None else a0[sel]) + np.arange(K)[:, None]    # [K, m]
+            flat = (s * A + rows) * N + (r if sel is None else r[sel])
+            R = Rf[flat]
+            cost = tab.cost[rows]
+            w = tie_block((1.0 - R) + self.rho * cost) if self.greedy else qf[flat]
+            Rs, Cs = (w * R).sum(axis=0), (w * cost).sum(axis=0)
+            if sel is None:
+                Re, Ce = Rs, Cs
+            else:
+                Re[sel], Ce[sel] = Rs, Cs
+        flat = (s * self.E + e) * N + r
+        self.Rest[flat] = Re
+        self.Cest[flat] = Ce
+
+    def production_costs(self, s: int, i: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """J of productions i[j] for replicas r[j] in state s, valued by their own terminals."""
+        tab, E, N = self.tab, self.E, self.N
+        nt = tab.n_terms[i]
+        L = int(nt.max(initial=0))
+        if L == 0:
+            return np.full(i.shape, self.null_J)
+        t = tab.terms[i, 0]
+        flat = np.where(t >= 0, (s * E + t) * N + r, self.sentinel)
+        R = self.Rest[flat]
+        C = self.Cest[flat]
+        for j in range(1, L):
+            t = tab.terms[i, j]
+            flat = np.where(t >= 0, (s * E + t) * N + r, self.sentinel)
+            R = R * self.Rest[flat]
+            C = C + self.Cest[flat]
+        J = (1.0 - R) + self.rho * C
+        if (nt == 0).any():
+            J[nt == 0] = self.null_J
+        return J
+
+    def production_cost_row(self, g: Group, i: int) -> np.ndarray:
+        """J of production i for the whole group, valued by its own terminals."""
+        terms = self.lay.production_terminals[i]
+        if not terms:
+            return np.full(g.n, self.null_J)
+        R = g.get(self.R3, terms[0])
+        C = g.get(self.C3, terms[0])
+        for e in terms[1:]:
+            R = R * g.get(self.R3, e)
+            C = C + g.get(self.C3, e)
+        return (1.0 - R) + self.rho * C
+
+    # -- one episode ----------------------------------------------------------------
+
+    def episode(self, ep: Episode) -> None:
+        """Steps b and c for one group's episode (step a happened during it)."""
+        g = ep.group
+        rows_e = self._rows(g, ep.rows_e, ep.ex_e, ep.ex_r, self.pairs_e, self.E)
+        multi = self.tab.n_act > 1
+        for e, k in rows_e[0].items():
+            if multi[e]:
+                self._learn_q_row(g, e, k)
+        e, r, k = rows_e[1]
+        if e.size and (several := multi[e]).any():
+            self._learn_q_pairs(g.s, e[several], r[several], k[several])
+        # the estimates of everything executed (R changed; q too for several actions)
+        for e_row in rows_e[0]:
+            self._estimate_row(g, e_row)
+        if e.size:
+            self._estimate_pairs(g.s, e, r)
+        if self.listener is not None:
+            if rows_e[0]:
+                self.listener.changed_estimates(g.s, np.array(list(rows_e[0])), None, g)
+            if e.size:
+                self.listener.changed_estimates(g.s, e, r, None)
+        rows_x = self._rows(g, ep.rows_x, ep.use_x, ep.use_r, self.pairs_x, self.X)
+        for x, k in rows_x[0].items():
+            self._learn_p_row(g, x, k)
+        x, r, k = rows_x[1]
+        if x.size:
+            self._learn_p_pairs(g.s, x, r, k)
+        if g.full:
+            self.st.episodes[g.s] += 1
+        else:
+            self.st.episodes[g.s, g.rid] += 1
+
+    def _rows(self, g: Group, rows: dict[int, np.ndarray], ids: list[np.ndarray],
+              reps: list[np.ndarray], pairs: _Pairs, n_ids: int
+              ) -> tuple[dict[int, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """What to learn on rows (id -> count per replica of the group) and as pairs
+        (ids, replicas, counts): counts of gathered steps join the rows of dense steps,
+        and an id that many replicas touched becomes a row."""
+        N = self.N
+        rows = dict(rows)
+        if not ids:
+            z = np.zeros(0, dtype=np.int64)
+            return rows, (z, z, z)
+        keys, k = pairs(np.concatenate(ids) * N + np.concatenate(reps))
+        idv, rv = keys // N, keys % N
+        if idv.size == 0:
+            return rows, (idv, rv, k)
+        per = np.bincount(idv, minlength=n_ids)
+        dense = per * 1.0 >= self.DENSE * g.n
+        for x in rows:
+            dense[x] = True
+        to_rows = dense[idv]
+        if to_rows.any():
+            sel = np.flatnonzero(to_rows)
+            pos = g.positions(rv[sel])
+            for x in np.unique(idv[sel]).tolist():
+                mine = idv[sel] == x
+                row = rows.get(x)
+                add = np.bincount(pos[mine], weights=k[sel][mine], minlength=g.n)
+                rows[x] = add if row is None else row + add
+            keep = np.flatnonzero(~to_rows)
+            idv, rv, k = idv[keep], rv[keep], k[keep]
+        return rows, (idv, rv, k)
+
+    def _power(self, f: float, k: np.ndarray, which: Kind) -> np.ndarray:
+        """f**k: for q a running product of f (as k updates make it), for p numpy's power."""
+        table = self._pow_q if which == "q" else self._pow_p
+        top = int(k.max(initial=0))
+        if top >= table.size:
+            size = max(top + 1, 2 * table.size, 16)
+            if which == "q":
+                table = np.empty(size)
+                table[0] = 1.0
+                table[1] = f
+                for j in range(2, size):
+                    table[j] = table[j - 1] * f
+                self._pow_q = table
+            else:
+                table = np.power(f, np.arange(size, dtype=np.float64))
+                self._pow_p = table
+        return table[k]
+
+    def _step(self, w: np.ndarray, k: np.ndarray, f: float, which: Kind) -> np.ndarray:
+        """Apply k updates `W <- f*W + 1` to w (in place); the step G/W_k of
+        `p += (lam - p) * step` (exactly 0 where k is 0)."""
+        kf = k if k.dtype == np.float64 else k.astype(np.float64)
+        if f == 1.0:
+            w += kf
+            return kf / w
+        fk = self._power(f, k.astype(np.int64), which)
+        G = (1.0 - fk) / (1.0 - f)
+        w *= fk
+        w += G
+        return G / w
+
+    def _learn_q_row(self, g: Group, e: int, k: np.ndarray) -> None:
+        st, tab = self.st, self.tab
+        a0, K = int(tab.first_act[e]), int(tab.n_act[e])
+        lam = tie_block((1.0 - g.block(st.R, a0, K)) + self.rho * tab.cost[a0:a0 + K, None])
+        self._learn_block(g, st.W_q, e, st.q, a0, lam, k, self.opt.f_q, "q")
+        self._mark(self.pending_q, g, e, k)
+
+    def _learn_p_row(self, g: Group, x: int, k: np.ndarray) -> None:
+        tab = self.tab
+        i0, K = int(tab.first_prod[x]), int(tab.n_alt[x])
+        J = np.empty((K, g.n))
+        for j in range(K):
+            J[j] = self.production_cost_row(g, i0 + j)
+        self._learn_block(g, self.st.W_p, x, self.st.p, i0, tie_block(J), k, self.opt.f_p, "p")
+        self._mark(self.pending_p, g, x, k)
+
+    def _learn_block(self, g: Group, W: np.ndarray, row: int, prob: np.ndarray, start: int,
+                     lam: np.ndarray, k: np.ndarray, f: float, kind: Kind) -> None:
+        """k closed-form updates of one group of probabilities, for the whole group."""
+        w = g.get(W, row)
+        step = self._step(w, k, f, kind)
+        g.put(W, row, w)
+        block = g.block(prob, start, lam.shape[0])
+        d = lam - block
+        d *= step
+        if g.full:                      # a view: update in place
+            block += d
+            if self.listener is not None:
+                self.listener.changed_rows(g, kind, start, None, block)
+            return
+        new = block + d
+        g.put_block(prob, start, new)
+        if self.listener is not None:
+            self.listener.changed_rows(g, kind, start, block, new)
+
+    @staticmethod
+    def _mark(pending: np.ndarray, g: Group, row: int, k: np.ndarray) -> None:
+        hit = k > 0
+        if g.full:
+            pending[g.s, row] |= hit
+        else:
+            pending[g.s, row, g.rid[hit]] = True
+
+    def _learn_q_pairs(self, s: int, e: np.ndarray, r: np.ndarray, k: np.ndarray) -> None:
+        tab, N, A = self.tab, self.N, self.A
+        Rf, qf, Wf = self.st.R.reshape(-1), self.st.q.reshape(-1), self.st.W_q.reshape(-1)
+        for K, sel in by_value(tab.n_act[e]):
+            es, rs, ks = (e, r, k) if sel is None else (e[sel], r[sel], k[sel])
+            rows = tab.first_act[es] + np.arange(K)[:, None]          # [K, m] action ids
+            flat = (s * A + rows) * N + rs
+            lam = tie_block((1.0 - Rf[flat]) + self.rho * tab.cost[rows])
+            self._learn_pairs(Wf, (s * self.E + es) * N + rs, qf, flat, lam, ks,
+                              self.opt.f_q, s, "q", rows, rs)
+        self.pending_q.reshape(-1)[(s * self.E + e) * N + r] = True
+
+    def _learn_p_pairs(self, s: int, x: np.ndarray, r: np.ndarray, k: np.ndarray) -> None:
+        tab, N, P = self.tab, self.N, self.P
+        pf, Wf = self.st.p.reshape(-1), self.st.W_p.reshape(-1)
+        for K, sel in by_value(tab.n_alt[x]):
+            xs, rs, ks = (x, r, k) if sel is None else (x[sel], r[sel], k[sel])
+            rows = tab.first_prod[xs] + np.arange(K)[:, None]         # [K, m] production ids
+            J = np.empty(rows.shape)
+            for j in range(K):
+                J[j] = self.production_costs(s, rows[j], rs)
+            self._learn_pairs(Wf, (s * self.X + xs) * N + rs, pf, (s * P + rows) * N + rs,
+                              tie_block(J), ks, self.opt.f_p, s, "p", rows, rs)
+        self.pending_p.reshape(-1)[(s * self.X + x) * N + r] = True
+
+    def _learn_pairs(self, Wf: np.ndarray, wflat: np.ndarray, prob: np.ndarray,
+                     flat: np.ndarray, lam: np.ndarray, k: np.ndarray, f: float, s: int,
+                     kind: Kind, rows: np.ndarray, r: np.ndarray) -> None:
+        """k closed-form updates of the gathered groups `flat` ([K, m] flat indices)."""
+        w = Wf[wflat]
+        step = self._step(w, k, f, kind)
+        Wf[wflat] = w
+        old = prob[flat]
+        d = lam - old
+        d *= step
+        new = old + d
+        prob[flat] = new
+        if self.listener is not None:
+            self.listener.changed_pairs(s, kind, rows, r, old, new)
+
+    # -- renormalisation -----------------------------------------------------------
+
+    def renormalise(self, s: int) -> None:
+        """Divide every group of q and p of state s updated since the last time by its sum."""
+        tab, N = self.tab, self.N
+        keys = np.flatnonzero(self.pending_q[s].reshape(-1))
+        if keys.size:
+            self.pending_q[s] = False
+            e, r = keys // N, keys % N
+            self._divide(self.st.q.reshape(-1), s * self.A, tab.first_act[e], r,
+                         tab.n_act[e], s, "q")
+            if not self.greedy:
+                self._estimate_pairs(s, e, r)
+                if self.listener is not None:
+                    self.listener.changed_estimates(s, e, r, None)
+        keys = np.flatnonzero(self.pending_p[s].reshape(-1))
+        if keys.size:
+            self.pending_p[s] = False
+            x, r = keys // N, keys % N
+            self._divide(self.st.p.reshape(-1), s * self.P, tab.first_prod[x], r,
+                         tab.n_alt[x], s, "p")
+
+    def _divide(self, prob: np.ndarray, offset: int, row0: np.ndarray, r: np.ndarray,
+                size: np.ndarray, s: int, kind: Kind) -> None:
+        N = self.N
+        for K, sel in by_value(size):
+            if K < 2:
+                continue
+            rr = r if sel is None else r[sel]
+            rows = (row0 if sel is None else row0[sel]) + np.arange(K)[:, None]   # [K, m]
+            flat = (offset + rows) * N + rr
+            old = prob[flat]
+            new = old / old.sum(axis=0)         # the sum in order, as the learner adds
+            prob[flat] = new
+            if self.listener is not None:
+                self.listener.changed_pairs(s, kind, rows, rr, old, new)
