@@ -44,6 +44,7 @@ from ..model.layout import Layout
 from ..simulation.simulator import BatchSimulator
 from . import _learn
 from ._group import Group
+from ._learn import by_value
 from ._tables import Tables
 
 __all__ = ["Engine", "TraceRow"]
@@ -75,6 +76,10 @@ class Episode:
     group: Group
     rows_e: dict[int, np.ndarray] = field(default_factory=dict)
     rows_x: dict[int, np.ndarray] = field(default_factory=dict)
+    #: flat indices of the gathered uses, executions and successes, for the counters
+    used: list[np.ndarray] = field(default_factory=list)
+    executed: list[np.ndarray] = field(default_factory=list)
+    succeeded: list[np.ndarray] = field(default_factory=list)
     #: executions in gathered steps: replica (global id), primitive
     ex_r: list[np.ndarray] = field(default_factory=list)
     ex_e: list[np.ndarray] = field(default_factory=list)
@@ -168,16 +173,15 @@ class Engine:
                 self._limit_error(int(g.rid[act[0]]))
             steps += 1
             m = act.size
-            present = x[:1] if same else np.flatnonzero(np.bincount(x))
-            plan = tab.plan(present, same)
-            choose, lrow, srow = plan.choose, plan.lrow, plan.srow
-            Dl = rng.random((plan.n_learn, m)) if plan.n_learn else None
-            Ds = (sim_rng.random((plan.n_sim, m))
-                  if sim_rng is not None and plan.n_sim else None)
             if same and m == n:
-                nxt = self._dense_step(ep, int(x[0]), choose, Dl, Ds, lrow, srow, alive)
+                plan = tab.plan(x[:1], True)
+                Dl = rng.random((plan.n_learn, m)) if plan.n_learn else None
+                Ds = (sim_rng.random((plan.n_sim, m))
+                      if sim_rng is not None and plan.n_sim else None)
+                nxt = self._dense_step(ep, int(x[0]), plan.choose, Dl, Ds, plan.lrow,
+                                       plan.srow, alive)
             else:
-                nxt = self._gathered_step(ep, act, x, same, choose, Dl, Ds, lrow, srow, alive)
+                nxt = self._gathered_step(ep, act, x, alive)
             keep = nxt >= 0
             if keep.all():
                 x = nxt
@@ -185,6 +189,7 @@ class Engine:
                 act, x = act[keep], nxt[keep]
             same = bool(x.size) and bool((x == x[0]).all())
         ep.steps = steps
+        self._count(ep)
 
     # -- a step where the whole group is at one nonterminal: whole rows ---------------
 
@@ -262,8 +267,12 @@ class Engine:
             if 40 * count < 11 * K * g.n:        # few executions: update them only
                 pp = np.flatnonzero(m) if m is not None else None
                 cc = c if pp is None else c[pp]
-                self._apply(g.s, a0 + cc,
-                            g.rid if pp is None else g.rid[pp], o if pp is None else o[pp])
+                op = o if pp is None else o[pp]
+                flat = (g.s * self.lay.n_actions + a0 + cc) * self.N + \
+                    (g.rid if pp is None else g.rid[pp])
+                self._apply(flat, op)
+                ep.executed.append(flat)
+                ep.succeeded.append(flat[op])
             else:
                 w = c[None, :] == np.arange(K)[:, None]    # [K, n] one-hot of the choice
                 if m is not None:
@@ -284,38 +293,37 @@ class Engine:
 
     # -- a step where replicas are at different nonterminals: gathered pairs ----------
 
-    def _gathered_step(self, ep: Episode, act: np.ndarray, x: np.ndarray, same: bool,
-                       choose: bool, Dl: np.ndarray | None, Ds: np.ndarray | None,
-                       lrow: np.ndarray, srow: np.ndarray,
+    def _gathered_step(self, ep: Episode, act: np.ndarray, x: np.ndarray,
                        alive: np.ndarray | None) -> np.ndarray:
-        """The active replicas (positions `act`) at nonterminals x; their next nonterminals."""
-        lay, tab, st = self.lay, self.tab, self.st
+        """The active replicas (positions `act` in the group) at nonterminals x; their next
+        nonterminals. Draws, from the learners' stream, one uniform per active replica for
+        the choice (when some has several productions), then, at each position, one per
+        replica that executes there for the action (when some primitive there has several);
+        from the simulator's stream, one per replica that executes at each position."""
+        lay, tab, st, rng = self.lay, self.tab, self.st, self.rng
         g = ep.group
         s, N = g.s, self.N
         P, A = lay.n_productions, lay.n_actions
-        p, q = st.p.reshape(-1), st.q.reshape(-1)
-        uses = st.uses.reshape(-1)
         m = act.size
         r = g.rid[act]
         n_alt = tab.n_alt[x]
         k = np.zeros(m, dtype=np.int64)
-        if choose:
-            assert Dl is not None
-            u = Dl[0]
-            for c, sel in _by_value(n_alt):
+        several = n_alt > 1
+        if several.any():
+            u = rng.random(m)
+            for c, sel in by_value(n_alt):
                 if c < 2:
                     continue
                 if sel is None:
-                    k = _pick(p, (s * P + tab.first_prod[x]) * N + r, u, c, N)
+                    k = _pick(st.p, (s * P + tab.first_prod[x]) * N + r, u, c, N)
                 else:
-                    k[sel] = _pick(p, (s * P + tab.first_prod[x[sel]]) * N + r[sel], u[sel],
+                    k[sel] = _pick(st.p, (s * P + tab.first_prod[x[sel]]) * N + r[sel], u[sel],
                                    c, N)
-        i = tab.first_prod[x] + k
-        uses[(s * P + i) * N + r] += 1
-        if choose:
-            cs = np.flatnonzero(n_alt > 1)
+            cs = slice(None) if several.all() else np.flatnonzero(several)
             ep.use_r.append(r[cs])
             ep.use_x.append(x[cs])
+        i = tab.first_prod[x] + k
+        ep.used.append((s * P + i) * N + r)
         for pos, gg in self._traced_now:
             if (hit := np.searchsorted(act, gg)) < m and act[hit] == gg:
                 ip = int(i[hit])
@@ -324,50 +332,64 @@ class Engine:
         nt = tab.n_terms[i]
         shared = self.sim.shared_state if self.sim is not None else None
         for j in range(int(nt.max(initial=0))):
-            part = nt > j
-            if alive is not None:
-                part &= alive[act]
-            pp = np.flatnonzero(part)
-            if pp.size == 0:
-                continue
-            rp = r[pp]
-            e = tab.terms[i[pp], j]
+            if alive is None and nt.min() > j:
+                pp = None
+                rp, e = r, tab.terms[i, j]
+            else:
+                part = nt > j
+                if alive is not None:
+                    part &= alive[act]
+                pp = np.flatnonzero(part)
+                if pp.size == 0:
+                    continue
+                rp, e = r[pp], tab.terms[i[pp], j]
             a = tab.first_act[e]
             na = tab.n_act[e]
             if na.max() > 1:
-                assert Dl is not None
-                u = Dl[lrow[k[pp], j], pp]
+                u = rng.random(rp.size)
                 a = a.copy()
-                for K, sel in _by_value(na):
+                for K, sel in by_value(na):
                     if K < 2:
                         continue
                     if sel is None:
-                        a += _pick(q, (s * A + a) * N + rp, u, K, N)
+                        a += _pick(st.q, (s * A + a) * N + rp, u, K, N)
                     else:
-                        a[sel] += _pick(q, (s * A + a[sel]) * N + rp[sel], u[sel], K, N)
-            if Ds is not None:
-                u = Ds[srow[k[pp], j], pp]
+                        a[sel] += _pick(st.q, (s * A + a[sel]) * N + rp[sel], u[sel], K, N)
+            if self.sim is not None:
+                u = self.sim.rng.random(rp.size)
                 if shared is not None:
                     o = u < self._rel[shared].take(a)
                 else:
-                    o = u < self._rel.take(self.sim.true_state[rp] * A + a)  # type: ignore[union-attr]
+                    o = u < self._rel.take(self.sim.true_state[rp] * A + a)
             else:
                 o = self._ask(a, rp)
-            self._apply(s, a, rp, o)
+            flat = (s * A + a) * N + rp
+            self._apply(flat, o)
+            ep.executed.append(flat)
+            ep.succeeded.append(flat[o])
             ep.ex_r.append(rp)
             ep.ex_e.append(e)
             if alive is not None:
-                alive[act[pp[~o]]] = False
+                died = act[~o] if pp is None else act[pp[~o]]
+                alive[died] = False
             for pos, gg in self._traced_now:
-                ap = act[pp]
-                if (hit := np.searchsorted(ap, gg)) < pp.size and ap[hit] == gg:
+                ap = act if pp is None else act[pp]
+                if (hit := np.searchsorted(ap, gg)) < ap.size and ap[hit] == gg:
                     self.trace[pos].executions.append((int(a[hit]), bool(o[hit])))
         return tab.next[i]
 
-    def _apply(self, s: int, a: np.ndarray, rp: np.ndarray, o: np.ndarray) -> None:
-        """Step a for the executions of actions a by replicas rp with outcomes o."""
-        st, N = self.st, self.N
-        flat = (s * self.lay.n_actions + a) * N + rp
+    def _count(self, ep: Episode) -> None:
+        """The counters of the gathered steps' uses, executions and successes."""
+        st = self.st
+        for arr, flats in ((st.uses, ep.used), (st.executions, ep.executed),
+                           (st.successes, ep.succeeded)):
+            if flats:
+                np.add.at(arr.reshape(-1), np.concatenate(flats), 1)
+
+    def _apply(self, flat: np.ndarray, o: np.ndarray) -> None:
+        """Step a for executions at flat indices of R (action and replica) with outcomes o
+        (the counters are added after the derivation)."""
+        st = self.st
         W_R, R = st.W_R.reshape(-1), st.R.reshape(-1)
         w = W_R[flat]
         if self.opt.f_R != 1.0:
@@ -377,9 +399,6 @@ class Engine:
         rv = R[flat]
         rv += (o - rv) / w
         R[flat] = rv
-        ex, ok = st.executions.reshape(-1), st.successes.reshape(-1)
-        ex[flat] += 1
-        ok[flat] += o
 
     def _apply_rows(self, g: Group, a: int, w: np.ndarray | None, o: np.ndarray) -> None:
         """Step a on whole rows for action a, executed where w (None: by every replica)."""
@@ -480,15 +499,6 @@ class Engine:
         return arr.astype(np.int64, copy=False)
 
 
-def _by_value(v: np.ndarray) -> list[tuple[int, np.ndarray | None]]:
-    """The distinct values of a small-integer array with where each occurs (None: all)."""
-    lo, hi = int(v.min()), int(v.max())
-    if lo == hi:
-        return [(lo, None)]
-    counts = np.bincount(v - lo)
-    return [(lo + int(c), np.flatnonzero(v == lo + c)) for c in np.flatnonzero(counts)]
-
-
 def _factor(f: float, w: np.ndarray) -> np.ndarray:
     """f where w is 1, 1 where w is 0, exactly."""
     if (f - 1.0) + 1.0 == f:     # always so for f >= 0.5 (Sterbenz)
@@ -497,8 +507,16 @@ def _factor(f: float, w: np.ndarray) -> np.ndarray:
 
 
 def _pick(prob: np.ndarray, base: np.ndarray, u: np.ndarray, K: int, N: int) -> np.ndarray:
-    """`_pick_rows` for gathered groups: row k of each at flat index `base + k*N`."""
-    return _pick_rows(u, [prob[base + j * N] for j in range(K - 1)])
+    """`_pick_rows` for gathered groups: row k of each group at flat index `base + k*N`."""
+    flat = prob.reshape(-1)
+    if K == 2:
+        return _pick_rows(u, [flat[base]])
+    return _pick_block(u, flat[base + (np.arange(K - 1) * N)[:, None]])
+
+
+def _pick_block(u: np.ndarray, block: np.ndarray) -> np.ndarray:
+    """`_pick_rows` on a [K-1, m] block (the cumulative sums in order, as rows add)."""
+    return (u >= np.cumsum(block, axis=0)).sum(axis=0)
 
 
 def _pick_rows(u: np.ndarray, rows: list[np.ndarray]) -> np.ndarray:

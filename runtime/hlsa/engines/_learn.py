@@ -80,22 +80,37 @@ def by_value(v: np.ndarray) -> list[tuple[int, np.ndarray | None]]:
 
 
 class _Pairs:
-    """Distinct keys of a key array, with how often each occurs (O(size of the array))."""
+    """Distinct (id, replica) pairs of a list of them, with how often each occurs.
 
-    def __init__(self, size: int) -> None:
-        self.count = np.zeros(size, dtype=np.int64)
-        self.stamp = np.zeros(size, dtype=np.int64)
+    Cost follows the number of pairs: a stamp array marks one position per distinct
+    key; when the pairs are many compared with the table, one counting pass over it is
+    cheaper and gives them in order.
+    """
 
-    def __call__(self, keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def __init__(self, n_ids: int, N: int) -> None:
+        self.N = N
+        self.size = n_ids * N
+        self.count = np.zeros(self.size, dtype=np.int64)
+        self.stamp = np.zeros(self.size, dtype=np.int64)
+
+    def __call__(self, ids: np.ndarray, reps: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        keys = ids * self.N + reps
         if keys.size == 0:
-            return keys, keys
-        np.add.at(self.count, keys, 1)
-        pos = np.arange(keys.size, dtype=np.int64)
-        self.stamp[keys] = pos                 # some position of each key wins
-        uniq = keys[self.stamp[keys] == pos]
-        k = self.count[uniq]
-        self.count[uniq] = 0
-        return uniq, k
+            return keys, keys, keys
+        if 4 * keys.size >= self.size:
+            counts = np.bincount(keys, minlength=self.size)
+            uniq = np.flatnonzero(counts)
+            k = counts[uniq]
+        else:
+            np.add.at(self.count, keys, 1)
+            pos = np.arange(keys.size, dtype=np.int64)
+            self.stamp[keys] = pos                 # some position of each key wins
+            uniq = keys[self.stamp[keys] == pos]
+            k = self.count[uniq]
+            self.count[uniq] = 0
+        idv, rv = np.divmod(uniq, self.N)
+        return idv, rv, k
 
 
 class Learning:
@@ -119,20 +134,20 @@ class Learning:
             a = getattr(st, k)
             if not a.flags.c_contiguous:
                 setattr(st, k, np.ascontiguousarray(a))
-        self.pairs_e = _Pairs(E * N)
-        self.pairs_x = _Pairs(X * N)
+        self.pairs_e = _Pairs(E, N)
+        self.pairs_x = _Pairs(X, N)
         #: groups updated since their last renormalisation, per state
         self.pending_q = np.zeros((S, E, N), dtype=bool)
         self.pending_p = np.zeros((S, X, N), dtype=bool)
         self._pow_q = np.ones(1)
         self._pow_p = np.ones(1)
-        # the estimate cache, [S, E, N] and one sentinel (R 1, C 0) for padded terminals
-        self.sentinel = S * E * N
-        self.Rest = np.empty(S * E * N + 1)
-        self.Cest = np.empty(S * E * N + 1)
-        self.Rest[-1], self.Cest[-1] = 1.0, 0.0
-        self.R3 = self.Rest[:-1].reshape(S, E, N)
-        self.C3 = self.Cest[:-1].reshape(S, E, N)
+        # the estimate cache, [S, E + 1, N]: row E of every state is a sentinel (R 1, C 0)
+        # that padded positions of productions point to
+        self.E1 = E + 1
+        self.R3 = np.empty((S, E + 1, N))
+        self.C3 = np.empty((S, E + 1, N))
+        self.R3[:, E], self.C3[:, E] = 1.0, 0.0
+        self.Rest, self.Cest = self.R3.reshape(-1), self.C3.reshape(-1)
         everyone = np.arange(N, dtype=np.int64)
         for s in range(S):
             g = Group(s, everyone, N)
@@ -181,29 +196,30 @@ class Learning:
                 Re, Ce = Rs, Cs
             else:
                 Re[sel], Ce[sel] = Rs, Cs
-        flat = (s * self.E + e) * N + r
+        flat = (s * self.E1 + e) * N + r
         self.Rest[flat] = Re
         self.Cest[flat] = Ce
 
     def production_costs(self, s: int, i: np.ndarray, r: np.ndarray) -> np.ndarray:
-        """J of productions i[j] for replicas r[j] in state s, valued by their own terminals."""
-        tab, E, N = self.tab, self.E, self.N
+        """J of productions i (any shape) for replicas r (broadcast against i) in state s,
+        each valued by its own terminals."""
+        tab, N = self.tab, self.N
         nt = tab.n_terms[i]
         L = int(nt.max(initial=0))
         if L == 0:
-            return np.full(i.shape, self.null_J)
-        t = tab.terms[i, 0]
-        flat = np.where(t >= 0, (s * E + t) * N + r, self.sentinel)
+            return np.full(np.broadcast(i, r).shape, self.null_J)
+        base = s * self.E1 * N + r
+        terms = tab.terms_e[i]                  # [..., L]
+        flat = terms[..., 0] * N + base
         R = self.Rest[flat]
         C = self.Cest[flat]
         for j in range(1, L):
-            t = tab.terms[i, j]
-            flat = np.where(t >= 0, (s * E + t) * N + r, self.sentinel)
-            R = R * self.Rest[flat]
-            C = C + self.Cest[flat]
+            flat = terms[..., j] * N + base
+            R *= self.Rest[flat]
+            C += self.Cest[flat]
         J = (1.0 - R) + self.rho * C
         if (nt == 0).any():
-            J[nt == 0] = self.null_J
+            J[np.broadcast_to(nt == 0, J.shape)] = self.null_J
         return J
 
     def production_cost_row(self, g: Group, i: int) -> np.ndarray:
@@ -223,28 +239,21 @@ class Learning:
     def episode(self, ep: Episode) -> None:
         """Steps b and c for one group's episode (step a happened during it)."""
         g = ep.group
-        rows_e = self._rows(g, ep.rows_e, ep.ex_e, ep.ex_r, self.pairs_e, self.E)
-        multi = self.tab.n_act > 1
-        for e, k in rows_e[0].items():
-            if multi[e]:
-                self._learn_q_row(g, e, k)
-        e, r, k = rows_e[1]
-        if e.size and (several := multi[e]).any():
-            self._learn_q_pairs(g.s, e[several], r[several], k[several])
-        # the estimates of everything executed (R changed; q too for several actions)
-        for e_row in rows_e[0]:
-            self._estimate_row(g, e_row)
+        rows_e, (e, r, k) = self._rows(g, ep.rows_e, ep.ex_e, ep.ex_r, self.pairs_e, self.E)
+        # b, and the estimates of everything executed (R changed; q too for several actions)
+        for e_row, k_row in rows_e.items():
+            self._learn_q_row(g, e_row, k_row)
         if e.size:
-            self._estimate_pairs(g.s, e, r)
+            self._learn_q_pairs(g.s, e, r, k)
         if self.listener is not None:
-            if rows_e[0]:
-                self.listener.changed_estimates(g.s, np.array(list(rows_e[0])), None, g)
+            if rows_e:
+                self.listener.changed_estimates(g.s, np.array(list(rows_e)), None, g)
             if e.size:
                 self.listener.changed_estimates(g.s, e, r, None)
-        rows_x = self._rows(g, ep.rows_x, ep.use_x, ep.use_r, self.pairs_x, self.X)
-        for x, k in rows_x[0].items():
-            self._learn_p_row(g, x, k)
-        x, r, k = rows_x[1]
+        # c
+        rows_x, (x, r, k) = self._rows(g, ep.rows_x, ep.use_x, ep.use_r, self.pairs_x, self.X)
+        for x_row, k_row in rows_x.items():
+            self._learn_p_row(g, x_row, k_row)
         if x.size:
             self._learn_p_pairs(g.s, x, r, k)
         if g.full:
@@ -258,13 +267,10 @@ class Learning:
         """What to learn on rows (id -> count per replica of the group) and as pairs
         (ids, replicas, counts): counts of gathered steps join the rows of dense steps,
         and an id that many replicas touched becomes a row."""
-        N = self.N
-        rows = dict(rows)
         if not ids:
             z = np.zeros(0, dtype=np.int64)
             return rows, (z, z, z)
-        keys, k = pairs(np.concatenate(ids) * N + np.concatenate(reps))
-        idv, rv = keys // N, keys % N
+        idv, rv, k = pairs(np.concatenate(ids), np.concatenate(reps))
         if idv.size == 0:
             return rows, (idv, rv, k)
         per = np.bincount(idv, minlength=n_ids)
@@ -272,17 +278,20 @@ class Learning:
         for x in rows:
             dense[x] = True
         to_rows = dense[idv]
-        if to_rows.any():
-            sel = np.flatnonzero(to_rows)
-            pos = g.positions(rv[sel])
-            for x in np.unique(idv[sel]).tolist():
-                mine = idv[sel] == x
-                row = rows.get(x)
-                add = np.bincount(pos[mine], weights=k[sel][mine], minlength=g.n)
-                rows[x] = add if row is None else row + add
-            keep = np.flatnonzero(~to_rows)
-            idv, rv, k = idv[keep], rv[keep], k[keep]
-        return rows, (idv, rv, k)
+        if not to_rows.any():
+            return rows, (idv, rv, k)
+        rows = dict(rows)
+        sel = np.flatnonzero(to_rows)
+        ids_d = np.flatnonzero(dense)
+        slot = np.zeros(n_ids, dtype=np.int64)
+        slot[ids_d] = np.arange(ids_d.size)
+        added = np.bincount(slot[idv[sel]] * g.n + g.positions(rv[sel]), weights=k[sel],
+                            minlength=ids_d.size * g.n).reshape(ids_d.size, g.n)
+        for j, x in enumerate(ids_d.tolist()):
+            row = rows.get(x)
+            rows[x] = added[j] if row is None else row + added[j]
+        keep = np.flatnonzero(~to_rows)
+        return rows, (idv[keep], rv[keep], k[keep])
 
     def _power(self, f: float, k: np.ndarray, which: Kind) -> np.ndarray:
         """f**k: for q a running product of f (as k updates make it), for p numpy's power."""
@@ -316,11 +325,26 @@ class Learning:
         return G / w
 
     def _learn_q_row(self, g: Group, e: int, k: np.ndarray) -> None:
+        """Step b for primitive e on whole rows, and its estimate."""
         st, tab = self.st, self.tab
         a0, K = int(tab.first_act[e]), int(tab.n_act[e])
-        lam = tie_block((1.0 - g.block(st.R, a0, K)) + self.rho * tab.cost[a0:a0 + K, None])
-        self._learn_block(g, st.W_q, e, st.q, a0, lam, k, self.opt.f_q, "q")
-        self._mark(self.pending_q, g, e, k)
+        R = g.block(st.R, a0, K)
+        if K == 1:
+            Re, Ce = (R[0].copy() if g.full else R[0]), np.full(g.n, tab.cost[a0])
+        else:
+            cost = tab.cost[a0:a0 + K, None]
+            lam = tie_block((1.0 - R) + self.rho * cost)
+            q = self._learn_block(g, st.W_q, e, st.q, a0, lam, k, self.opt.f_q, "q")
+            self._mark(self.pending_q, g, e, k)
+            w = lam if self.greedy else q      # greedy: the lambda is the tie of J
+            Re = (w * R).sum(axis=0)            # over K rows: in order, as the learner adds
+            Ce = (w * cost).sum(axis=0)
+        if g.full:
+            self.R3[g.s, e] = Re
+            self.C3[g.s, e] = Ce
+        else:
+            self.R3[g.s, e, g.rid] = Re
+            self.C3[g.s, e, g.rid] = Ce
 
     def _learn_p_row(self, g: Group, x: int, k: np.ndarray) -> None:
         tab = self.tab
@@ -332,8 +356,9 @@ class Learning:
         self._mark(self.pending_p, g, x, k)
 
     def _learn_block(self, g: Group, W: np.ndarray, row: int, prob: np.ndarray, start: int,
-                     lam: np.ndarray, k: np.ndarray, f: float, kind: Kind) -> None:
-        """k closed-form updates of one group of probabilities, for the whole group."""
+                     lam: np.ndarray, k: np.ndarray, f: float, kind: Kind) -> np.ndarray:
+        """k closed-form updates of one group of probabilities, for the whole group; the
+        new values ([K, n])."""
         w = g.get(W, row)
         step = self._step(w, k, f, kind)
         g.put(W, row, w)
@@ -344,11 +369,12 @@ class Learning:
             block += d
             if self.listener is not None:
                 self.listener.changed_rows(g, kind, start, None, block)
-            return
+            return block
         new = block + d
         g.put_block(prob, start, new)
         if self.listener is not None:
             self.listener.changed_rows(g, kind, start, block, new)
+        return new
 
     @staticmethod
     def _mark(pending: np.ndarray, g: Group, row: int, k: np.ndarray) -> None:
@@ -359,34 +385,53 @@ class Learning:
             pending[g.s, row, g.rid[hit]] = True
 
     def _learn_q_pairs(self, s: int, e: np.ndarray, r: np.ndarray, k: np.ndarray) -> None:
+        """Step b for the pairs (primitive e[j], replica r[j]), and their estimates."""
         tab, N, A = self.tab, self.N, self.A
         Rf, qf, Wf = self.st.R.reshape(-1), self.st.q.reshape(-1), self.st.W_q.reshape(-1)
+        a0 = tab.first_act[e]
+        Re = Rf[(s * A + a0) * N + r]           # single actions: R itself (a fresh copy)
+        Ce = tab.cost[a0]
+        several = tab.n_act[e] > 1
         for K, sel in by_value(tab.n_act[e]):
+            if K < 2:
+                continue
             es, rs, ks = (e, r, k) if sel is None else (e[sel], r[sel], k[sel])
             rows = tab.first_act[es] + np.arange(K)[:, None]          # [K, m] action ids
             flat = (s * A + rows) * N + rs
-            lam = tie_block((1.0 - Rf[flat]) + self.rho * tab.cost[rows])
-            self._learn_pairs(Wf, (s * self.E + es) * N + rs, qf, flat, lam, ks,
-                              self.opt.f_q, s, "q", rows, rs)
-        self.pending_q.reshape(-1)[(s * self.E + e) * N + r] = True
+            R = Rf[flat]
+            cost = tab.cost[rows]
+            lam = tie_block((1.0 - R) + self.rho * cost)
+            q = self._learn_pairs(Wf, (s * self.E + es) * N + rs, qf, flat, lam, ks,
+                                  self.opt.f_q, s, "q", rows, rs)
+            w = lam if self.greedy else q
+            Rs, Cs = (w * R).sum(axis=0), (w * cost).sum(axis=0)
+            if sel is None:
+                Re, Ce = Rs, Cs
+            else:
+                Re[sel], Ce[sel] = Rs, Cs
+        if several.any():
+            self.pending_q.reshape(-1)[((s * self.E + e) * N + r)[several]] = True
+        flat = (s * self.E1 + e) * N + r
+        self.Rest[flat] = Re
+        self.Cest[flat] = Ce
 
     def _learn_p_pairs(self, s: int, x: np.ndarray, r: np.ndarray, k: np.ndarray) -> None:
+        """Step c for the pairs (nonterminal x[j], replica r[j])."""
         tab, N, P = self.tab, self.N, self.P
         pf, Wf = self.st.p.reshape(-1), self.st.W_p.reshape(-1)
         for K, sel in by_value(tab.n_alt[x]):
             xs, rs, ks = (x, r, k) if sel is None else (x[sel], r[sel], k[sel])
             rows = tab.first_prod[xs] + np.arange(K)[:, None]         # [K, m] production ids
-            J = np.empty(rows.shape)
-            for j in range(K):
-                J[j] = self.production_costs(s, rows[j], rs)
+            J = self.production_costs(s, rows, rs)
             self._learn_pairs(Wf, (s * self.X + xs) * N + rs, pf, (s * P + rows) * N + rs,
                               tie_block(J), ks, self.opt.f_p, s, "p", rows, rs)
         self.pending_p.reshape(-1)[(s * self.X + x) * N + r] = True
 
     def _learn_pairs(self, Wf: np.ndarray, wflat: np.ndarray, prob: np.ndarray,
                      flat: np.ndarray, lam: np.ndarray, k: np.ndarray, f: float, s: int,
-                     kind: Kind, rows: np.ndarray, r: np.ndarray) -> None:
-        """k closed-form updates of the gathered groups `flat` ([K, m] flat indices)."""
+                     kind: Kind, rows: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """k closed-form updates of the gathered groups `flat` ([K, m] flat indices); the
+        new values."""
         w = Wf[wflat]
         step = self._step(w, k, f, kind)
         Wf[wflat] = w
@@ -397,6 +442,7 @@ class Learning:
         prob[flat] = new
         if self.listener is not None:
             self.listener.changed_pairs(s, kind, rows, r, old, new)
+        return new
 
     # -- renormalisation -----------------------------------------------------------
 

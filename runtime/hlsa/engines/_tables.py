@@ -58,6 +58,9 @@ class Tables:
         self.cost = np.asarray(lay.cost, dtype=np.float64)
         self.max_alt = int(self.n_alt.max(initial=1))
         self.max_terms = L
+        #: [P, L] the same with primitive E (a sentinel row of the estimate cache: R 1, C 0)
+        #: past the end
+        self.terms_e = np.where(self.terms >= 0, self.terms, lay.n_primitives)
         #: [P, L] True where the primitive at that position has several actions
         pad = np.append(self.n_act, 1)
         self.multi_pos = pad[self.terms] > 1

@@ -20,15 +20,15 @@ tiny / go: 20 replicas x 200 episodes, seed 1, scenario <scenario>
 options: propagation=expected on_failure=continue f_R=1 f_q=1 f_p=1 max_derivation=10000
 p/q: mean ± standard deviation over replicas; J est: mean estimate; * marks the optimum
 <BLANKLINE>
-state nominal: 100.0% of replicas at the optimum
+state nominal: 95.0% of replicas at the optimum
   subset  production                 p  J est  J true
-  S       S -> e1 S      0.005 ± 0.008  0.934   0.900
-          S -> e2     *  0.995 ± 0.008  0.402   0.400
+  S       S -> e1 S      0.006 ± 0.011  0.984   0.900
+          S -> e2     *  0.994 ± 0.011  0.408   0.400
   primitive  action                 q  J est  J true
-  e1         a1      *  1.000 ± 0.000  0.934   0.900
-  e2         a2         0.020 ± 0.034  0.870   0.700
-             a3      *  0.980 ± 0.034  0.395   0.400
-  most probable task: e2 (p = 0.995, J = 0.402 ± 0.027)
+  e1         a1      *  1.000 ± 0.000  0.984   0.900
+  e2         a2         0.068 ± 0.216  0.770   0.700
+             a3      *  0.932 ± 0.216  0.410   0.400
+  most probable task: e2 (p = 0.994, J = 0.408 ± 0.063)
   optimal task: e2 (true J = 0.400)
 """
 
