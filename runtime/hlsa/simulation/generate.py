@@ -12,7 +12,7 @@ one whose cost follows the machine. Everything is drawn from `seed`.
 >>> len(m.primitives), sum(len(nt.productions) for nt in m.command().nonterminals)
 (6, 10)
 >>> sc.reliability.shape
-(1, 12)
+(3, 12)
 """
 
 from __future__ import annotations
