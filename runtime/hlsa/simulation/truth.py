@@ -1,13 +1,20 @@
 """The optimum a simulator knows: best actions, productions and task per state.
 
 With true success probabilities `r[s,a]`: the optimal action of primitive e
-in state s minimises `1 - r + rho*C`; the optimal production of a nonterminal
-minimises J computed with the optimal actions' true R and C (a production is
-valued by its own terminals only, the null string by the machine's null
-values); the optimal task is the derivation that always uses an optimal
-production (None if that derivation never ends). Values within 1e-12 of the
-minimum tie; where optimal actions tie, the first declared one gives the
-production values.
+in state s minimises `1 - r + rho*C`. Two criteria then say which task is
+best, and the ground truth gives both:
+
+- *production* (the paper's): the optimal production of a nonterminal
+  minimises J computed with the optimal actions' true R and C, a production
+  valued by its own terminals only (the null string by the machine's null
+  values); the optimal task is the derivation that always uses an optimal
+  production (None if that derivation never ends);
+- *task*: the optimal task is the task of least whole-task J, the product of
+  its primitive tasks' true reliabilities and the sum of their costs, with the
+  optimal actions (see `hlsa.simulation.optimum`).
+
+Values within 1e-12 of the minimum tie; where optimal actions tie, the first
+declared one gives the production values.
 
 >>> import numpy as np
 >>> from hlsa.model.machine import EXAMPLE, Machine
@@ -33,6 +40,7 @@ from typing import Any
 import numpy as np
 
 from ..model.layout import Layout
+from .optimum import Best, Hulls
 
 __all__ = ["GroundTruth"]
 
@@ -51,6 +59,10 @@ class GroundTruth:
     optimal_actions: tuple[dict[int, tuple[int, ...]], ...]       # per state: e -> best actions
     optimal_productions: tuple[dict[int, tuple[int, ...]], ...]   # per state: X -> best prods
     optimal_tasks: tuple[tuple[int, ...] | None, ...]             # per state
+    #: per state: the least whole-task J task (None: the command derives none)
+    task_optimum: tuple[Best | None, ...] = ()
+    #: per state: the production criterion's optimal derivation (None: it never ends)
+    optimal_derivations: tuple[tuple[int, ...] | None, ...] = ()
 
     @classmethod
     def compute(cls, layout: Layout, reliability: np.ndarray, command: int = 0) -> GroundTruth:
@@ -62,6 +74,8 @@ class GroundTruth:
         best_a: list[dict[int, tuple[int, ...]]] = []
         best_p: list[dict[int, tuple[int, ...]]] = []
         tasks: list[tuple[int, ...] | None] = []
+        derivations: list[tuple[int, ...] | None] = []
+        whole: list[Best | None] = []
         prims = lay.used_primitives(command)
         nts = lay.reachable(command)
         for s in range(S):
@@ -83,10 +97,28 @@ class GroundTruth:
                      for x in nts}
             best_a.append({e: acts[e] for e in prims})
             best_p.append({x: prods[x] for x in nts if len(lay.nonterminal_productions[x]) > 1})
-            tasks.append(_task(lay, command, prods))
+            deriv = _derivation(lay, command, prods)
+            derivations.append(deriv)
+            tasks.append(None if deriv is None else
+                         tuple(e for i in deriv for e in lay.production_terminals[i]))
+            values = {e: (float(r[s, acts[e][0]]), float(lay.cost[acts[e][0]])) for e in prims}
+            whole.append(Hulls(lay, command, values).best())
         for a in (r, J_a, J_p):
             a.setflags(write=False)
-        return cls(lay, command, r, J_a, J_p, tuple(best_a), tuple(best_p), tuple(tasks))
+        return cls(lay, command, r, J_a, J_p, tuple(best_a), tuple(best_p), tuple(tasks),
+                   tuple(whole), tuple(derivations))
+
+    def optimum(self, s: int, criterion: str = "production"
+                ) -> tuple[tuple[int, ...], tuple[int, ...], float] | None:
+        """(task, derivation, true J) of the optimal task in state s by `criterion`
+        ("production" or "task"); None when there is none (a derivation that never ends)."""
+        if criterion == "task":
+            best = self.task_optimum[s]
+            return None if best is None else (best.task, best.derivation, best.J)
+        deriv = self.optimal_derivations[s]
+        task = self.optimal_tasks[s]
+        J = self.optimal_task_cost(s)
+        return None if deriv is None or task is None or J is None else (task, deriv, J)
 
     def optimal_task_names(self, s: int) -> tuple[str, ...] | None:
         """The optimal task in state `s` as primitive names (None: it never ends)."""
@@ -127,15 +159,17 @@ def _argmins(values: list[float], offset: int) -> tuple[int, ...]:
     return tuple(offset + k for k, v in enumerate(values) if v <= low + TIE)
 
 
-def _task(lay: Layout, command: int, prods: dict[int, tuple[int, ...]]) -> tuple[int, ...] | None:
+def _derivation(lay: Layout, command: int,
+                prods: dict[int, tuple[int, ...]]) -> tuple[int, ...] | None:
+    """The derivation that always takes the first optimal production (None: endless)."""
     x = lay.command_start[command]
     seen: set[int] = set()
-    task: list[int] = []
+    out: list[int] = []
     while x >= 0:
         if x in seen:
             return None
         seen.add(x)
         i = prods[x][0]
-        task.extend(lay.production_terminals[i])
+        out.append(i)
         x = int(lay.production_next[i])
-    return tuple(task)
+    return tuple(out)

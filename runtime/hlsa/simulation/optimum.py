@@ -1,0 +1,191 @@
+"""The whole-task optimum: the task of least J = 1 - prod R + rho * sum C over a language.
+
+A task's reliability is the product of its primitive tasks' reliabilities,
+its cost the sum of their costs. Because J mixes a product and a sum, the
+best continuation below a nonterminal depends on the reliability of what
+comes before it, so a single number per nonterminal does not do. What does:
+for every nonterminal X, the set of (R, C) of the tasks X derives that are
+best for some prefix, which is the upper-left convex hull of those points
+(the tasks maximising sigma*R - rho*C for some sigma >= 0, sigma being the
+prefix's reliability). A production `X -> b Y` maps Y's hull through
+(R, C) -> (R_b * R, C_b + C), which keeps hull vertices, so the hulls are
+computed by dynamic programming over the grammar; cycles are iterated until
+nothing changes (a cycle never improves a task: it multiplies R by at most 1
+and adds a cost of at least 0, so the optimum is a derivation that visits no
+nonterminal twice, and the iteration ends). The whole task of no primitive
+at all gets the machine's null reliability and cost.
+
+>>> from hlsa.model.machine import EXAMPLE, Machine
+>>> lay = Layout.of(Machine.model_validate(EXAMPLE))
+>>> best = best_task(lay, 0, {0: (0.9, 0.1), 1: (0.8, 0.2)})
+>>> best.task, round(best.J, 12)
+((1,), 0.4)
+>>> [t for t, _ in enumerate_tasks(lay, 0, 3)]
+[(1,), (0, 1), (0, 0, 1)]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+
+from ..model.layout import Layout
+
+__all__ = ["Best", "Hulls", "best_task", "enumerate_tasks", "task_value"]
+
+#: Values within this of the least J tie.
+TIE = 1e-12
+
+
+@dataclass(frozen=True)
+class Point:
+    """A candidate continuation: its reliability, cost and derivation (production ids)."""
+
+    R: float
+    C: float
+    derivation: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Best:
+    """The optimal task of a command: J, the task (primitive ids) and its derivation."""
+
+    J: float
+    task: tuple[int, ...]
+    derivation: tuple[int, ...]
+
+
+def _hull(points: list[Point]) -> list[Point]:
+    """The points that maximise sigma*R - rho*C for some sigma >= 0 (rho > 0), by C."""
+    pts = sorted(points, key=lambda p: (p.C, -p.R, len(p.derivation), p.derivation))
+    front: list[Point] = []
+    for p in pts:                           # Pareto: more cost must buy more reliability
+        if not front or p.R > front[-1].R:
+            front.append(p)
+    chain: list[Point] = []
+    for p in front:                         # upper concave chain over C
+        while len(chain) >= 2:
+            a, b = chain[-2], chain[-1]
+            # b is useless when it lies on or below the segment from a to p
+            if (b.R - a.R) * (p.C - a.C) <= (p.R - a.R) * (b.C - a.C):
+                chain.pop()
+            else:
+                break
+        chain.append(p)
+    return chain
+
+
+class Hulls:
+    """The hull of every nonterminal of a command, for per-primitive values (R_e, C_e)."""
+
+    def __init__(self, lay: Layout, command: int,
+                 values: Mapping[int, tuple[float, float]]) -> None:
+        self.lay = lay
+        self.command = command
+        self.rho = lay.rho
+        nts = lay.reachable(command)
+        self.values = values
+        # the shortest derivation of the empty string from each nonterminal, if any
+        empty: dict[int, tuple[int, ...]] = {}
+        for _ in range(len(nts) + 1):
+            grew = False
+            for x in nts:
+                for i in lay.nonterminal_productions[x]:
+                    if lay.production_terminals[i]:
+                        continue
+                    nxt = int(lay.production_next[i])
+                    if nxt < 0:
+                        cand: tuple[int, ...] | None = (i,)
+                    else:
+                        cand = None if nxt not in empty else (i, *empty[nxt])
+                    if cand is not None and (x not in empty or len(cand) < len(empty[x])):
+                        empty[x] = cand
+                        grew = True
+            if not grew:
+                break
+        self.empty = empty
+        hulls: dict[int, list[Point]] = {x: [] for x in nts}
+        for _ in range(len(nts) + 2):
+            changed = False
+            for x in nts:
+                new = _hull(self._candidates(x, hulls))
+                if [(p.R, p.C) for p in new] != [(p.R, p.C) for p in hulls[x]]:
+                    changed = True
+                hulls[x] = new
+            if not changed:
+                break
+        self.hulls = hulls
+
+    def _candidates(self, x: int, hulls: dict[int, list[Point]]) -> list[Point]:
+        lay = self.lay
+        out = []
+        for i in lay.nonterminal_productions[x]:
+            terms = lay.production_terminals[i]
+            Rb, Cb = 1.0, 0.0
+            for e in terms:
+                r, c = self.values[e]
+                Rb *= r
+                Cb += c
+            nxt = int(lay.production_next[i])
+            if nxt < 0:
+                if terms:
+                    out.append(Point(Rb, Cb, (i,)))
+                continue
+            for p in hulls[nxt]:
+                out.append(Point(Rb * p.R, Cb + p.C, (i, *p.derivation)))
+            if terms and nxt in self.empty:
+                out.append(Point(Rb, Cb, (i, *self.empty[nxt])))
+        return out
+
+    def best(self, x: int | None = None) -> Best | None:
+        """The least-J task derived from x (default: the start symbol); None if x derives
+        no task."""
+        lay = self.lay
+        x = lay.command_start[self.command] if x is None else x
+        cands = [((1.0 - p.R) + self.rho * p.C, p) for p in self.hulls[x]]
+        if x in self.empty:
+            null = (1.0 - lay.null_reliability) + self.rho * lay.null_cost
+            cands.append((null, Point(lay.null_reliability, lay.null_cost, self.empty[x])))
+        if not cands:
+            return None
+        low = min(J for J, _ in cands)
+        J, p = next((J, p) for J, p in cands if J <= low + TIE)
+        task = tuple(e for i in p.derivation for e in lay.production_terminals[i])
+        return Best(J, task, p.derivation)
+
+
+def best_task(lay: Layout, command: int,
+              values: Mapping[int, tuple[float, float]]) -> Best | None:
+    """The least-J task of a command for per-primitive (R_e, C_e) (None: no task)."""
+    return Hulls(lay, command, values).best()
+
+
+def task_value(lay: Layout, task: tuple[int, ...],
+               values: Mapping[int, tuple[float, float]]) -> float:
+    """J = 1 - prod R + rho * sum C of a task (the null values for the empty task)."""
+    if not task:
+        return (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
+    R, C = 1.0, 0.0
+    for e in task:
+        r, c = values[e]
+        R *= r
+        C += c
+    return (1.0 - R) + lay.rho * C
+
+
+def enumerate_tasks(lay: Layout, command: int, max_productions: int
+                    ) -> Iterator[tuple[tuple[int, ...], tuple[int, ...]]]:
+    """Every (task, derivation) of at most `max_productions` productions, shortest first
+    (brute force, for checking the optimum on small machines)."""
+    frontier: list[tuple[int, tuple[int, ...]]] = [(lay.command_start[command], ())]
+    for _ in range(max_productions):
+        nxt_frontier = []
+        for x, deriv in frontier:
+            for i in lay.nonterminal_productions[x]:
+                d = (*deriv, i)
+                nxt = int(lay.production_next[i])
+                if nxt < 0:
+                    yield tuple(e for j in d for e in lay.production_terminals[j]), d
+                else:
+                    nxt_frontier.append((nxt, d))
+        frontier = nxt_frontier
