@@ -21,8 +21,9 @@ def add_parser(sub: Any) -> None:
                                    "cannot be read.")
     p.add_argument("files", nargs="+", metavar="FILE", help=".hgd files to check")
     p.add_argument("--strict", action="store_true", help="count warnings as errors")
-    p.add_argument("--format", choices=["text", "json"], default="text",
-                   help="text (default) or json: one object per file, a list for several files")
+    p.add_argument("--format", choices=["text", "json", "sarif"], default="text",
+                   help="text (default); json: one object per file, a list for several files; "
+                        "sarif: one SARIF 2.1.0 log of every file, for code-scanning services")
     p.add_argument("--ambiguity-budget", type=positive, default=None, metavar="N",
                    help="states the ambiguity search may visit (default 1,000,000)")
     add_colour_option(p)
@@ -38,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
     style = Style(use_colour(args.color))
     kwargs = {} if args.ambiguity_budget is None else {"ambiguity_budget": args.ambiguity_budget}
     objects: list[dict[str, Any]] = []
+    reports = []
+    unreadable: list[tuple[str, str]] = []
     status = 0
     for i, path in enumerate(args.files):
         try:
@@ -48,18 +51,26 @@ def run(args: argparse.Namespace) -> int:
             print(f"grammarc: error: {msg}", file=sys.stderr)
             objects.append({"file": path, "ok": False, "error": msg, "diagnostics": [],
                             "summary": None})
+            unreadable.append((path, msg))
             status = 2
             continue
         report = check_bytes(data, path, **kwargs)
         if not report.passed(args.strict):
             status = max(status, 1)
-        if args.format == "json":
+        if args.format == "sarif":
+            reports.append(report)
+        elif args.format == "json":
             objects.append(report.to_json(args.strict))
         else:
             if i:
                 print()
             print(render_report(report, style, args.strict))
-    if args.format == "json":
+    if args.format == "sarif":
+        from ..sarif import to_sarif
+
+        json.dump(to_sarif(reports, unreadable), sys.stdout, indent=2, ensure_ascii=False)
+        sys.stdout.write("\n")
+    elif args.format == "json":
         out = objects[0] if len(args.files) == 1 else objects
         json.dump(out, sys.stdout, indent=2, ensure_ascii=False)
         sys.stdout.write("\n")
