@@ -69,7 +69,7 @@ def _check(source: Source, sink: Sink, budget: int) -> Report:
         tree = parse(source, sink)
         timings["parse"] = perf_counter() - t0
         if sink.errors():
-            return Report(source, _sorted(sink), timings=timings)
+            return Report(source, _sorted(sink), timings=timings, tree=tree)
         t0 = perf_counter()
         machine = resolve(tree, source, sink)
         timings["resolve"] = perf_counter() - t0
@@ -79,7 +79,7 @@ def _check(source: Source, sink: Sink, budget: int) -> Report:
             check(ctx)
             timings[check.__name__.removeprefix("check_")] = perf_counter() - t0
         summary = _summary(machine, ctx.facts) if not sink.errors() else None
-        return Report(source, _sorted(sink), machine, summary, timings)
+        return Report(source, _sorted(sink), machine, summary, timings, tree)
 
 
 def _sorted(sink: Sink) -> list:  # type: ignore[type-arg]

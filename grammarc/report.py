@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from . import ast
 from .diagnostics import Diagnostic, Severity
 from .ir import IrMachine
 from .source import Source
@@ -24,6 +25,8 @@ class Report:
     summary: dict[str, Any] | None = None
     #: Seconds spent in each stage (parse, resolve, then each check pass).
     timings: dict[str, float] = field(default_factory=dict)
+    #: The syntax tree (what parsed of it, after syntax errors); None after E000.
+    tree: ast.HgdFile | None = field(default=None, repr=False)
 
     @property
     def errors(self) -> list[Diagnostic]:

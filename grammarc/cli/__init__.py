@@ -14,12 +14,12 @@ import sys
 from collections.abc import Sequence
 
 from .. import __version__
-from . import check, export, fmt, graph, log, run, schema, tasks
+from . import check, export, fmt, graph, log, lsp, run, schema, tasks
 from . import compile as compile_cmd
 
 __all__ = ["main"]
 
-_SUBCOMMANDS = [check, compile_cmd, tasks, run, export, log, fmt, graph, schema]
+_SUBCOMMANDS = [check, compile_cmd, tasks, run, export, log, fmt, graph, schema, lsp]
 
 
 def build_parser() -> argparse.ArgumentParser:
