@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
 
 from .source import Source, Span
 
-__all__ = ["CODES", "Diagnostic", "Severity", "Sink"]
+__all__ = ["CODES", "Diagnostic", "Related", "Severity", "Sink"]
 
 
 class Severity(StrEnum):
@@ -48,13 +49,30 @@ CODES: dict[str, tuple[Severity, str]] = {
 
 
 @dataclass(frozen=True, slots=True)
+class Related:
+    """A secondary place of a diagnostic, with a short label (`first declared here`)."""
+
+    span: Span
+    message: str
+
+    def to_json(self, source: Source) -> dict[str, Any]:
+        """`message` and the position fields of a diagnostic."""
+        line, column = source.position(self.span.start)
+        end_line, end_column = source.position(self.span.end)
+        return {"message": self.message, "line": line, "column": column,
+                "end_line": end_line, "end_column": end_column}
+
+
+@dataclass(frozen=True, slots=True)
 class Diagnostic:
-    """One finding: code, message, where (a span of a source), and an optional hint."""
+    """One finding: code, message, where (a span of a source), an optional hint, and
+    related places (the first declaration of a duplicate, the members of a subset...)."""
 
     code: str
     message: str
     span: Span
     hint: str | None = None
+    related: tuple[Related, ...] = ()
 
     @property
     def severity(self) -> Severity:
@@ -74,6 +92,7 @@ class Diagnostic:
             "end_line": end_line,
             "end_column": end_column,
             "hint": self.hint,
+            "related": [r.to_json(source) for r in self.related],
         }
 
 
@@ -85,11 +104,12 @@ class Sink:
     def __init__(self) -> None:
         self.items: list[Diagnostic] = []
 
-    def add(self, code: str, message: str, span: Span, hint: str | None = None) -> None:
+    def add(self, code: str, message: str, span: Span, hint: str | None = None,
+            related: Sequence[Related] = ()) -> None:
         """Report a finding (the code must be one of CODES)."""
         if code not in CODES:
             raise ValueError(f"unknown diagnostic code {code}")
-        self.items.append(Diagnostic(code, message, span, hint))
+        self.items.append(Diagnostic(code, message, span, hint, tuple(related)))
 
     def errors(self) -> int:
         """How many errors so far."""

@@ -6,7 +6,7 @@ from typing import Any
 
 from .diagnostics import Diagnostic, Severity
 from .report import Report
-from .source import Source
+from .source import Source, Span
 
 __all__ = ["Style", "render_diagnostic", "render_report", "render_summary"]
 
@@ -30,32 +30,61 @@ class Style:
 
 
 def render_diagnostic(d: Diagnostic, source: Source, style: Style) -> str:
-    """`path:line:col: error[E401]: message`, the line, a caret under the span, the hint."""
+    """`path:line:col: error[E401]: message`, the line, a caret under the span, the hint;
+    then the related places, rustc style: a labelled `-` underline under the same line, or
+    a `note:` with its own line for another line."""
     line, col = source.position(d.span.start)
-    end_line, end_col = source.position(d.span.end)
     sev = d.severity
     head = (f"{style.paint(_BOLD, f'{source.name}:{line}:{col}:')} "
             f"{style.paint(_COLOURS[sev], f'{sev.value}[{d.code}]')}: {d.message}")
     out = [head]
     text = source.line_text(line)
+    here = sorted((r for r in d.related if source.position(r.span.start)[0] == line),
+                  key=lambda r: r.span.start)
+    elsewhere = [r for r in d.related if source.position(r.span.start)[0] != line]
     if text.strip() or source.text:
         gutter = len(str(line))
-        shown, start = _expand(text, col - 1)
-        if end_line == line:
-            _, stop = _expand(text, max(end_col - 1, col))
-        else:
-            _, stop = _expand(text, len(text))
-        width = max(1, stop - start)
         bar = style.paint(_BLUE, "|")
-        out.append(f"{style.paint(_BLUE, str(line).rjust(gutter))} {bar} {shown}")
-        out.append(f"{' ' * gutter} {bar} {' ' * start}"
-                   f"{style.paint(_COLOURS[sev], '^' * width)}")
+        out += _snippet(source, d.span, style, "^", _COLOURS[sev])
+        for r in here:
+            start, width = _underline(source, r.span)
+            out.append(f"{' ' * gutter} {bar} {' ' * start}"
+                       f"{style.paint(_BLUE, '-' * width)} {r.message}")
         if d.hint:
             out.append(f"{' ' * gutter} {style.paint(_BLUE, '=')} "
                        f"{style.paint(_GREEN, 'hint')}: {d.hint}")
     elif d.hint:
         out.append(f"  = hint: {d.hint}")
+    for r in elsewhere:
+        r_line, r_col = source.position(r.span.start)
+        out.append(f"{style.paint(_BOLD, f'{source.name}:{r_line}:{r_col}:')} "
+                   f"{style.paint(_COLOURS[Severity.NOTE], 'note')}: {r.message}")
+        out += _snippet(source, r.span, style, "-", _BLUE)
     return "\n".join(out)
+
+
+def _underline(source: Source, span: Span) -> tuple[int, int]:
+    """Display column and width of a span's underline on its first line."""
+    line, col = source.position(span.start)
+    end_line, end_col = source.position(span.end)
+    text = source.line_text(line)
+    _, start = _expand(text, col - 1)
+    if end_line == line:
+        _, stop = _expand(text, max(end_col - 1, col))
+    else:
+        _, stop = _expand(text, len(text))
+    return start, max(1, stop - start)
+
+
+def _snippet(source: Source, span: Span, style: Style, mark: str, colour: str) -> list[str]:
+    """The span's first line with its number, and the underline under the span."""
+    line, _ = source.position(span.start)
+    gutter = len(str(line))
+    shown, _ = _expand(source.line_text(line), 0)
+    start, width = _underline(source, span)
+    bar = style.paint(_BLUE, "|")
+    return [f"{style.paint(_BLUE, str(line).rjust(gutter))} {bar} {shown}",
+            f"{' ' * gutter} {bar} {' ' * start}{style.paint(colour, mark * width)}"]
 
 
 def _expand(text: str, upto: int) -> tuple[str, int]:

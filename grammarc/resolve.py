@@ -11,7 +11,7 @@ from fractions import Fraction
 from pathlib import PurePath
 
 from . import ast
-from .diagnostics import Sink
+from .diagnostics import Related, Sink
 from .ir import (
     IrAction,
     IrCommand,
@@ -60,12 +60,9 @@ class _Resolver:
         self.state_set: dict[str, int] = {DEFAULT_STATE: 0}
         self.actions: dict[str, str] = {}  # action -> its primitive
         self.commands_named: set[str] = set()
+        self.items: list[ast.Item] = []
 
     # -- helpers ----------------------------------------------------------------
-
-    def where(self, span: Span) -> str:
-        line, col = self.source.position(span.start)
-        return f"line {line}, column {col}"
 
     def declare(self, name: ast.Name, kind: str) -> bool:
         prev = self.names.get(name.text)
@@ -73,14 +70,26 @@ class _Resolver:
             pkind, pspan = prev
             if pkind == kind:
                 msg = f"{kind} `{name.text}` is declared twice"
+                label = "first declared here"
             else:
                 msg = f"`{name.text}` is declared as a {kind}, but it is already a {pkind}"
+                label = f"declared here as a {pkind}"
             self.sink.add("E101", msg, name.span,
-                          f"first declared at {self.where(pspan)}; names of primitives, "
-                          "actions, commands and states are unique in the machine")
+                          "names of primitives, actions, commands and states are unique in the "
+                          "machine", [Related(pspan, label)])
             return False
         self.names[name.text] = (kind, name.span)
         return True
+
+    def first_use(self, primitive: str) -> Span | None:
+        """Where a production first uses a primitive task (None: no production does)."""
+        for item in self.items:
+            if isinstance(item, ast.CommandDecl):
+                for prod in item.productions:
+                    for alt in prod.alternatives:
+                        if primitive in alt.words:
+                            return next(s.span for s in alt.symbols if s.text == primitive)
+        return None
 
     def per_state(self, value: ast.Values | ast.Number, what: str) -> PerState | None:
         """One exact value per state, or None after reporting E104."""
@@ -126,6 +135,7 @@ class _Resolver:
     # -- the machine ------------------------------------------------------------
 
     def run(self, file: ast.HgdFile) -> IrMachine:
+        self.items = file.items
         machine = [i for i in file.items if isinstance(i, ast.MachineDecl)]
         settings = [i for i in file.items if isinstance(i, ast.SettingsDecl)]
         states = [i for i in file.items if isinstance(i, ast.StatesDecl)]
@@ -135,7 +145,7 @@ class _Resolver:
             for extra in decls[1:]:
                 first = decls[0]
                 self.sink.add("E101", f"`{kind}` is declared twice", extra.span,
-                              f"first declared at {self.where(first.span)}; it may appear once")
+                              "it may appear once", [Related(first.span, "first declared here")])
         name = machine[0].name.text if machine else machine_name_from(self.source.name)
         ir_settings = self.settings(settings[0] if settings else None)
         if states:
@@ -170,7 +180,8 @@ class _Resolver:
                 continue
             if key in out.spans:
                 self.sink.add("E101", f"setting `{key}` is given twice", s.key.span,
-                              f"first given at {self.where(out.spans[key])}")
+                              "a setting may be given once",
+                              [Related(out.spans[key], "first given here")])
                 continue
             out.spans[key] = s.span
             if not isinstance(s.value, ast.Number):
@@ -196,16 +207,19 @@ class _Resolver:
         actions = [self.action(a, decl, settings) for a in decl.actions]
         prim = IrPrimitive(index, decl.name.text, decl, actions)
         if not actions:
+            use = self.first_use(decl.name.text)
             self.sink.add("E107", f"primitive task `{decl.name.text}` has no actions",
-                          decl.name.span, f"add at least one: action a_{decl.name.text} cost 0.1")
+                          decl.name.span, f"add at least one: action a_{decl.name.text} cost 0.1",
+                          [Related(use, "used here, so it needs an action")] if use else ())
             prim.probabilities_valid = False
         given = [a for a in actions if a.decl.probability is not None]
         if given and len(given) != len(actions):
-            missing = [a.name for a in actions if a.decl.probability is None]
+            missing = [a for a in actions if a.decl.probability is None]
             self.sink.add("E203", f"primitive task `{decl.name.text}` mixes explicit and omitted "
                           "action probabilities", decl.name.span,
-                          f"give a probability to {', '.join(f'`{m}`' for m in missing)} as well, "
-                          "or to none of them (uniform)")
+                          f"give a probability to {', '.join(f'`{m.name}`' for m in missing)} as "
+                          "well, or to none of them (uniform)",
+                          [Related(a.decl.name.span, "no probability") for a in missing])
             prim.probabilities_valid = False
         if any(a.decl.probability is not None and a.probability is None for a in actions):
             prim.probabilities_valid = False
@@ -216,8 +230,10 @@ class _Resolver:
         if self.declare(decl.name, "action"):
             self.actions[decl.name.text] = prim.name.text
         for attr, span in decl.repeated:
+            first = getattr(decl, attr)
             self.sink.add("E101", f"`{attr}` of action `{decl.name.text}` is given twice", span,
-                          "each of prior, confidence and probability may be given once")
+                          "each of prior, confidence and probability may be given once",
+                          [Related(first.span, "first given here")] if first is not None else ())
         valid = True
         cost = decl.cost.value
         if cost < 0:
@@ -272,9 +288,12 @@ class _Resolver:
         for prod in decl.productions:
             premise = prod.premise
             if premise.text in primitive_ids:
+                kind, where = self.names.get(premise.text, ("", None))
                 self.sink.add("E103", f"`{premise.text}` is a primitive task and cannot be a "
                               "nonterminal", premise.span,
-                              "rename the nonterminal; primitive tasks are the terminal symbols")
+                              "rename the nonterminal; primitive tasks are the terminal symbols",
+                              [Related(where, "declared here as a primitive task")]
+                              if kind == "primitive" and where is not None else ())
                 continue
             if premise.text not in nt_ids:
                 nt_ids[premise.text] = len(nts)
@@ -356,7 +375,9 @@ class _Resolver:
             self.sink.add("E203", f"the productions of `{nt.name}` mix explicit and omitted "
                           "probabilities", first.alt.span,
                           f"{len(missing)} of {len(prods)} alternatives {have} no probability; "
-                          "give one to every alternative of the subset, or to none (uniform)")
+                          "give one to every alternative of the subset, or to none (uniform)",
+                          [Related(p.alt.span, "no probability either") for p in missing[1:]]
+                          + [Related(p.alt.span, "has a probability") for p in given])
             for p in prods:
                 p.probability = (_ZERO,) * n
             return False
@@ -378,7 +399,8 @@ class _Resolver:
                      primitive_ids: dict[str, int]) -> tuple[int, Span]:
         for extra in decl.starts[1:]:
             self.sink.add("E101", f"command `{decl.name.text}` gives its start symbol twice",
-                          extra.span, f"first given at {self.where(decl.starts[0].span)}")
+                          extra.span, "a command has one start symbol",
+                          [Related(decl.starts[0].span, "first given here")])
         if decl.starts:
             s = decl.starts[0].name
             x = nt_ids.get(s.text)

@@ -3,8 +3,9 @@
 One run of the tool `grammarc`, every diagnostic code as a rule (its id,
 description and default level), one result per diagnostic with its place
 (1-based lines and columns counted in Unicode code points, the end column
-exclusive, as in `--format json`). Files that could not be read are tool
-execution notifications, and make the invocation unsuccessful.
+exclusive, as in `--format json`) and its related places as related
+locations. Files that could not be read are tool execution notifications,
+and make the invocation unsuccessful.
 """
 
 from __future__ import annotations
@@ -60,6 +61,9 @@ def _result(d: Diagnostic, source: Source) -> dict[str, Any]:
         "message": {"text": text},
         "locations": [_location(source, d.span.start, d.span.end)],
     }
+    if d.related:
+        out["relatedLocations"] = [_location(source, r.span.start, r.span.end, r.message, k)
+                                   for k, r in enumerate(d.related)]
     if d.hint:
         out["properties"] = {"hint": d.hint}
     return out

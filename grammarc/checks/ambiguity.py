@@ -15,7 +15,9 @@ check was not done.
 
 from __future__ import annotations
 
+from ..diagnostics import Related
 from ..ir import IrCommand, IrProduction
+from ..source import Span
 from .context import Context
 
 __all__ = ["Ambiguity", "check_ambiguity", "find_ambiguity"]
@@ -56,8 +58,31 @@ def check_ambiguity(ctx: Context) -> None:
         else:
             hint = (f"1) {left}  2) {right}; its probability is then not the product along "
                     "one derivation")
+        primary, related = _places(cmd, found)
         ctx.sink.add("W601", f"command `{cmd.name}` is ambiguous: the task `{task}` has two "
-                     "derivations", cmd.decl.name.span, hint)
+                     "derivations", primary, hint, related)
+
+
+def _places(cmd: IrCommand, found: Ambiguity) -> tuple[Span, list[Related]]:
+    """The production where derivation 1 leaves derivation 2 (the primary span), and every
+    production of both derivations, labelled with its derivation and step."""
+    left, right = found.left, found.right
+    split = next((k for k, (a, b) in enumerate(zip(left, right, strict=False)) if a != b),
+                 min(len(left), len(right)))
+    at = left[split] if split < len(left) else right[split]
+    related: list[Related] = []
+    for k, p in enumerate(left):
+        if k < split:
+            related.append(Related(cmd.productions[p].alt.span,
+                                   f"both derivations, step {k + 1}"))
+        elif p != at:
+            related.append(Related(cmd.productions[p].alt.span, f"derivation 1, step {k + 1}"))
+    for k, p in enumerate(right[split:], start=split):
+        label = f"derivation 2, step {k + 1}"
+        if k == split:
+            label += ": here the derivations part"
+        related.append(Related(cmd.productions[p].alt.span, label))
+    return cmd.productions[at].alt.span, related
 
 
 def find_ambiguity(cmd: IrCommand, productive: bytearray,

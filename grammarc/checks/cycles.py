@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import deque
 
+from ..diagnostics import Related
 from ..ir import IrCommand
 from .context import Context
 from .graph import strongly_connected
@@ -36,11 +37,14 @@ def check_cycles(ctx: Context) -> None:
             else:
                 msg = (f"derivations of command `{cmd.name}` can cycle through `{name}` without "
                        f"producing a primitive task ({shown})")
+            related = [Related(cmd.productions[p].alt.span,
+                               f"closes the cycle back to `{name}`" if k == len(path) - 1
+                               else "in the cycle") for k, p in enumerate(path)]
             ctx.sink.add("W503", msg, cmd.nonterminals[first].decl.span,
                          "learning values a production by its own terminals only, so the loop "
                          "can look better than ending and be pushed towards derivations that "
                          "never end; the runtime stops one after 10,000 productions "
-                         "(--max-derivation)")
+                         "(--max-derivation)", related)
         if cyclic:
             facts["tasks"] = "infinite"
             continue

@@ -5,6 +5,7 @@ from __future__ import annotations
 from fractions import Fraction
 from math import lcm
 
+from ..diagnostics import Related
 from ..numbers import format_exact
 from ..source import Span
 from .context import Context
@@ -21,9 +22,11 @@ def check_proper(ctx: Context) -> None:
         if all(a.probability is None for a in prim.actions):
             continue  # uniform
         per_state = [a.probability for a in prim.actions if a.probability is not None]
+        places = [a.decl.probability.span if a.decl.probability is not None else a.decl.name.span
+                  for a in prim.actions]
         _report(ctx, f"the action probabilities of primitive task `{prim.name}`",
                 prim.decl.name.span, _improper_states(per_state, len(m.states)), per_state,
-                [a.name for a in prim.actions])
+                [a.name for a in prim.actions], places, "q")
     for cmd in m.commands:
         for nt in cmd.nonterminals:
             if nt.id not in cmd.valid_subsets:
@@ -35,7 +38,8 @@ def check_proper(ctx: Context) -> None:
             bad = _improper_states(per_state, len(m.states))
             if bad:
                 _report(ctx, f"the probabilities of the productions of `{nt.name}`", nt.decl.span,
-                        bad, per_state, [cmd.text(p, m.primitives) for p in prods])
+                        bad, per_state, [cmd.text(p, m.primitives) for p in prods],
+                        [p.alt.span for p in prods], "p")
                 cmd.valid_subsets.discard(nt.id)
                 cmd.broken = True
 
@@ -63,8 +67,10 @@ def sums_to_one(values: list[Fraction]) -> bool:
 
 
 def _report(ctx: Context, what: str, span: Span, bad: list[int],
-            per_state: list[tuple[Fraction, ...]], labels: list[str]) -> None:
-    """One E401 per distinct set of values, naming the states that have it."""
+            per_state: list[tuple[Fraction, ...]], labels: list[str], places: list[Span],
+            symbol: str) -> None:
+    """One E401 per distinct set of values, naming the states that have it; every member
+    of the subset is a related place, labelled with its value."""
     groups: dict[tuple[Fraction, ...], list[int]] = {}
     for s in bad:
         groups.setdefault(tuple(v[s] for v in per_state), []).append(s)
@@ -78,5 +84,7 @@ def _report(ctx: Context, what: str, span: Span, bad: list[int],
             shown = ", ".join(f"{lab} [{format_exact(v / total)}]"
                               for lab, v in zip(labels, values, strict=True))
             hint = f"normalised, they would be: {shown}"
+        members = [Related(place, f"{symbol} = {format_exact(v)}")
+                   for place, v in zip(places, values, strict=True)]
         ctx.sink.add("E401", f"not proper: {what} sum to {format_exact(total)}{where}, not 1",
-                     span, hint)
+                     span, hint, members)

@@ -10,6 +10,7 @@ component, sinks first, so no matrix over the whole grammar is ever formed.
 
 from __future__ import annotations
 
+from ..diagnostics import Related
 from ..ir import IrCommand
 from .context import Context
 from .graph import positive, strongly_connected
@@ -37,17 +38,20 @@ def check_termination(ctx: Context) -> None:
         for x, states in bad_states.items():
             nt = cmd.nonterminals[x]
             where = "" if len(states) == n_states else f" in {ctx.state_list(states)}"
-            zero = [cmd.text(cmd.productions[p], ctx.machine.primitives)
-                    for p in nt.productions
+            zero = [cmd.productions[p] for p in nt.productions
                     if cmd.productions[p].next < 0 and any(
                         cmd.productions[p].probability[s] == 0 for s in states)]
+            related = [Related(p.alt.span, "would end derivations, but has probability 0")
+                       for p in zero]
             if zero:
-                hint = f"its production `{zero[0]}` would end derivations, but has probability 0"
+                hint = (f"its production `{cmd.text(zero[0], ctx.machine.primitives)}` would end "
+                        "derivations, but has probability 0")
             else:
                 hint = (f"give `{nt.name}` a production without a nonterminal (`{nt.name} -> e1`), "
                         "or one that leads to a nonterminal whose derivations end")
             ctx.sink.add("E501", f"nonterminal `{nt.name}` cannot derive any terminal string"
-                         f"{where}: every derivation from it goes on forever", nt.decl.span, hint)
+                         f"{where}: every derivation from it goes on forever", nt.decl.span, hint,
+                         related)
         groups: dict[tuple[str, tuple[int, ...]], list[int]] = {}
         for s, traps in traps_by_state.items():
             t = termination_probabilities(cmd, s)[cmd.start]
@@ -59,7 +63,9 @@ def check_termination(ctx: Context) -> None:
             ctx.sink.add("E502", f"command `{cmd.name}` is not consistent{where}: a derivation "
                          f"from `{start}` terminates with probability {shown}, not 1",
                          cmd.start_span, f"derivations are trapped in {names}, from where no "
-                         "derivation ends")
+                         "derivation ends",
+                         [Related(cmd.nonterminals[x].decl.span, "derivations are trapped here")
+                          for x in traps])
 
 
 def _show(t: float) -> str:

@@ -96,10 +96,15 @@ def _range(index: LineIndex, start: int, end: int) -> lsp.Range:
 
 
 def to_lsp_diagnostic(d: Diagnostic, index: LineIndex, uri: str) -> lsp.Diagnostic:
-    """A grammarc diagnostic as an LSP one (the hint after the message)."""
+    """A grammarc diagnostic as an LSP one (the hint after the message, related places as
+    related information)."""
     message = d.message + (f"\nhint: {d.hint}" if d.hint else "")
+    related = [lsp.DiagnosticRelatedInformation(
+        location=lsp.Location(uri=uri, range=_range(index, r.span.start, r.span.end)),
+        message=r.message) for r in d.related]
     return lsp.Diagnostic(range=_range(index, d.span.start, d.span.end), message=message,
-                          severity=_SEVERITY[d.severity], code=d.code, source="grammarc")
+                          severity=_SEVERITY[d.severity], code=d.code, source="grammarc",
+                          related_information=related or None)
 
 
 def _outline(o: Outline, index: LineIndex) -> lsp.DocumentSymbol:

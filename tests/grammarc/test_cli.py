@@ -85,7 +85,8 @@ def test_json_one_object_and_list(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert status == 1 and obj["file"] == bad and obj["ok"] is False
     (d,) = obj["diagnostics"]
     assert d == {"code": "E102", "severity": "error", "message": d["message"], "line": 2,
-                 "column": 22, "end_line": 2, "end_column": 24, "hint": "did you mean `e1`?"}
+                 "column": 22, "end_line": 2, "end_column": 24, "hint": "did you mean `e1`?",
+                 "related": []}
     status, out, _ = run(["check", "--format", "json", str(PAPER), bad], capsys)
     objs = json.loads(out)
     assert isinstance(objs, list) and [o["ok"] for o in objs] == [True, False]
@@ -151,3 +152,14 @@ def test_console_script_runs_in_a_fresh_process() -> None:
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     assert "grab_strut_cell" in proc.stdout
+
+
+def test_json_related_places(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    dup = write(tmp_path, "dup.hgd", "primitive e1 { action a1 cost 0.1 }\n"
+                                     "primitive e1 { action a2 cost 0.1 }\n"
+                                     "command go { S -> e1 }\n")
+    _, out, _ = run(["check", "--format", "json", dup], capsys)
+    (d,) = [x for x in json.loads(out)["diagnostics"] if x["code"] == "E101"]
+    assert (d["line"], d["column"], d["end_line"], d["end_column"]) == (2, 11, 2, 13)
+    assert d["related"] == [{"message": "first declared here", "line": 1, "column": 11,
+                             "end_line": 1, "end_column": 13}]

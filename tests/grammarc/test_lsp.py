@@ -104,7 +104,11 @@ def test_diagnostics_on_open_and_on_change() -> None:
         assert d.range.end == lsp.Position(line=2, character=16)
         assert "hint: did you mean `e1`?" in d.message and d.source == "grammarc"
         s.change(2, (2, 14), (2, 16), "e1")  # fix the typo: now W601 (e1 written twice)
-        assert [x.code for x in await s.diagnostics(2)] == ["W601"]
+        (d,) = await s.diagnostics(2)
+        assert d.code == "W601" and d.range.start == lsp.Position(line=2, character=9)
+        (rel,) = d.related_information or []
+        assert rel.location.uri == URI and rel.location.range.start.character == 14
+        assert rel.message == "derivation 2, step 1: here the derivations part"
         # several quick changes: the debounce publishes only for the last
         s.change(3, (2, 14), (2, 16), "e3")
         s.change(4, (2, 14), (2, 16), "e1 e1")

@@ -48,11 +48,16 @@ def test_sarif_of_every_golden_file_is_valid_and_complete() -> None:
     assert [r["id"] for r in rules] == list(CODES)
     expected = [(str(p), d) for p in sorted(GOLDEN.glob("*.hgd"))
                 for d in grammarc.check_file(p).diagnostics]
+    assert any(d.related for _, d in expected)
     assert len(run["results"]) == len(expected)
     for res, (path, d) in zip(run["results"], expected, strict=True):
         assert res["ruleId"] == d.code and rules[res["ruleIndex"]]["id"] == d.code
         assert res["level"] == d.severity.value
         assert res["message"]["text"].startswith(d.message)
+        assert [(r["message"]["text"], r["physicalLocation"]["region"]["startLine"])
+                for r in res.get("relatedLocations", [])] == [
+            (r.message, grammarc.check_file(path).source.position(r.span.start)[0])
+            for r in d.related]
         loc = res["locations"][0]["physicalLocation"]
         assert loc["artifactLocation"]["uri"] == path.lstrip("/") or loc[
             "artifactLocation"]["uri"].endswith(Path(path).name)
