@@ -109,3 +109,16 @@ def test_utf16_positions_round_trip() -> None:
         line, col = idx.position(offset)
         assert idx.offset(line, col) == offset
     assert idx.position(text.index("ε")) == (0, 5)
+
+
+def test_lsp_without_the_extra_says_how_to_install(monkeypatch: pytest.MonkeyPatch,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    import sys
+
+    from grammarc.cli import main
+
+    monkeypatch.setitem(sys.modules, "pygls", None)  # `import pygls` now fails
+    monkeypatch.delitem(sys.modules, "grammarc.lsp.server", raising=False)
+    assert main(["lsp"]) == 2
+    err = capsys.readouterr().err
+    assert "needs the lsp extra" in err and "pip install 'grammarc[lsp]'" in err
