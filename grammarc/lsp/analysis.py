@@ -263,7 +263,7 @@ class Analysis:
     def completions(self, offset: int) -> list[Completion]:
         """What may be written at the offset, from the tokens before it."""
         depth, bracket = 0, False
-        item, command, last = "", None, ""
+        item, command, last = "", None, ""  # `command` also holds a primitive's name
         for t in self.tokens():
             if t.start >= offset:
                 break
@@ -286,7 +286,8 @@ class Analysis:
             elif depth == 0 and t.kind == "keyword" and t.text in (
                     "machine", "settings", "states", "primitive", "command"):
                 item, command = t.text, None
-            elif item == "command" and depth == 0 and t.kind == "name" and command is None:
+            elif item in ("command", "primitive") and depth == 0 and t.kind == "name" and (
+                    command is None):
                 command = t.text
             if t.end < offset or t.kind in ("keyword", "punct"):
                 last = t.text
@@ -303,6 +304,9 @@ class Analysis:
         if item == "settings":
             return [Completion(k, "setting", _SETTING_HELP[k]) for k in SETTINGS]
         if item == "primitive":
+            if last == "action":
+                return [Completion(n, "action", f"a new action of primitive task {command}")
+                        for n in self._new_action_names(command)]
             return [Completion(k, "keyword") for k in ("action", "cost", "prior", "confidence")]
         if item != "command":
             return []
@@ -316,6 +320,28 @@ class Analysis:
                 out.append(Completion(s.name, "primitive", self._primitive_description(s.name)))
         out += [Completion("start", "keyword"), Completion("eps", "keyword", "the null string")]
         return out
+
+    def _new_action_names(self, primitive: str | None) -> list[str]:
+        """A fresh action name for a primitive: its last action's number plus one, or
+        `a_PRIMITIVE`, never a name the machine already has."""
+        taken = {k[2] for k in self.symbols}
+        last = None
+        if self.tree is not None:
+            for item in self.tree.items:
+                if isinstance(item, ast.PrimitiveDecl) and item.name.text == primitive:
+                    last = item.actions[-1].name.text if item.actions else None
+        m = re.match(r"(.*?)(\d+)\Z", last or "")
+        if m:
+            stem, number, width = m.group(1), int(m.group(2)), len(m.group(2))
+            candidate = f"{stem}{number + 1:0{width}d}"
+        else:
+            candidate = f"a_{primitive}" if primitive else "a1"
+        k = 2
+        base = candidate
+        while candidate in taken:
+            candidate = f"{base}_{k}"
+            k += 1
+        return [candidate]
 
     def _primitive_description(self, name: str) -> str:
         if self.tree is not None:

@@ -100,6 +100,11 @@ def test_completion_contexts() -> None:
     assert set(labels(at(a, "A [on=1"))) == {"A", "S", "e1", "e2", "start", "eps"}
     assert labels(at(a, "S -> e2 }")) == ["S", "e1", "e2", "start", "eps"]
     assert "command" in labels(0) and labels(at(a, "on,")) == []
+    grab = Analysis.of((ROOT / "specs" / "grab_strut.hgd").read_text("utf-8"))
+    after = grab.text.index("a32 cost")  # `action |a32` in primitive e3: a fresh action name
+    assert [(c.label, c.kind) for c in grab.completions(after)] == [("a33", "action")]
+    fresh = Analysis.of("primitive grip { action a cost 0.1 action }")
+    assert [c.label for c in fresh.completions(len(fresh.text) - 1)] == ["a_grip"]
 
 
 def test_utf16_positions_round_trip() -> None:
