@@ -18,7 +18,7 @@ from pygls.lsp.client import LanguageClient
 
 ROOT = Path(__file__).resolve().parents[2]
 GRAB = (ROOT / "specs" / "grab_strut.hgd").read_text("utf-8")
-URI = "file:///work/cell.hgd"
+URI = "file:///machines/cell.hgd"
 TIMEOUT = 20.0
 
 
