@@ -122,8 +122,9 @@ def test_lsp_without_the_extra_says_how_to_install(monkeypatch: pytest.MonkeyPat
 
     from grammarc.cli import main
 
-    monkeypatch.setitem(sys.modules, "pygls", None)  # `import pygls` now fails
-    monkeypatch.delitem(sys.modules, "grammarc.lsp.server", raising=False)
+    for name in [n for n in sys.modules if n.startswith(("pygls.", "grammarc.lsp.server"))]:
+        monkeypatch.delitem(sys.modules, name)  # as if never imported
+    monkeypatch.setitem(sys.modules, "pygls", None)  # and `import pygls` fails
     assert main(["lsp"]) == 2
     err = capsys.readouterr().err
     assert "needs the lsp extra" in err and "pip install 'grammarc[lsp]'" in err
