@@ -149,7 +149,7 @@ class Hulls:
         if not cands:
             return None
         low = min(J for J, _ in cands)
-        J, p = next((J, p) for J, p in cands if J <= low + TIE)
+        J, p = next((J, p) for J, p in cands if low + TIE >= J)
         task = tuple(e for i in p.derivation for e in lay.production_terminals[i])
         return Best(J, task, p.derivation)
 
