@@ -74,6 +74,11 @@ class Episode:
     """
 
     group: Group
+    #: with the engine measuring: per replica of the group, the true reliability and cost
+    #: of what it ran, and whether its task had any primitive
+    run_R: np.ndarray | None = None
+    run_C: np.ndarray | None = None
+    run_any: np.ndarray | None = None
     rows_e: dict[int, np.ndarray] = field(default_factory=dict)
     rows_x: dict[int, np.ndarray] = field(default_factory=dict)
     #: flat indices of the gathered uses, executions and successes, for the counters
@@ -117,9 +122,13 @@ class Engine:
         self.all = np.arange(self.N, dtype=np.int64)
         self.learn = _learn.Learning(lay, opt, st, self.tab, recorder)
         self.since = [0] * lay.n_states    # episodes in each state since its renormalisation
+        self.last: list[Episode] = []
         self.start = lay.command_start[command]
         if self.sim is not None:
             self._rel = np.ascontiguousarray(self.sim.scenario.reliability, dtype=np.float64)
+        #: measure what each replica ran (its true J), for the regret: set by `simulate`
+        #: to the [S, A] true reliabilities when the environment tells them
+        self.measure: np.ndarray | None = None
 
     def finish(self) -> None:
         """Renormalise what is pending (the state is then complete)."""
@@ -146,10 +155,14 @@ class Engine:
         episodes = []
         for s, rid in groups:
             ep = Episode(Group(s, rid, self.N))
+            if self.measure is not None:
+                ep.run_R, ep.run_C = np.ones(rid.size), np.zeros(rid.size)
+                ep.run_any = np.zeros(rid.size, dtype=bool)
             self._derive_and_apply(ep)
             self.learn.episode(ep)
             episodes.append(ep)
         touched = [ep.s for ep in episodes]
+        self.last = episodes
         for s in touched:
             self.since[s] += 1
             if self.since[s] >= RENORMALISE_EVERY:
@@ -225,6 +238,11 @@ class Engine:
             for j in range(int(tab.n_terms[i])):
                 m = chosen[kk]
                 if alive is not None:
+                    if ep.run_R is not None:
+                        dead = ~alive if m is None else m & ~alive
+                        if dead.any():
+                            self._measure_expected(ep, int(tab.terms[i, j]),
+                                                   np.flatnonzero(dead))
                     m = alive.copy() if m is None else m & alive
                 self._dense_execute(ep, int(tab.terms[i, j]), m,
                                     None if lrow[kk, j] < 0 else Dl[lrow[kk, j]],  # type: ignore[index]
@@ -259,6 +277,10 @@ class Engine:
                 o[rows] = self._ask(chosen[rows], g.rid[rows])
         if m is not None:
             o &= m
+        if ep.run_R is not None:
+            pos = np.arange(g.n) if m is None else np.flatnonzero(m)
+            self._measure_run(ep, pos, (a0 if c is None else a0 + c[pos]) +
+                              np.zeros(pos.size, dtype=np.int64))
         if K == 1:
             self._apply_rows(g, a0, m, o)
         else:
@@ -363,6 +385,13 @@ class Engine:
                     o = u < self._rel.take(self.sim.true_state[rp] * A + a)
             else:
                 o = self._ask(a, rp)
+            if ep.run_R is not None:
+                self._measure_run(ep, act if pp is None else act[pp], a)
+                if alive is not None:
+                    dead = np.flatnonzero((nt > j) & ~alive[act])
+                    for ee in np.unique(tab.terms[i[dead], j]).tolist() if dead.size else []:
+                        sel = dead[tab.terms[i[dead], j] == ee]
+                        self._measure_expected(ep, int(ee), act[sel])
             flat = (s * A + a) * N + rp
             self._apply(flat, o)
             ep.executed.append(flat)
@@ -385,6 +414,48 @@ class Engine:
                            (st.successes, ep.succeeded)):
             if flats:
                 np.add.at(arr.reshape(-1), np.concatenate(flats), 1)
+
+    def _true_states(self, rid: np.ndarray) -> np.ndarray:
+        env = self.env
+        shared = getattr(env, "shared_state", None)
+        if shared is not None:
+            return np.full(rid.size, shared, dtype=np.int64)
+        return np.asarray(env.true_state, dtype=np.int64)[rid]  # type: ignore[attr-defined]
+
+    def _measure_run(self, ep: Episode, pos: np.ndarray, a: np.ndarray) -> None:
+        """Actions a run by the replicas at positions pos: their true R and cost."""
+        assert self.measure is not None and ep.run_R is not None and ep.run_C is not None
+        if pos.size == 0:
+            return
+        true = self._true_states(ep.rid[pos])
+        ep.run_R[pos] *= self.measure.reshape(-1)[true * self.lay.n_actions + a]
+        ep.run_C[pos] += self.tab.cost[a]
+        ep.run_any[pos] = True  # type: ignore[index]
+
+    def _measure_expected(self, ep: Episode, e: int, pos: np.ndarray) -> None:
+        """Primitive e not run (the task was aborted) by the replicas at pos: the true R and
+        cost its actions would have had on average, under the replicas' q."""
+        assert self.measure is not None and ep.run_R is not None and ep.run_C is not None
+        a0, K = int(self.tab.first_act[e]), int(self.tab.n_act[e])
+        true = self._true_states(ep.rid[pos])
+        q = self.st.q[ep.s, a0:a0 + K][:, ep.rid[pos]]
+        rel = self.measure[true][:, a0:a0 + K].T
+        ep.run_R[pos] *= (q * rel).sum(axis=0)
+        ep.run_C[pos] += (q * self.tab.cost[a0:a0 + K, None]).sum(axis=0)
+        ep.run_any[pos] = True  # type: ignore[index]
+
+    def run_costs(self) -> np.ndarray | None:
+        """[N] the true J of what every replica ran in the last episode (when measuring)."""
+        if self.measure is None:
+            return None
+        out = np.empty(self.N)
+        null = (1.0 - self.lay.null_reliability) + self.lay.rho * self.lay.null_cost
+        for ep in self.last:
+            assert ep.run_R is not None and ep.run_C is not None and ep.run_any is not None
+            J = (1.0 - ep.run_R) + self.lay.rho * ep.run_C
+            J[~ep.run_any] = null
+            out[ep.rid] = J
+        return out
 
     def _apply(self, flat: np.ndarray, o: np.ndarray) -> None:
         """Step a for executions at flat indices of R (action and replica) with outcomes o

@@ -33,7 +33,7 @@ from ._tables import Tables
 if TYPE_CHECKING:
     from ._kernel import Episode
 
-__all__ = ["Learning", "Listener", "tie_block"]
+__all__ = ["Learning", "Listener", "Listeners", "tie_block"]
 
 Kind = Literal["p", "q"]
 
@@ -56,6 +56,28 @@ class Listener(Protocol):
                           g: Group | None) -> None:
         """The cached R and C of primitives e changed: for replicas r (pairs), or for the
         whole group g (then e lists primitives and r is None)."""
+
+
+class Listeners:
+    """Several listeners heard as one."""
+
+    def __init__(self, *listeners: Listener) -> None:
+        self.all = [x for x in listeners if x is not None]
+
+    def changed_rows(self, g: Group, kind: Kind, start: int, old: np.ndarray | None,
+                     new: np.ndarray) -> None:
+        for x in self.all:
+            x.changed_rows(g, kind, start, old, new)
+
+    def changed_pairs(self, s: int, kind: Kind, rows: np.ndarray, r: np.ndarray,
+                      old: np.ndarray, new: np.ndarray) -> None:
+        for x in self.all:
+            x.changed_pairs(s, kind, rows, r, old, new)
+
+    def changed_estimates(self, s: int, e: np.ndarray, r: np.ndarray | None,
+                          g: Group | None) -> None:
+        for x in self.all:
+            x.changed_estimates(s, e, r, g)
 
 
 def tie_block(J: np.ndarray) -> np.ndarray:
@@ -466,8 +488,26 @@ class Learning:
             self._divide(self.st.p.reshape(-1), s * self.P, tab.first_prod[x], r,
                          tab.n_alt[x], s, "p")
 
+    def renormalised_copy(self) -> LearningState:
+        """A copy of the learning state with every pending group divided by its sum (what
+        the state would be if the run ended now), leaving the run as it is."""
+        tab, N = self.tab, self.N
+        st = self.st.copy()
+        for s in range(self.S):
+            keys = np.flatnonzero(self.pending_q[s].reshape(-1))
+            if keys.size:
+                e, r = np.divmod(keys, N)
+                self._divide(st.q.reshape(-1), s * self.A, tab.first_act[e], r, tab.n_act[e],
+                             s, "q", listen=False)
+            keys = np.flatnonzero(self.pending_p[s].reshape(-1))
+            if keys.size:
+                x, r = np.divmod(keys, N)
+                self._divide(st.p.reshape(-1), s * self.P, tab.first_prod[x], r,
+                             tab.n_alt[x], s, "p", listen=False)
+        return st
+
     def _divide(self, prob: np.ndarray, offset: int, row0: np.ndarray, r: np.ndarray,
-                size: np.ndarray, s: int, kind: Kind) -> None:
+                size: np.ndarray, s: int, kind: Kind, listen: bool = True) -> None:
         N = self.N
         for K, sel in by_value(size):
             if K < 2:
@@ -478,5 +518,5 @@ class Learning:
             old = prob[flat]
             new = old / old.sum(axis=0)         # the sum in order, as the learner adds
             prob[flat] = new
-            if self.listener is not None:
+            if listen and self.listener is not None:
                 self.listener.changed_pairs(s, kind, rows, rr, old, new)

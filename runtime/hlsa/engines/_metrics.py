@@ -158,8 +158,7 @@ class Metrics:
 
     def changed_pairs(self, s: int, kind: Kind, rows: np.ndarray, r: np.ndarray,
                       old: np.ndarray, new: np.ndarray) -> None:
-        if rows.ndim == 1:          # one row of each group changed: re-read the groups
-            return self._reread(s, kind, rows, r)
+        """Whole groups changed for replicas r (rows, old and new of shape [K, m])."""
         grp = self.g_of_row[kind][rows[0]]
         keep = grp >= 0
         if not keep.all():
@@ -169,24 +168,6 @@ class Metrics:
         was = self.amax[s, grp, r]
         self.amax[s, grp, r] = mask
         np.add.at(self.bad[s], r, ((mask & ~off) != 0).astype(np.int64) - ((was & ~off) != 0))
-
-    def _reread(self, s: int, kind: Kind, rows: np.ndarray, r: np.ndarray) -> None:
-        grp = self.g_of_row[kind][rows]
-        keep = grp >= 0
-        grp, r = grp[keep], r[keep]
-        if grp.size == 0:
-            return
-        arr = self.st.p if kind == "p" else self.st.q
-        for g in np.unique(grp).tolist():
-            sel = grp == g
-            rr = r[sel]
-            _, _, start, k = self.groups[g]
-            mask = argmax_mask(arr[s, start:start + k][:, rr], self.dtype)
-            off = self.opt[s, g]
-            was = self.amax[s, g, rr]
-            self.amax[s, g, rr] = mask
-            np.add.at(self.bad[s], rr,
-                      ((mask & ~off) != 0).astype(np.int64) - ((was & ~off) != 0))
 
     def changed_estimates(self, s: int, e: np.ndarray, r: np.ndarray | None,
                           g: Group | None) -> None:

@@ -90,6 +90,8 @@ class Recorder:
     def __init__(self, lay: Layout, command: int, st: LearningState, traj: Trajectories,
                  learning: Learning) -> None:
         self.lay, self.st, self.traj, self.learning = lay, st, traj, learning
+        self.do_p, self.do_q, self.do_J = (traj.p_mean is not None, traj.q_mean is not None,
+                                           traj.J_mean is not None)
         self.N = st.n_replicas
         prods = lay.command_productions(command)
         self.P0 = prods.start
@@ -118,26 +120,33 @@ class Recorder:
         self.hold_count = np.array([len(h) for h in holders], dtype=np.int64)
         self.hold = np.array([i for h in holders for i in sorted(h)], dtype=np.int64)
         S, N = lay.n_states, self.N
+        if not self.do_J:
+            self.J_rows = np.zeros(0, dtype=np.int64)
         self.J = np.zeros((S, self.J_rows.size, N))
+        everyone = np.arange(N, dtype=np.int64)
         for s in range(S):
             for c, i in enumerate(self.J_rows.tolist()):
-                self.J[s, c] = learning.production_costs(s, np.full(N, i),
-                                                         np.arange(N, dtype=np.int64))
+                self.J[s, c] = learning.production_costs(s, np.full(N, i), everyone)
         self.Jflat = self.J.reshape(-1)
-        self.p_sums = _Sums(st.p[:, self.p_rows, :])
+        self.p_sums = _Sums(st.p[:, self.p_rows if self.do_p else [], :])
         self.J_sums = _Sums(self.J)
-        self.q_sums = _Sums(st.q[:, self.q_rows, :])
+        self.q_sums = _Sums(st.q[:, self.q_rows if self.do_q else [], :])
         self.seen_J = np.zeros(max(1, self.J_rows.size) * N, dtype=np.int64)
         #: states whose sums changed since the last row was written
         self.dirty: set[int] = set(range(S))
-        traj.p_mean[...] = lay.p0[None, :, prods.start:prods.stop]
-        traj.q_mean[...] = lay.q0[None]
-        traj.J_mean[...] = learning.null_J
+        if self.do_p:
+            traj.p_mean[...] = lay.p0[None, :, prods.start:prods.stop]
+        if self.do_q:
+            traj.q_mean[...] = lay.q0[None]
+        if self.do_J:
+            traj.J_mean[...] = learning.null_J
 
     # -- the engine's learning, as it happens ---------------------------------------
 
     def changed_rows(self, g: Group, kind: Kind, start: int, old: np.ndarray | None,
                      new: np.ndarray) -> None:
+        if not (self.do_p if kind == "p" else self.do_q):
+            return
         self.dirty.add(g.s)
         cols = (self.p_col if kind == "p" else self.q_col)[start:start + new.shape[0]]
         sums = self.p_sums if kind == "p" else self.q_sums
@@ -152,6 +161,8 @@ class Recorder:
 
     def changed_pairs(self, s: int, kind: Kind, rows: np.ndarray, r: np.ndarray,
                       old: np.ndarray, new: np.ndarray) -> None:
+        if not (self.do_p if kind == "p" else self.do_q):
+            return
         self.dirty.add(s)
         col = (self.p_col if kind == "p" else self.q_col)[rows].ravel()
         old, new = old.ravel(), new.ravel()
@@ -162,6 +173,8 @@ class Recorder:
 
     def changed_estimates(self, s: int, e: np.ndarray, r: np.ndarray | None,
                           g: Group | None) -> None:
+        if not self.do_J:
+            return
         self.dirty.add(s)
         if g is not None:
             prods = sorted({int(i) for ee in e.tolist()
@@ -202,22 +215,17 @@ class Recorder:
     def record(self, t: int, touched: list[int], env: object) -> None:
         traj, lay, N, P0 = self.traj, self.lay, self.N, self.P0
         for s in range(lay.n_states):
-            if t > 0 and s not in self.dirty:
-                for a in (traj.p_mean, traj.p_std, traj.J_mean, traj.J_std, traj.q_mean,
-                          traj.q_std):
-                    a[t, s] = a[t - 1, s]
-                continue
-            for sums in (self.p_sums, self.J_sums, self.q_sums):
+            kinds = [(self.do_p, traj.p_mean, traj.p_std, self.p_sums, self.p_rows - P0),
+                     (self.do_J, traj.J_mean, traj.J_std, self.J_sums, self.J_rows - P0),
+                     (self.do_q, traj.q_mean, traj.q_std, self.q_sums, self.q_rows)]
+            for on, mean, std, sums, cols in kinds:
+                if not on or not cols.size:
+                    continue
+                if t > 0 and s not in self.dirty:
+                    mean[t, s], std[t, s] = mean[t - 1, s], std[t - 1, s]
+                    continue
                 sums.settle(s)
-            if self.p_rows.size:
-                traj.p_mean[t, s, self.p_rows - P0], traj.p_std[t, s, self.p_rows - P0] = \
-                    self.p_sums.mean_std(s, N)
-            if self.J_rows.size:
-                traj.J_mean[t, s, self.J_rows - P0], traj.J_std[t, s, self.J_rows - P0] = \
-                    self.J_sums.mean_std(s, N)
-            if self.q_rows.size:
-                traj.q_mean[t, s, self.q_rows], traj.q_std[t, s, self.q_rows] = \
-                    self.q_sums.mean_std(s, N)
+                mean[t, s, cols], std[t, s, cols] = sums.mean_std(s, N)
         self.dirty = set()
         belief, S = self.st.belief, lay.n_states
         if len(touched) == 1:

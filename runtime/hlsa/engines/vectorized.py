@@ -47,7 +47,7 @@ True
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import IO
 
@@ -59,11 +59,13 @@ from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
 from ..model.machine import Machine
-from ..results.run_result import RunResult, Trajectories
+from ..results.run_result import RECORDABLE, RunResult, Trajectories
 from ..simulation.scenario import Scenario
 from ..simulation.simulator import BatchSimulator
 from ..simulation.truth import GroundTruth
 from ._kernel import Engine, TraceRow
+from ._learn import Listeners
+from ._metrics import Metrics
 from ._record import Recorder
 
 __all__ = ["simulate"]
@@ -74,10 +76,11 @@ Progress = Callable[[int, int], None]
 def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
              command: str | None = None,
              episodes: int | None = None, replicas: int | None = None, seed: int = 0,
-             options: Options | None = None, record: bool = True,
+             options: Options | None = None, record: bool | Iterable[str] = True,
              trace: str | Path | IO[str] | None = None, trace_replicas: Sequence[int] = (0,),
              progress: Progress | None = None,
-             state: LearningState | None = None) -> RunResult:
+             state: LearningState | None = None,
+             snapshots: Sequence[int] = ()) -> RunResult:
     """Run `replicas` independent learners of `command` against `scenario`.
 
     - `scenario`: an `hlsa.Scenario` (its built-in simulator), or a
@@ -86,11 +89,16 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
     - `episodes`: default the scenario's (required with a batch environment);
       `seed`: the run's only randomness (learners' choices and the simulator
       get independent streams from it; a batch environment has its own).
-    - `record`: keep per-episode mean and spread trajectories.
+    - `record`: keep per-episode trajectories: True for all, False for none, or the
+      kinds wanted among "p", "q" (means and spreads of the probabilities), "J" (of
+      the productions' estimated J; the dearest on large machines) and "metrics" (at
+      the optimum, preference for the optimal task, regret: where the truth is known).
     - `trace`: write one JSON line per episode and traced replica (file path
       or text stream) for the replicas in `trace_replicas`.
     - `progress(done, total)`: called now and then, and after the last episode.
     - `state`: continue from a learning state with `replicas` replicas.
+    - `snapshots`: episode counts k after which to keep a copy of the learning state
+      (`RunResult.snapshots[k]`, the state a run of k episodes would end with).
     """
     lay = Layout.of(machine)
     opt = Options() if options is None else options
@@ -122,6 +130,8 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
         if state.n_replicas != replicas:
             raise OptionsError(f"the state has {state.n_replicas} replicas, not {replicas}")
         state = state.copy()
+    kinds = _kinds(record)
+    keep = _snapshots(snapshots, T)
     traced = sorted(set(int(r) for r in trace_replicas)) if trace is not None else []
     for r in traced:
         if not 0 <= r < replicas:
@@ -138,17 +148,33 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
         truth_r = _true_reliability(batch, lay)
     rng = np.random.Generator(np.random.PCG64(learn_seq))
     engine = Engine(lay, c, opt, state, rng, env)
-    traj = Trajectories.empty(lay, c, T) if record else None
+    truth = None if truth_r is None else GroundTruth.compute(lay, truth_r, c)
+    traj = Trajectories.empty(lay, c, T, kinds) if kinds else None
     stats = Recorder(lay, c, state, traj, engine.learn) if traj is not None else None
-    engine.learn.listener = stats
+    metrics = None
+    if traj is not None and "metrics" in kinds and truth is not None:
+        assert traj.at_optimum is not None and traj.prefers_optimum is not None \
+            and traj.regret is not None
+        metrics = Metrics(lay, c, state, engine.tab, truth, traj.at_optimum,
+                          traj.prefers_optimum, traj.regret)
+        if getattr(env, "true_state", None) is not None or \
+                getattr(env, "shared_state", None) is not None:
+            engine.measure = truth.reliability
+    engine.learn.listener = Listeners(stats, metrics) if metrics is not None else stats
     sink = _open_trace(trace) if trace is not None else None
     stride = max(1, T // 1000)
+    kept: dict[int, LearningState] = {}
     try:
         for t in range(T):
             engine.trace = {r: TraceRow() for r in traced}
             touched = engine.episode(t)
             if stats is not None:
                 stats.record(t, touched, env)
+            if metrics is not None:
+                metrics.record(t, _true(env), getattr(env, "shared_state", None),
+                               engine.run_costs())
+            if t + 1 in keep:
+                kept[t + 1] = engine.learn.renormalised_copy()
             if sink is not None:
                 _write_trace(sink[0], lay, t, engine.trace, state.belief,
                              getattr(env, "true_state", None))
@@ -160,17 +186,51 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
         if batch is None:
             env.close()
     engine.finish()
-    truth = None if truth_r is None else GroundTruth.compute(lay, truth_r, c)
+    regret = None if metrics is None or engine.measure is None else metrics.cumulative
     final_true = getattr(env, "true_state", None)
     final_true = None if final_true is None else np.asarray(final_true, dtype=np.int64).copy()
     if batch is None:
         return RunResult(layout=lay, command=c, scenario=sc, episodes=T,
                          replicas=replicas, seed=seed, options=opt, state=state, truth=truth,
-                         trajectories=traj, final_true=final_true)
+                         trajectories=traj, final_true=final_true, cumulative_regret=regret,
+                         snapshots=kept)
     return RunResult(layout=lay, command=c, scenario=None, episodes=T, replicas=replicas,
                      seed=seed, options=opt, state=state, truth=truth, trajectories=traj,
                      environment=f"batch environment {type(batch).__name__}",
-                     final_true=final_true)
+                     final_true=final_true, cumulative_regret=regret, snapshots=kept)
+
+
+def _kinds(record: bool | Iterable[str]) -> tuple[str, ...]:
+    """The kinds of trajectories to record, checked."""
+    if record is True:
+        return RECORDABLE
+    if record is False or record is None:
+        return ()
+    if isinstance(record, str):
+        record = [record]
+    try:
+        kinds = tuple(dict.fromkeys(record))
+    except TypeError:
+        raise OptionsError(f"record must be True, False or some of {', '.join(RECORDABLE)}, "
+                           f"not {record!r}") from None
+    for k in kinds:
+        if k not in RECORDABLE:
+            raise OptionsError(f"record: unknown kind {k!r} (known: {', '.join(RECORDABLE)})")
+    return kinds
+
+
+def _snapshots(snapshots: Sequence[int], T: int) -> set[int]:
+    out = set()
+    for k in snapshots:
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k <= T:
+            raise OptionsError(f"snapshots: {k!r} is not an episode count of the run (1..{T})")
+        out.add(int(k))
+    return out
+
+
+def _true(env: object) -> np.ndarray | None:
+    true = getattr(env, "true_state", None)
+    return None if true is None else np.asarray(true, dtype=np.int64)
 
 
 def _batch_environment(env: object, replicas: int | None,

@@ -37,7 +37,7 @@ batch environment that exposes no true `reliability`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -53,32 +53,55 @@ from ..simulation.truth import GroundTruth
 if TYPE_CHECKING:
     from ..engines.learner import Learner
 
-__all__ = ["RunResult", "TaskSummary", "Trajectories"]
+__all__ = ["RECORDABLE", "RunResult", "TaskSummary", "Trajectories"]
+
+
+#: What a run can record per episode (`simulate(record=...)`).
+RECORDABLE = ("p", "q", "J", "metrics")
 
 
 @dataclass(eq=False)
 class Trajectories:
-    """Per-episode statistics over all replicas, after each episode's learning."""
+    """Per-episode statistics over all replicas, after each episode's learning.
+
+    A kind of statistics the run did not record is None (see `simulate`'s `record`).
+    """
 
     #: [T, S, P_c] mean / std of the probability of each of the command's productions.
-    p_mean: np.ndarray
-    p_std: np.ndarray
+    p_mean: np.ndarray | None
+    p_std: np.ndarray | None
     #: [T, S, P_c] mean / std of each production's J estimate.
-    J_mean: np.ndarray
-    J_std: np.ndarray
+    J_mean: np.ndarray | None
+    J_std: np.ndarray | None
     #: [T, S, A] mean / std of each action's probability.
-    q_mean: np.ndarray
-    q_std: np.ndarray
+    q_mean: np.ndarray | None
+    q_std: np.ndarray | None
     #: [T, S] fraction of replicas believing / truly in each state during the episode.
     believed: np.ndarray
     true: np.ndarray
+    #: [T, S] fraction of replicas at the optimum in each state (NaN: truth unknown).
+    at_optimum: np.ndarray | None = None
+    #: [T, 2] fraction of replicas whose automata (of the state they believe) prefer the
+    #: optimal task of the state they are really in, by the per-production criterion
+    #: (column 0) and the whole-task criterion (column 1); NaN: truth unknown.
+    prefers_optimum: np.ndarray | None = None
+    #: [T] mean over replicas of the true J of the task and actions run, minus the least
+    #: whole-task J of the state they were really in (NaN: truth unknown).
+    regret: np.ndarray | None = None
 
     @classmethod
-    def empty(cls, lay: Layout, command: int, episodes: int) -> Trajectories:
+    def empty(cls, lay: Layout, command: int, episodes: int,
+              kinds: tuple[str, ...] = RECORDABLE) -> Trajectories:
+        """Zeroed trajectories for `episodes` episodes, with the kinds recorded."""
         T, S, P, A = episodes, lay.n_states, len(lay.command_productions(command)), lay.n_actions
-        z = np.zeros
-        return cls(z((T, S, P)), z((T, S, P)), z((T, S, P)), z((T, S, P)),
-                   z((T, S, A)), z((T, S, A)), z((T, S)), z((T, S)))
+
+        def z(shape: tuple[int, ...], kind: str, fill: float = 0.0) -> np.ndarray | None:
+            return np.full(shape, fill) if kind in kinds else None
+
+        return cls(z((T, S, P), "p"), z((T, S, P), "p"), z((T, S, P), "J"), z((T, S, P), "J"),
+                   z((T, S, A), "q"), z((T, S, A), "q"), np.zeros((T, S)), np.zeros((T, S)),
+                   z((T, S), "metrics", np.nan), z((T, 2), "metrics", np.nan),
+                   z((T,), "metrics", np.nan))
 
 
 @dataclass(frozen=True)
@@ -115,6 +138,12 @@ class RunResult:
     #: Per replica, the state the environment was really in at the last episode (None
     #: when the environment does not say).
     final_true: np.ndarray | None = None
+    #: [N] per replica, the sum over episodes of its regret (see `Trajectories.regret`);
+    #: None when the truth is unknown or metrics were not recorded.
+    cumulative_regret: np.ndarray | None = None
+    #: Learning states after the episodes asked for (`simulate(snapshots=...)`), by the
+    #: number of episodes run (1 = after the first).
+    snapshots: dict[int, LearningState] = field(default_factory=dict)
 
     @classmethod
     def of_learner(cls, learner: Learner, *, seed: int, environment: str,
