@@ -49,11 +49,15 @@ def layered(primitives: int = 40, actions: int = 4, layers: int = 10, width: int
     for layer, level in enumerate(levels):
         below = levels[layer + 1] if layer + 1 < len(levels) else None
         for name in level:
-            prods = []
-            for _ in range(alternatives):
+            prods: list[dict[str, Any]] = []
+            seen: set[tuple[tuple[str, ...], str | None]] = set()
+            while len(prods) < alternatives:    # distinct alternatives: an unambiguous subset
                 k = int(rng.integers(lo, hi + 1))
                 terms = [f"e{int(x)}" for x in rng.integers(0, primitives, k)]
                 nxt = None if below is None else below[int(rng.integers(0, len(below)))]
+                if (tuple(terms), nxt) in seen:
+                    continue
+                seen.add((tuple(terms), nxt))
                 prods.append({"terminals": terms, "next": nxt,
                               "probability": [1.0 / alternatives] * states})
             nts.append({"name": name, "productions": prods})
