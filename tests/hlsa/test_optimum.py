@@ -56,7 +56,7 @@ def test_least_J_task_is_the_brute_force_minimum(cyclic: bool) -> None:
             continue
         want = min(task_value(lay, t, values) for t, _ in tasks)
         assert best is not None
-        assert best.J == pytest.approx(want, abs=1e-12)
+        assert pytest.approx(want, abs=1e-12) == best.J
         assert task_value(lay, best.task, values) == pytest.approx(best.J, abs=1e-12)
         assert (best.task, best.derivation) in tasks
         checked += 1
@@ -80,6 +80,6 @@ def test_the_empty_task_gets_the_null_values() -> None:
                 null_reliability=0.5, null_cost=0.0)
     lay = Layout.of(m)
     best = best_task(lay, 0, {0: (0.9, 0.9)})           # J(e1) = 1 - 0.9 + 0.9 = 1.0
-    assert best is not None and best.task == () and best.J == pytest.approx(0.5)
+    assert best is not None and best.task == () and pytest.approx(0.5) == best.J
     best = best_task(lay, 0, {0: (0.99, 0.1)})          # J(e1) = 0.11
     assert best is not None and best.task == (0,)
