@@ -9,11 +9,15 @@ Two ways to drive one semantics: `simulate` runs many replicas at once
 against a scenario's built-in simulator; `Learner` is the ask/tell API for a
 loop you own, and `run_session` its loop against any environment backend.
 `Store` keeps a learner and its episode log in a database, durably.
+`bandit` runs the baselines: flat bandits over the whole tasks of a command.
 """
 
 from . import _compat
 from ._version import __version__
 from .backends.base import Environment
+from .baselines.arms import Arms
+from .baselines.policies import POLICIES as BANDIT_POLICIES
+from .baselines.runner import BanditResult, bandit
 from .durable.session import EpisodeFailed, SessionResult, run_session
 from .durable.store import LogEntry, Store, StoreInfo
 from .engines.learner import Episode, EpisodeRecord, Execution, Learner, Step
@@ -41,7 +45,10 @@ from .simulation.simulator import BatchSimulator, Simulator
 from .simulation.truth import GroundTruth
 
 __all__ = [
+    "BANDIT_POLICIES",
+    "Arms",
     "BackendError",
+    "BanditResult",
     "BatchSimulator",
     "DerivationLimitError",
     "Environment",
@@ -73,6 +80,7 @@ __all__ = [
     "TaskSummary",
     "Trajectories",
     "__version__",
+    "bandit",
     "format_report",
     "plot_run",
     "run_session",

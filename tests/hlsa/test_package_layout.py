@@ -17,7 +17,8 @@ import hlsa
 import pytest
 
 RUNTIME = Path(hlsa.__file__).parent
-SUBPACKAGES = {"model", "learning", "simulation", "engines", "durable", "results", "backends"}
+SUBPACKAGES = {"model", "learning", "simulation", "engines", "durable", "results", "backends",
+               "baselines"}
 
 
 def _module_name(path: Path) -> str:
