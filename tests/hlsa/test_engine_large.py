@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 from hlsa import Layout, Learner, Options, simulate
 from hlsa.engines import _learn
+from hlsa.learning.valuation import task_value
 from hlsa.simulation.generate import layered
-from hlsa.simulation.optimum import task_value
 
 from .conftest import replay
 from .test_equivalence import ALPHA, _ks_p, _quantities, _welch_p

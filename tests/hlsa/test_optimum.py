@@ -6,7 +6,7 @@ import hlsa
 import numpy as np
 import pytest
 from hlsa import Layout
-from hlsa.simulation.optimum import best_task, enumerate_tasks, task_value
+from hlsa.learning.valuation import best_task, enumerate_tasks, task_value
 
 from .conftest import act, machine, prod
 

@@ -10,8 +10,11 @@ from hlsa import Options, OptionsError
 
 def test_defaults_are_the_paper_semantics() -> None:
     o = Options()
-    assert o.to_dict() == {"propagation": "expected", "on_failure": "continue", "f_R": 1.0,
-                           "f_q": 1.0, "f_p": 1.0, "max_derivation": 10000}
+    assert o.to_dict() == {"scheme": "paper", "valuation": "production",
+                           "propagation": "expected", "on_failure": "continue", "f_R": 1.0,
+                           "f_q": 1.0, "f_p": 1.0, "step": 0.1, "resolution": 0,
+                           "detect": "none", "ph_delta": 0.05, "ph_threshold": 5.0,
+                           "max_derivation": 10000}
 
 
 def test_round_trip_through_json() -> None:
@@ -27,6 +30,16 @@ def test_from_dict_fills_defaults() -> None:
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"propagation": "best"}, "propagation must be 'expected' or 'greedy', not 'best'"),
+    ({"scheme": "thomson"}, "scheme must be 'paper' or 'lri' or 'pursuit' or 'thompson', not "
+                            "'thomson' (did you mean 'thompson'?)"),
+    ({"valuation": "whole"}, "valuation must be 'production' or 'task', not 'whole'"),
+    ({"step": 0}, "step must be a number in (0, 1], not 0"),
+    ({"step": 1.5}, "step must be a number in (0, 1], not 1.5"),
+    ({"resolution": -1}, "resolution must be a whole number >= 0"),
+    ({"resolution": 2.5}, "resolution must be a whole number >= 0"),
+    ({"detect": "cusum"}, "detect must be 'none' or 'page-hinkley', not 'cusum'"),
+    ({"ph_threshold": 0}, "ph_threshold must be a number > 0, not 0"),
+    ({"ph_delta": -0.1}, "ph_delta must be a number >= 0, not -0.1"),
     ({"on_failure": "stop"}, "on_failure must be 'continue' or 'abort', not 'stop'"),
     ({"f_R": 0.0}, "forgetting factor f_R must lie in (0, 1], not 0.0"),
     ({"f_q": 1.5}, "forgetting factor f_q must lie in (0, 1], not 1.5"),
@@ -45,7 +58,8 @@ def test_invalid_values_are_named(kwargs: dict, message: str) -> None:
 def test_unknown_keys_suggest_the_nearest() -> None:
     with pytest.raises(OptionsError, match=r"unknown option 'f_r' \(did you mean f_R\?\)"):
         Options.from_dict({"f_r": 0.9})
-    with pytest.raises(OptionsError, match=r"unknown option 'zzz' .known: propagation"):
+    with pytest.raises(OptionsError, match=r"unknown option 'zzz' .known: scheme, valuation, "
+                                           r"propagation"):
         Options.from_dict({"zzz": 1})
     with pytest.raises(OptionsError, match="did you mean on_failure"):
         Options().replace(on_failur="abort")

@@ -37,7 +37,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..backends.base import BatchEnvironment
-from ..errors import BackendError, DerivationLimitError
+from ..errors import BackendError, DerivationLimitError, OptionsError
+from ..learning import detect
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
@@ -45,6 +46,7 @@ from ..simulation.simulator import BatchSimulator
 from . import _learn
 from ._group import Group
 from ._learn import by_value
+from ._sampled import Sample
 from ._tables import Tables
 
 __all__ = ["Engine", "TraceRow"]
@@ -81,6 +83,16 @@ class Episode:
     run_any: np.ndarray | None = None
     rows_e: dict[int, np.ndarray] = field(default_factory=dict)
     rows_x: dict[int, np.ndarray] = field(default_factory=dict)
+    #: Thompson's sample for this episode (None for the other schemes)
+    sample: Sample | None = None
+    #: with a scheme that learns use by use (or valuing whole tasks): per step, the
+    #: positions in the group of the active replicas and their productions; per
+    #: execution slot, the step, the positions, primitives, actions and outcomes
+    steps_log: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
+    exec_log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = \
+        field(default_factory=list)
+    #: (actions, positions) for which the change detector fired
+    fired: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
     #: flat indices of the gathered uses, executions and successes, for the counters
     used: list[np.ndarray] = field(default_factory=list)
     executed: list[np.ndarray] = field(default_factory=list)
@@ -115,12 +127,20 @@ class Engine:
         self.sim = env if isinstance(env, BatchSimulator) else None
         self.simulated = self.sim is not None
         self.abort = opt.on_failure == "abort"
+        #: do the automata choose by sampling p and q (else: Thompson's sample decides)
+        self.sampling = opt.scheme != "thompson"
+        #: keep a log of the episode (for schemes that learn use by use, or whole tasks)
+        self.log = opt.scheme in ("lri", "thompson") or opt.valuation == "task"
+        self.detect = opt.detect != "none"
+        if self.detect and st.detector is None:
+            raise OptionsError("the change detector needs a learning state with its "
+                               "statistics (LearningState.with_detector())")
         self.limit = opt.max_derivation
         self.trace: dict[int, TraceRow] = {}
         self.t = 0
         self.N = st.n_replicas
         self.all = np.arange(self.N, dtype=np.int64)
-        self.learn = _learn.Learning(lay, opt, st, self.tab, recorder)
+        self.learn = _learn.Learning(lay, opt, st, self.tab, recorder, command)
         self.since = [0] * lay.n_states    # episodes in each state since its renormalisation
         self.last: list[Episode] = []
         self.start = lay.command_start[command]
@@ -175,6 +195,9 @@ class Engine:
         g = ep.group
         n = g.n
         self._traced_now = self._traced(g.rid)
+        if not self.sampling:
+            ep.sample = Sample(self.lay, tab, self.c, self.st, g, rng,
+                               self.opt.valuation == "task")
         sim_rng = self.sim.rng if self.sim is not None else None
         act = np.arange(n, dtype=np.int64)       # positions (in the group) of active replicas
         x = np.full(n, self.start, dtype=np.int64)
@@ -184,11 +207,12 @@ class Engine:
         while act.size:
             if steps >= self.limit:
                 self._limit_error(int(g.rid[act[0]]))
+            self._step_index = steps
             steps += 1
             m = act.size
             if same and m == n:
                 plan = tab.plan(x[:1], True)
-                Dl = rng.random((plan.n_learn, m)) if plan.n_learn else None
+                Dl = rng.random((plan.n_learn, m)) if plan.n_learn and self.sampling else None
                 Ds = (sim_rng.random((plan.n_sim, m))
                       if sim_rng is not None and plan.n_sim else None)
                 nxt = self._dense_step(ep, int(x[0]), plan.choose, Dl, Ds, plan.lrow,
@@ -213,8 +237,11 @@ class Engine:
         tab, st, g, lay = self.tab, self.st, ep.group, self.lay
         n, i0, K = g.n, int(tab.first_prod[x]), int(tab.n_alt[x])
         if choose:
-            assert Dl is not None
-            k = _pick_rows(Dl[0], [g.get(st.p, i0 + j) for j in range(K - 1)])
+            if ep.sample is not None:
+                k = ep.sample.production(x, np.arange(n))
+            else:
+                assert Dl is not None
+                k = _pick_rows(Dl[0], [g.get(st.p, i0 + j) for j in range(K - 1)])
             row = ep.rows_x.get(x)
             if row is None:
                 ep.rows_x[x] = np.ones(n)
@@ -223,6 +250,12 @@ class Engine:
         else:
             k = np.zeros(n, dtype=np.int64)
         chosen = [k == kk for kk in range(K)] if K > 1 else [None]
+        if self.log or ep.sample is not None:
+            everyone = np.arange(n)
+            if self.log:
+                ep.steps_log.append((everyone, i0 + k))
+            if ep.sample is not None:
+                ep.sample.advance(i0 + k, everyone)
         for kk in range(K):
             i = i0 + kk
             m = chosen[kk]
@@ -245,7 +278,7 @@ class Engine:
                                                    np.flatnonzero(dead))
                     m = alive.copy() if m is None else m & alive
                 self._dense_execute(ep, int(tab.terms[i, j]), m,
-                                    None if lrow[kk, j] < 0 else Dl[lrow[kk, j]],  # type: ignore[index]
+                                    None if lrow[kk, j] < 0 or Dl is None else Dl[lrow[kk, j]],
                                     None if Ds is None else Ds[srow[kk, j]], alive)
         nx = tab.next[i0:i0 + K]
         return np.full(n, nx[0], dtype=np.int64) if (nx == nx[0]).all() else nx[k]
@@ -255,7 +288,9 @@ class Engine:
         """Primitive e executed by the replicas m of the group (None: all of them)."""
         tab, st, g = self.tab, self.st, ep.group
         a0, K = int(tab.first_act[e]), int(tab.n_act[e])
-        if K > 1:
+        if K > 1 and ep.sample is not None:
+            c = ep.sample.action(e, slice(None))
+        elif K > 1:
             assert u is not None
             c = _pick_rows(u, [g.get(st.q, a0 + j) for j in range(K - 1)])
         else:
@@ -277,6 +312,13 @@ class Engine:
                 o[rows] = self._ask(chosen[rows], g.rid[rows])
         if m is not None:
             o &= m
+        if self.log or self.detect:
+            pos = np.arange(g.n) if m is None else np.flatnonzero(m)
+            a_pos = np.full(pos.size, a0, dtype=np.int64) if c is None else a0 + c[pos]
+            if self.log:
+                ep.exec_log.append((self._step_index, pos, np.full(pos.size, e), a_pos, o[pos]))
+            if self.detect:
+                self._detect(ep, a_pos, pos, o[pos])
         if ep.run_R is not None:
             pos = np.arange(g.n) if m is None else np.flatnonzero(m)
             self._measure_run(ep, pos, (a0 if c is None else a0 + c[pos]) +
@@ -331,7 +373,11 @@ class Engine:
         n_alt = tab.n_alt[x]
         k = np.zeros(m, dtype=np.int64)
         several = n_alt > 1
-        if several.any():
+        if several.any() and ep.sample is not None:
+            for xx in np.unique(x[several]).tolist():
+                sel = np.flatnonzero(x == xx)
+                k[sel] = ep.sample.production(xx, act[sel])
+        elif several.any():
             u = rng.random(m)
             for c, sel in by_value(n_alt):
                 if c < 2:
@@ -346,6 +392,10 @@ class Engine:
             ep.use_x.append(x[cs])
         i = tab.first_prod[x] + k
         ep.used.append((s * P + i) * N + r)
+        if self.log:
+            ep.steps_log.append((act, i))
+        if ep.sample is not None:
+            ep.sample.advance(i, act)
         for pos, gg in self._traced_now:
             if (hit := np.searchsorted(act, gg)) < m and act[hit] == gg:
                 ip = int(i[hit])
@@ -367,7 +417,9 @@ class Engine:
                 rp, e = r[pp], tab.terms[i[pp], j]
             a = tab.first_act[e]
             na = tab.n_act[e]
-            if na.max() > 1:
+            if na.max() > 1 and ep.sample is not None:
+                a = a + ep.sample.action(e, act if pp is None else act[pp])
+            elif na.max() > 1:
                 u = rng.random(rp.size)
                 a = a.copy()
                 for K, sel in by_value(na):
@@ -392,6 +444,12 @@ class Engine:
                     for ee in np.unique(tab.terms[i[dead], j]).tolist() if dead.size else []:
                         sel = dead[tab.terms[i[dead], j] == ee]
                         self._measure_expected(ep, int(ee), act[sel])
+            if self.log or self.detect:
+                ap = act if pp is None else act[pp]
+                if self.log:
+                    ep.exec_log.append((self._step_index, ap, e, a, o))
+                if self.detect:
+                    self._detect(ep, a, ap, o)
             flat = (s * A + a) * N + rp
             self._apply(flat, o)
             ep.executed.append(flat)
@@ -414,6 +472,19 @@ class Engine:
                            (st.successes, ep.succeeded)):
             if flats:
                 np.add.at(arr.reshape(-1), np.concatenate(flats), 1)
+
+    def _detect(self, ep: Episode, a: np.ndarray, pos: np.ndarray, o: np.ndarray) -> None:
+        """Feed the outcomes to the change detectors of (action, replica)."""
+        if pos.size == 0:
+            return
+        det = self.st.detector
+        assert det is not None
+        r = ep.rid[pos]
+        stats = det[:, ep.s, a, r]
+        fired = detect.update(stats, o, self.opt.ph_delta, self.opt.ph_threshold)
+        det[:, ep.s, a, r] = stats
+        if fired.any():
+            ep.fired.append((a[fired], pos[fired]))
 
     def _true_states(self, rid: np.ndarray) -> np.ndarray:
         env = self.env

@@ -24,10 +24,12 @@ from typing import TYPE_CHECKING, Literal, Protocol
 
 import numpy as np
 
+from ..learning import schemes
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
 from ._group import Group
+from ._hulls import GroupHulls
 from ._tables import Tables
 
 if TYPE_CHECKING:
@@ -142,8 +144,21 @@ class Learning:
     DENSE = 1 / 3
 
     def __init__(self, lay: Layout, opt: Options, st: LearningState, tab: Tables,
-                 listener: Listener | None = None) -> None:
+                 listener: Listener | None = None, command: int = 0) -> None:
         self.lay, self.opt, self.st, self.tab = lay, opt, st, tab
+        self.command = command
+        #: per primitive, the largest rho*C of its actions (`lri`'s action rewards)
+        self.top_cost = np.array([max(lay.rho * lay.cost_list[a] for a in r)
+                                  for r in lay.primitive_actions])
+        bounds = schemes.reward_bounds(lay, command, opt.valuation == "task")
+        self.bounds = np.ones(lay.n_nonterminals)
+        for x, b in bounds.items():
+            self.bounds[x] = b
+        #: per primitive, the conflicting nonterminals valuing it (for restarts)
+        self.valuing = [[x for x in lay.learning_nonterminals(command)
+                         if any(e in lay.production_terminals[i]
+                                for i in lay.nonterminal_productions[x])]
+                        for e in range(lay.n_primitives)]
         self.listener = listener
         self.N = N = st.n_replicas
         S, E, X = lay.n_states, lay.n_primitives, lay.n_nonterminals
@@ -259,29 +274,210 @@ class Learning:
     # -- one episode ----------------------------------------------------------------
 
     def episode(self, ep: Episode) -> None:
-        """Steps b and c for one group's episode (step a happened during it)."""
+        """Steps b and c for one group's episode (step a happened during it), then the
+        restarts the change detector asked for."""
         g = ep.group
+        opt = self.opt
+        closed_b = opt.scheme in ("paper", "pursuit")
+        closed_c = closed_b and opt.valuation == "production"
+        if not closed_b:
+            self._sequential_b(ep)
         rows_e, (e, r, k) = self._rows(g, ep.rows_e, ep.ex_e, ep.ex_r, self.pairs_e, self.E)
-        # b, and the estimates of everything executed (R changed; q too for several actions)
+        # b in closed form, and the estimates of everything executed (R changed; q too)
         for e_row, k_row in rows_e.items():
-            self._learn_q_row(g, e_row, k_row)
+            self._learn_q_row(g, e_row, k_row, learn=closed_b)
         if e.size:
-            self._learn_q_pairs(g.s, e, r, k)
+            self._learn_q_pairs(g.s, e, r, k, learn=closed_b)
         if self.listener is not None:
             if rows_e:
                 self.listener.changed_estimates(g.s, np.array(list(rows_e)), None, g)
             if e.size:
                 self.listener.changed_estimates(g.s, e, r, None)
         # c
-        rows_x, (x, r, k) = self._rows(g, ep.rows_x, ep.use_x, ep.use_r, self.pairs_x, self.X)
-        for x_row, k_row in rows_x.items():
-            self._learn_p_row(g, x_row, k_row)
-        if x.size:
-            self._learn_p_pairs(g.s, x, r, k)
+        if closed_c:
+            rows_x, (x, r, k) = self._rows(g, ep.rows_x, ep.use_x, ep.use_r, self.pairs_x,
+                                           self.X)
+            for x_row, k_row in rows_x.items():
+                self._learn_p_row(g, x_row, k_row)
+            if x.size:
+                self._learn_p_pairs(g.s, x, r, k)
+        else:
+            self._sequential_c(ep)
         if g.full:
             self.st.episodes[g.s] += 1
         else:
             self.st.episodes[g.s, g.rid] += 1
+        for a, pos in ep.fired:
+            self._restart(g, a, pos)
+
+    # -- schemes that learn execution by execution, use by use -------------------------
+
+    def _sequential_b(self, ep: Episode) -> None:
+        """Step b of `lri` and `thompson`: every execution of a multi-action primitive, in
+        order."""
+        tab, N, A, opt = self.tab, self.N, self.A, self.opt
+        s = ep.s
+        qf, Wf = self.st.q.reshape(-1), self.st.W_q.reshape(-1)
+        for _k, pos, e, a, o in ep.exec_log:
+            several = tab.n_act[e] > 1
+            if not several.any():
+                continue
+            if not several.all():
+                pos, e, a, o = pos[several], e[several], a[several], o[several]
+            r = ep.rid[pos]
+            wflat = (s * self.E + e) * N + r
+            Wf[wflat] = opt.f_q * Wf[wflat] + 1.0
+            for K, sel in by_value(tab.n_act[e]):
+                es, rs, as_, os_ = (e, r, a, o) if sel is None else (e[sel], r[sel], a[sel],
+                                                                     o[sel])
+                rows = tab.first_act[es] + np.arange(K)[:, None]
+                flat = (s * A + rows) * N + rs
+                old = qf[flat]
+                onehot = (rows == as_).astype(np.float64)
+                if opt.scheme == "lri":
+                    top = self.top_cost[es]
+                    beta = (os_ - self.rho * tab.cost[as_] + top) / (1.0 + top)
+                    new = old + (opt.step * beta) * (onehot - old)
+                else:
+                    new = old + opt.step * (onehot - old)
+                qf[flat] = new
+                if self.listener is not None:
+                    self.listener.changed_pairs(s, "q", rows, rs, old, new)
+            self.pending_q.reshape(-1)[wflat] = True
+
+    def _sequential_c(self, ep: Episode) -> None:
+        """Step c use by use, in derivation order: `lri`, `thompson`, and any scheme valuing
+        whole tasks (a use's lambda then depends on the prefix before it)."""
+        tab, N, P, opt, lay = self.tab, self.N, self.P, self.opt, self.lay
+        g, s = ep.group, ep.s
+        n = g.n
+        pf, Wf = self.st.p.reshape(-1), self.st.W_p.reshape(-1)
+        by_task = opt.valuation == "task"
+        hulls = None
+        if by_task and opt.scheme in ("paper", "pursuit"):
+            R = g.block(self.R3, 0, self.E1)
+            C = g.block(self.C3, 0, self.E1)
+            hulls = GroupHulls(lay, tab, self.command, R, C)
+        R_pre, C_pre = np.ones(n), np.zeros(n)
+        empty = np.ones(n, dtype=bool)
+        realized = self._realized(ep) if opt.scheme == "lri" else None
+        for k, (pos, i) in enumerate(ep.steps_log):
+            x = tab.prod_nt[i]
+            conf = tab.n_alt[x] > 1
+            if conf.any():
+                cp = pos[conf] if not conf.all() else pos
+                ci, cx = (i[conf], x[conf]) if not conf.all() else (i, x)
+                r = g.rid[cp]
+                wflat = (s * self.X + cx) * N + r
+                for K, sel in by_value(tab.n_alt[cx]):
+                    ps_, is_, xs, rs = (cp, ci, cx, r) if sel is None else (cp[sel], ci[sel],
+                                                                            cx[sel], r[sel])
+                    rows = tab.first_prod[xs] + np.arange(K)[:, None]
+                    flat = (s * P + rows) * N + rs
+                    old = pf[flat]
+                    onehot = (rows == is_).astype(np.float64)
+                    if opt.scheme in ("paper", "pursuit"):
+                        if hulls is not None:
+                            J = np.empty(rows.shape)
+                            for xx in np.unique(xs).tolist():
+                                m = np.flatnonzero(xs == xx)
+                                J[:, m] = hulls.alternatives(xx, ps_[m], R_pre[ps_[m]],
+                                                             C_pre[ps_[m]], empty[ps_[m]])
+                        else:
+                            J = self.production_costs(s, rows, rs)
+                        wsel = (s * self.X + xs) * N + rs
+                        w = Wf[wsel]
+                        new = self._move(old, tie_block(J), w, np.ones(rs.size), opt.f_p, "p")
+                        Wf[wsel] = w                 # the move counted the use
+                    elif opt.scheme == "lri":
+                        assert realized is not None
+                        Jr, ok = realized(k, ps_, is_)
+                        beta = np.where(ok, np.maximum(0.0, 1.0 - Jr / self.bounds[xs]), 0.0)
+                        new = old + (opt.step * beta) * (onehot - old)
+                    else:
+                        new = old + opt.step * (onehot - old)
+                    pf[flat] = new
+                    if self.listener is not None:
+                        self.listener.changed_pairs(s, "p", rows, rs, old, new)
+                if opt.scheme in ("lri", "thompson"):
+                    Wf[wflat] = opt.f_p * Wf[wflat] + 1.0
+                self.pending_p.reshape(-1)[wflat] = True
+            if by_task:                          # extend the prefixes by the productions taken
+                for j in range(tab.max_terms):
+                    e = tab.terms[i, j]
+                    has = e >= 0
+                    if not has.any():
+                        break
+                    pp = pos[has]
+                    flat = (s * self.E1 + e[has]) * N + g.rid[pp]
+                    R_pre[pp] *= self.Rest[flat]
+                    C_pre[pp] += self.Cest[flat]
+                    empty[pp] = False
+
+    def _realized(self, ep: Episode):
+        """For `lri`: the realized J of a use's production (by its own terminals: None where
+        some were not executed) or of the whole task, as a function of (step, pos, i)."""
+        tab, lay = self.tab, self.lay
+        steps, n = len(ep.steps_log), ep.group.n
+        ok = np.ones((steps, n), dtype=bool)
+        cost = np.zeros((steps, n))
+        count = np.zeros((steps, n), dtype=np.int64)
+        for k, pos, _e, a, o in ep.exec_log:
+            ok[k, pos] &= o
+            cost[k, pos] += tab.cost[a]
+            count[k, pos] += 1
+        null = self.null_J
+        if self.opt.valuation == "task":
+            terms = np.zeros(n, dtype=bool)
+            for pos, i in ep.steps_log:
+                terms[pos] |= tab.n_terms[i] > 0
+            whole = (1.0 - ok.all(axis=0)) + lay.rho * cost.sum(axis=0)
+            whole[~terms] = null
+
+            def task(k: int, pos: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                return whole[pos], np.ones(pos.size, dtype=bool)
+            return task
+
+        def own(k: int, pos: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            nt = tab.n_terms[i]
+            J = (1.0 - ok[k, pos]) + lay.rho * cost[k, pos]
+            J[nt == 0] = null
+            return J, count[k, pos] == nt
+        return own
+
+    def _restart(self, g: Group, a: np.ndarray, pos: np.ndarray) -> None:
+        """The change detector fired for actions a of the replicas at pos: restart their
+        estimates, their primitives' q and the subsets valuing those primitives."""
+        lay, tab, st, N = self.lay, self.tab, self.st, self.N
+        s, r = g.s, g.rid[pos]
+        st.R[s, a, r] = lay.prior[s, a]
+        st.W_R[s, a, r] = lay.confidence[s, a]
+        e = tab.act_prim[a]
+        for K, sel in by_value(tab.n_act[e]):
+            es, rs = (e, r) if sel is None else (e[sel], r[sel])
+            rows = tab.first_act[es] + np.arange(K)[:, None]
+            flat = (s * self.A + rows) * N + rs
+            old = st.q.reshape(-1)[flat]
+            new = lay.q0[s][rows]
+            st.q.reshape(-1)[flat] = new
+            st.W_q[s, es, rs] = 1.0
+            if self.listener is not None and K > 1:
+                self.listener.changed_pairs(s, "q", rows, rs, old, new)
+        self._estimate_pairs(s, e, r)
+        if self.listener is not None:
+            self.listener.changed_estimates(s, e, r, None)
+        for ee in np.unique(e).tolist():
+            rs = r[e == ee]
+            for x in self.valuing[ee]:
+                i0, K = int(tab.first_prod[x]), int(tab.n_alt[x])
+                rows = np.broadcast_to(np.arange(i0, i0 + K)[:, None], (K, rs.size))
+                flat = (s * self.P + rows) * N + rs
+                old = st.p.reshape(-1)[flat]
+                new = lay.p0[s][rows]
+                st.p.reshape(-1)[flat] = new
+                st.W_p[s, x, rs] = 1.0
+                if self.listener is not None:
+                    self.listener.changed_pairs(s, "p", rows, rs, old, new)
 
     def _rows(self, g: Group, rows: dict[int, np.ndarray], ids: list[np.ndarray],
               reps: list[np.ndarray], pairs: _Pairs, n_ids: int
@@ -346,8 +542,26 @@ class Learning:
         w += G
         return G / w
 
-    def _learn_q_row(self, g: Group, e: int, k: np.ndarray) -> None:
-        """Step b for primitive e on whole rows, and its estimate."""
+    def _move(self, old: np.ndarray, lam: np.ndarray, w: np.ndarray, k: np.ndarray, f: float,
+              kind: Kind) -> np.ndarray:
+        """k updates of groups ([K, m], old) towards one lambda by the scheme (paper or
+        pursuit), in closed form; w, their weights, counts them (`W <- f*W + 1`)."""
+        step = self._step(w, k, f, kind)
+        opt = self.opt
+        if opt.scheme == "paper":
+            d = lam - old
+            d *= step
+            return old + d
+        if opt.resolution == 0:                  # continuous pursuit: 1 - (1 - a)**k of the way
+            s = 1.0 - np.power(1.0 - opt.step, k.astype(np.float64))
+            return old + (lam - old) * s
+        delta = k.astype(np.float64) / (old.shape[0] * opt.resolution)
+        cut = np.where(lam == 0.0, np.minimum(old, delta), 0.0)
+        return (old - cut) + cut.sum(axis=0) * lam
+
+    def _learn_q_row(self, g: Group, e: int, k: np.ndarray, learn: bool = True) -> None:
+        """Step b for primitive e on whole rows (unless `learn` is False: the scheme learned
+        it execution by execution), and its estimate."""
         st, tab = self.st, self.tab
         a0, K = int(tab.first_act[e]), int(tab.n_act[e])
         R = g.block(st.R, a0, K)
@@ -356,8 +570,11 @@ class Learning:
         else:
             cost = tab.cost[a0:a0 + K, None]
             lam = tie_block((1.0 - R) + self.rho * cost)
-            q = self._learn_block(g, st.W_q, e, st.q, a0, lam, k, self.opt.f_q, "q")
-            self._mark(self.pending_q, g, e, k)
+            if learn:
+                q = self._learn_block(g, st.W_q, e, st.q, a0, lam, k, self.opt.f_q, "q")
+                self._mark(self.pending_q, g, e, k)
+            else:
+                q = g.block(st.q, a0, K)
             w = lam if self.greedy else q      # greedy: the lambda is the tie of J
             Re = (w * R).sum(axis=0)            # over K rows: in order, as the learner adds
             Ce = (w * cost).sum(axis=0)
@@ -382,18 +599,22 @@ class Learning:
         """k closed-form updates of one group of probabilities, for the whole group; the
         new values ([K, n])."""
         w = g.get(W, row)
-        step = self._step(w, k, f, kind)
-        g.put(W, row, w)
         block = g.block(prob, start, lam.shape[0])
-        d = lam - block
-        d *= step
-        if g.full:                      # a view: update in place
+        if g.full and self.opt.scheme == "paper":   # a view: update in place
+            step = self._step(w, k, f, kind)
+            d = lam - block
+            d *= step
             block += d
             if self.listener is not None:
                 self.listener.changed_rows(g, kind, start, None, block)
             return block
-        new = block + d
+        new = self._move(block, lam, w, k, f, kind)
+        g.put(W, row, w)
         g.put_block(prob, start, new)
+        if g.full:
+            if self.listener is not None:
+                self.listener.changed_rows(g, kind, start, None, new)
+            return new
         if self.listener is not None:
             self.listener.changed_rows(g, kind, start, block, new)
         return new
@@ -406,8 +627,10 @@ class Learning:
         else:
             pending[g.s, row, g.rid[hit]] = True
 
-    def _learn_q_pairs(self, s: int, e: np.ndarray, r: np.ndarray, k: np.ndarray) -> None:
-        """Step b for the pairs (primitive e[j], replica r[j]), and their estimates."""
+    def _learn_q_pairs(self, s: int, e: np.ndarray, r: np.ndarray, k: np.ndarray,
+                       learn: bool = True) -> None:
+        """Step b for the pairs (primitive e[j], replica r[j]) (unless `learn` is False), and
+        their estimates."""
         tab, N, A = self.tab, self.N, self.A
         Rf, qf, Wf = self.st.R.reshape(-1), self.st.q.reshape(-1), self.st.W_q.reshape(-1)
         a0 = tab.first_act[e]
@@ -424,14 +647,14 @@ class Learning:
             cost = tab.cost[rows]
             lam = tie_block((1.0 - R) + self.rho * cost)
             q = self._learn_pairs(Wf, (s * self.E + es) * N + rs, qf, flat, lam, ks,
-                                  self.opt.f_q, s, "q", rows, rs)
+                                  self.opt.f_q, s, "q", rows, rs) if learn else qf[flat]
             w = lam if self.greedy else q
             Rs, Cs = (w * R).sum(axis=0), (w * cost).sum(axis=0)
             if sel is None:
                 Re, Ce = Rs, Cs
             else:
                 Re[sel], Ce[sel] = Rs, Cs
-        if several.any():
+        if several.any() and learn:
             self.pending_q.reshape(-1)[((s * self.E + e) * N + r)[several]] = True
         flat = (s * self.E1 + e) * N + r
         self.Rest[flat] = Re
@@ -455,12 +678,9 @@ class Learning:
         """k closed-form updates of the gathered groups `flat` ([K, m] flat indices); the
         new values."""
         w = Wf[wflat]
-        step = self._step(w, k, f, kind)
-        Wf[wflat] = w
         old = prob[flat]
-        d = lam - old
-        d *= step
-        new = old + d
+        new = self._move(old, lam, w, k, f, kind)
+        Wf[wflat] = w
         prob[flat] = new
         if self.listener is not None:
             self.listener.changed_pairs(s, kind, rows, r, old, new)

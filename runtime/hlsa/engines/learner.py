@@ -40,9 +40,11 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from ..errors import DerivationLimitError, OptionsError, StoreRefusedError
-from ..learning.estimates import action_cost, production_cost, tie_lambda
+from ..learning import detect, schemes
+from ..learning.estimates import action_cost, primitive_estimate, production_cost, tie_lambda
 from ..learning.options import Options
 from ..learning.state import LearningState
+from ..learning.valuation import Hulls, task_value
 from ..model.layout import Layout
 from ..model.machine import Machine
 from ..rng import make_rng
@@ -126,6 +128,8 @@ class Learner:
         self.rng = make_rng(seed)
         if state is None:
             state = LearningState.initial(self.layout, 1)
+        if self.options.detect != "none":
+            state = state.with_detector()
         state.check(self.layout)
         if state.n_replicas != 1:
             raise OptionsError(f"a Learner holds one replica; the state has {state.n_replicas} "
@@ -162,6 +166,8 @@ class Learner:
         rng_state = self.rng.bit_generator.state  # for discard(): a retried episode is the same
         p = self.state.p[s, :, 0].tolist()
         limit = self.options.max_derivation
+        theta = self._sample_theta(s) if self.options.scheme == "thompson" else None
+        chooser = None if theta is None else _SampledChoice(self, c, s, theta)
         derivation: list[int] = []
         x = lay.command_start[c]
         while x >= 0:
@@ -170,14 +176,26 @@ class Learner:
                     f"command {lay.commands[c]}: the derivation of the task used more than "
                     f"{limit} productions (max_derivation); nothing was learned from it")
             prods = lay.nonterminal_productions[x]
-            i = prods.start if len(prods) == 1 else _sample(p, prods, self.rng.random())
+            if len(prods) == 1:
+                i = prods.start
+            elif chooser is not None:
+                i = chooser.production(x, derivation)
+            else:
+                i = _sample(p, prods, self.rng.random())
             derivation.append(i)
             x = lay.production_next_list[i]
         self.state.belief[0] = s
         ep = Episode(self, c, s, derivation)
+        ep._theta = theta
         ep._before = (belief, rng_state)
         self._open = ep
         return ep
+
+    def _sample_theta(self, s: int) -> list[float]:
+        """Thompson: one reliability per action of state s from its Beta posterior,
+        Beta(1 + R*W, 1 + (1 - R)*W) (the estimate R with its weight W as pseudo-counts)."""
+        R, W = self.state.R[s, :, 0], self.state.W_R[s, :, 0]
+        return self.rng.beta(1.0 + R * W, 1.0 + (1.0 - R) * W).tolist()
 
     def run_episode(self, execute: Callable[[str, str], bool],
                     state: str | None = None) -> EpisodeRecord:
@@ -297,6 +315,8 @@ class Episode:
         self._aborted = False
         self._closed = False
         self._q: list[float] | None = None
+        #: Thompson: the reliabilities sampled for this episode (None for other schemes)
+        self._theta: list[float] | None = None
         #: belief and random generator state before `begin`, put back by `discard`
         self._before: tuple[int, Mapping[str, Any]] | None = None
         self.index = learner.episodes
@@ -367,11 +387,91 @@ class Episode:
         acts = lay.primitive_actions[e]
         if len(acts) == 1:
             self._pending = acts.start
+        elif self._theta is not None:
+            self._pending = _least_sampled(lay, self._theta, acts)
         else:
             if self._q is None:
                 self._q = st.q[self._s, :, 0].tolist()
             self._pending = _sample(self._q, acts, self._learner.rng.random())
         return Step(lay.primitives[e], lay.actions[self._pending])
+
+    def _learn_productions(self, R: list[float], q: list[float], p: list[float],
+                           W_p: list[float]) -> dict[str, dict[str, float]]:
+        """Step c: every use of a conflicting nonterminal in the derivation, in order, by the
+        scheme and the valuation (estimates after steps a and b); the J of the productions
+        of every subset used (at its first use)."""
+        learner = self._learner
+        lay, opt = learner.layout, learner.options
+        scheme, by_task = opt.scheme, opt.valuation == "task"
+        cache: dict[int, tuple[float, float]] = {}
+        values = {e: primitive_estimate(lay, R, q, e, opt.propagation)
+                  for e in lay.used_primitives(self._command)}
+        hulls = Hulls(lay, self._command, values) if by_task else None
+        bounds = schemes.reward_bounds(lay, self._command, by_task) if scheme == "lri" else {}
+        realized = self._realized() if scheme == "lri" else []
+        pcost: dict[str, dict[str, float]] = {}
+        local: dict[int, list[float]] = {}
+        for k, i in enumerate(self._derivation):
+            x = lay.production_nonterminal_list[i]
+            prods = lay.nonterminal_productions[x]
+            if len(prods) == 1:
+                continue
+            if hulls is not None:
+                costs = hulls.alternatives(x, *_prefix(lay, self._derivation[:k], values))
+            else:
+                if x not in local:
+                    local[x] = [production_cost(lay, R, q, j, opt.propagation, cache)
+                                for j in prods]
+                costs = local[x]
+            name = lay.nonterminals[x]
+            if name not in pcost:
+                pcost[name] = {lay.production_text[j]: c
+                               for j, c in zip(prods, costs, strict=True)}
+            W_p[x] = opt.f_p * W_p[x] + 1.0
+            if scheme in ("paper", "pursuit"):
+                lam = tie_lambda(costs)
+                if scheme == "paper":
+                    schemes.nikolic_fu(p, prods, lam, W_p[x])
+                else:
+                    schemes.pursuit(p, prods, lam, opt.step, opt.resolution)
+            elif scheme == "lri":
+                J = realized[-1] if by_task else realized[k]
+                if J is not None:
+                    beta = max(0.0, 1.0 - J / bounds[x])
+                    schemes.lri(p, prods, i - prods.start, beta, opt.step)
+            else:
+                schemes.follow(p, prods, i - prods.start, opt.step)
+        return pcost
+
+    def _realized(self) -> list[float | None]:
+        """The realized J of each production of the derivation by its own terminals (None
+        where some were not executed), and last that of the whole task."""
+        lay = self._learner.layout
+        null = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
+        out: list[float | None] = []
+        pos = 0
+        ok_all, cost_all = True, 0.0
+        for i in self._derivation:
+            terms = lay.production_terminals[i]
+            if not terms:
+                out.append(null)
+                continue
+            done = self._executions[pos:pos + len(terms)]
+            pos += len(terms)
+            if len(done) < len(terms):
+                out.append(None)
+            else:
+                ok = all(o for _e, _a, o in done)
+                out.append((1.0 - float(ok)) + lay.rho * sum(lay.cost_list[a]
+                                                            for _e, a, _o in done))
+        for _e, a, o in self._executions:
+            ok_all = ok_all and o
+            cost_all += lay.cost_list[a]
+        if not self._task:
+            out.append(null)
+        else:
+            out.append((1.0 - float(ok_all)) + lay.rho * cost_all)
+        return out
 
     def _step_text(self) -> str:
         lay = self._learner.layout
@@ -403,50 +503,53 @@ class Episode:
                                f"primitive tasks applied; call next() until it returns None")
         learner = self._learner
         lay, st, opt, s = learner.layout, learner.state, learner.options, self._s
+        scheme = opt.scheme
         # the believed state's slice as Python floats (same IEEE arithmetic, no call overhead)
         R, W_R = st.R[s, :, 0].tolist(), st.W_R[s, :, 0].tolist()
         q, W_q = st.q[s, :, 0].tolist(), st.W_q[s, :, 0].tolist()
         p, W_p = st.p[s, :, 0].tolist(), st.W_p[s, :, 0].tolist()
-        # a. every execution's reliability update, in execution order
+        # a. every execution's reliability update, in execution order (and the detector)
         ex, ok = st.executions[s, :, 0].tolist(), st.successes[s, :, 0].tolist()
+        fired: list[int] = []
         for _e, a, o in self._executions:
             W_R[a] = opt.f_R * W_R[a] + 1.0
             R[a] += (float(o) - R[a]) / W_R[a]
             ex[a] += 1
             ok[a] += o
-        # b. every execution of a multi-action primitive: lambda from argmin J (after a)
+            if st.detector is not None:
+                col = st.detector[:, s, a:a + 1, 0]
+                if detect.update(col, np.array([o]), opt.ph_delta, opt.ph_threshold)[0]:
+                    fired.append(a)
+        # b. every execution of a multi-action primitive, by the scheme
         lambdas: dict[int, list[float]] = {}
-        for e, _a, _o in self._executions:
+        for e, a, o in self._executions:
             acts = lay.primitive_actions[e]
             if len(acts) == 1:
                 continue
-            if e not in lambdas:
-                lambdas[e] = tie_lambda([action_cost(lay, R, a) for a in acts])
             W_q[e] = opt.f_q * W_q[e] + 1.0
-            _update(q, acts, lambdas[e], W_q[e])
-        # c. every use of a conflicting nonterminal: lambda from argmin J (after a and b)
-        cache: dict[int, tuple[float, float]] = {}
-        plam: dict[int, list[float]] = {}
-        pcost: dict[str, dict[str, float]] = {}  # J of the used subsets (final: p is not read)
+            if scheme in ("paper", "pursuit"):
+                if e not in lambdas:
+                    lambdas[e] = tie_lambda([action_cost(lay, R, b) for b in acts])
+                if scheme == "paper":
+                    schemes.nikolic_fu(q, acts, lambdas[e], W_q[e])
+                else:
+                    schemes.pursuit(q, acts, lambdas[e], opt.step, opt.resolution)
+            elif scheme == "lri":
+                schemes.lri(q, acts, a - acts.start, schemes.action_reward(lay, a, o), opt.step)
+            else:
+                schemes.follow(q, acts, a - acts.start, opt.step)
+        # c. every use of a conflicting nonterminal, by the scheme and the valuation
+        pcost = self._learn_productions(R, q, p, W_p)
         uses = st.uses[s, :, 0].tolist()
         for i in self._derivation:
             uses[i] += 1
-            x = lay.production_nonterminal_list[i]
-            prods = lay.nonterminal_productions[x]
-            if len(prods) == 1:
-                continue
-            if x not in plam:
-                costs = [production_cost(lay, R, q, j, opt.propagation, cache) for j in prods]
-                plam[x] = tie_lambda(costs)
-                pcost[lay.nonterminals[x]] = {lay.production_text[j]: c
-                                              for j, c in zip(prods, costs, strict=True)}
-            W_p[x] = opt.f_p * W_p[x] + 1.0
-            _update(p, prods, plam[x], W_p[x])
         st.R[s, :, 0], st.W_R[s, :, 0] = R, W_R
         st.q[s, :, 0], st.W_q[s, :, 0] = q, W_q
         st.p[s, :, 0], st.W_p[s, :, 0] = p, W_p
         st.executions[s, :, 0], st.successes[s, :, 0], st.uses[s, :, 0] = ex, ok, uses
         st.episodes[s, 0] += 1
+        for a in fired:                         # d. restart what the detector says changed
+            restart(lay, self._command, st, s, a, 0)
         self._closed = True
         learner._open = None
         return EpisodeRecord(
@@ -463,12 +566,65 @@ class Episode:
         )
 
 
-def _update(prob: list[float], rows: range, lam: list[float], w: float) -> None:
-    """One Nikolic-Fu update `p <- p + (lambda - p)/W` of a group, then renormalise it."""
-    for lk, r in zip(lam, rows, strict=True):
-        prob[r] += (lk - prob[r]) / w
-    total = prob[rows.start]
-    for r in rows[1:]:
-        total += prob[r]
-    for r in rows:
-        prob[r] /= total
+def _least_sampled(lay: Layout, theta: list[float], acts: range) -> int:
+    """The action of least sampled J = 1 - theta + rho*C (the first on a tie)."""
+    return min(acts, key=lambda a: ((1.0 - theta[a]) + lay.rho * lay.cost_list[a], a))
+
+
+class _SampledChoice:
+    """Thompson's choices of productions: the least J under the sampled reliabilities."""
+
+    def __init__(self, learner: Learner, command: int, s: int, theta: list[float]) -> None:
+        lay = learner.layout
+        self.lay, self.theta, self.options = lay, theta, learner.options
+        # each primitive's R and C under the sample: those of its action of least sampled J
+        self.values = {e: (theta[a], lay.cost_list[a]) for e in lay.used_primitives(command)
+                       for a in [_least_sampled(lay, theta, lay.primitive_actions[e])]}
+        self.hulls = Hulls(lay, command, self.values) if learner.options.valuation == "task" \
+            else None
+
+    def production(self, x: int, derivation: list[int]) -> int:
+        lay = self.lay
+        prods = lay.nonterminal_productions[x]
+        if self.hulls is None:
+            costs = [task_value(lay, lay.production_terminals[i], self.values) for i in prods]
+        else:
+            R_pre, C_pre, empty = _prefix(lay, derivation, self.values)
+            costs = self.hulls.alternatives(x, R_pre, C_pre, empty)
+        return prods.start + min(range(len(costs)), key=lambda k: (costs[k], k))
+
+
+def _prefix(lay: Layout, derivation: Iterable[int], values: Mapping[int, tuple[float, float]]
+            ) -> tuple[float, float, bool]:
+    """R (product, in order), C (sum) of the terminals of a derivation so far; and whether
+    it has none."""
+    R, C, empty = 1.0, 0.0, True
+    for i in derivation:
+        for e in lay.production_terminals[i]:
+            r, c = values[e]
+            R *= r
+            C += c
+            empty = False
+    return R, C, empty
+
+
+def restart(lay: Layout, command: int, st: LearningState, s: int, a: int, r: int) -> None:
+    """After the change detector fired for action a of replica r in state s: a's estimate
+    back to its prior and confidence, its primitive's q and every conflicting subset of the
+    command valuing that primitive back to their initial values."""
+    st.R[s, a, r] = lay.prior[s, a]
+    st.W_R[s, a, r] = lay.confidence[s, a]
+    e = int(lay.action_primitive[a])
+    acts = lay.primitive_actions[e]
+    st.q[s, acts.start:acts.stop, r] = lay.q0[s, acts.start:acts.stop]
+    st.W_q[s, e, r] = 1.0
+    for x in _valuing(lay, command, e):
+        prods = lay.nonterminal_productions[x]
+        st.p[s, prods.start:prods.stop, r] = lay.p0[s, prods.start:prods.stop]
+        st.W_p[s, x, r] = 1.0
+
+
+def _valuing(lay: Layout, command: int, e: int) -> list[int]:
+    """Conflicting nonterminals of the command with a production holding primitive e."""
+    return [x for x in lay.learning_nonterminals(command)
+            if any(e in lay.production_terminals[i] for i in lay.nonterminal_productions[x])]

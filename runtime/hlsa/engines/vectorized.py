@@ -130,6 +130,8 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
         if state.n_replicas != replicas:
             raise OptionsError(f"the state has {state.n_replicas} replicas, not {replicas}")
         state = state.copy()
+    if opt.detect != "none":
+        state = state.with_detector()
     kinds = _kinds(record)
     keep = _snapshots(snapshots, T)
     traced = sorted(set(int(r) for r in trace_replicas)) if trace is not None else []

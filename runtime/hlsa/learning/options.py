@@ -1,8 +1,9 @@
-"""Learning options: how estimates propagate, what a failure does, forgetting.
+"""Learning options: the scheme, how productions are valued, propagation, forgetting.
 
 Options are frozen and validated on construction; `to_dict`/`from_dict`
 round-trip them through plain JSON data, so a run (or a learning database)
-can record exactly which variant of the semantics produced its numbers.
+can record exactly which variant of the semantics produced its numbers. The
+defaults are the paper's scheme, exactly.
 
 >>> o = Options(f_R=0.95, f_q=0.95)
 >>> Options.from_dict(o.to_dict()) == o
@@ -22,14 +23,22 @@ from typing import Any, Literal
 
 from ..errors import OptionsError
 
-__all__ = ["Options"]
+__all__ = ["SCHEMES", "Options"]
 
 Propagation = Literal["expected", "greedy"]
 OnFailure = Literal["continue", "abort"]
+Valuation = Literal["production", "task"]
+Scheme = Literal["paper", "lri", "pursuit", "thompson"]
+Detect = Literal["none", "page-hinkley"]
 
+#: The learning schemes (`Options.scheme`), the paper's first.
+SCHEMES: tuple[str, ...] = ("paper", "lri", "pursuit", "thompson")
 _CHOICES: dict[str, tuple[str, ...]] = {
+    "scheme": SCHEMES,
+    "valuation": ("production", "task"),
     "propagation": ("expected", "greedy"),
     "on_failure": ("continue", "abort"),
+    "detect": ("none", "page-hinkley"),
 }
 _FORGETTING = ("f_R", "f_q", "f_p")
 
@@ -38,29 +47,54 @@ _FORGETTING = ("f_R", "f_q", "f_p")
 class Options:
     """How one learner (or every replica of a run) learns.
 
+    - `scheme`: how the automata move their probabilities: `paper` (the default:
+      Nikolic & Fu's running mean towards the choice of least estimated J),
+      `lri` (linear reward-inaction, step `step`, rewarded by the outcomes),
+      `pursuit` (towards the choice of least estimated J by a constant step
+      `step`, or, with `resolution` N > 0, by steps of 1/(K*N)), `thompson`
+      (choices by J sampled from Beta posteriors of the reliabilities; p and q
+      then follow the choices made, step `step`). See docs/runtime.md.
+    - `valuation`: `production` (the paper's: a production by its own
+      terminals) or `task` (by the best whole task it leads to).
     - `propagation`: how a primitive task's R and C come from its actions:
       `expected` (q-weighted means, the default) or `greedy` (those of the
       action of least J; exact ties share equally).
     - `on_failure`: `continue` (default) applies the rest of the task after a
       failed action; `abort` stops the task there.
     - `f_R`, `f_q`, `f_p`: forgetting factors in (0, 1] of the reliability
-      estimates, the bottom-stage and the top-stage probabilities (1: none).
+      estimates (every scheme), the bottom-stage and the top-stage running
+      means of the paper scheme (1: none).
+    - `step`: in (0, 1], the step of `lri`, `pursuit` and `thompson`.
+    - `resolution`: a whole number >= 0, `pursuit`'s discretisation (0: continuous).
+    - `detect`: `none` or `page-hinkley`: a change detector on every action's
+      outcomes that, when it fires, restarts the statistics of that action and
+      the automata that value it; `ph_delta` (>= 0) is the change it tolerates,
+      `ph_threshold` (> 0) how much evidence makes it fire.
     - `max_derivation`: most productions a task derivation may use.
     """
 
+    scheme: Scheme = "paper"
+    valuation: Valuation = "production"
     propagation: Propagation = "expected"
     on_failure: OnFailure = "continue"
     f_R: float = 1.0
     f_q: float = 1.0
     f_p: float = 1.0
+    step: float = 0.1
+    resolution: int = 0
+    detect: Detect = "none"
+    ph_delta: float = 0.05
+    ph_threshold: float = 5.0
     max_derivation: int = 10000
 
     def __post_init__(self) -> None:
         for key, allowed in _CHOICES.items():
             value = getattr(self, key)
             if not isinstance(value, str) or value not in allowed:
+                close = difflib.get_close_matches(str(value), allowed, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close and key == "scheme" else ""
                 raise OptionsError(f"{key} must be {' or '.join(map(repr, allowed))}, "
-                                   f"not {value!r}")
+                                   f"not {value!r}{hint}")
         for key in _FORGETTING:
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int | float):
@@ -69,10 +103,24 @@ class Options:
             if not (math.isfinite(value) and 0.0 < value <= 1.0):
                 raise OptionsError(f"forgetting factor {key} must lie in (0, 1], not {value!r}")
             object.__setattr__(self, key, float(value))
+        self._number("step", lambda v: 0.0 < v <= 1.0, "in (0, 1]")
+        self._number("ph_delta", lambda v: v >= 0.0, ">= 0")
+        self._number("ph_threshold", lambda v: v > 0.0, "> 0")
+        res = self.resolution
+        if isinstance(res, bool) or not isinstance(res, int) or res < 0:
+            raise OptionsError(f"resolution must be a whole number >= 0 (0: continuous "
+                               f"pursuit), not {res!r}")
         md = self.max_derivation
         if isinstance(md, bool) or not isinstance(md, int) or md < 1:
             raise OptionsError(f"max_derivation must be a positive whole number of productions, "
                                f"not {md!r}")
+
+    def _number(self, key: str, ok: Any, what: str) -> None:
+        value = getattr(self, key)
+        if isinstance(value, bool) or not isinstance(value, int | float) \
+                or not math.isfinite(value) or not ok(value):
+            raise OptionsError(f"{key} must be a number {what}, not {value!r}")
+        object.__setattr__(self, key, float(value))
 
     def replace(self, **changes: Any) -> Options:
         """A copy with some options changed (validated like the original)."""

@@ -30,7 +30,7 @@ from ..model.layout import Layout
 __all__ = ["LearningState"]
 
 _MAGIC = b"HLSA-STATE 1\n"
-_FLOAT = ("R", "W_R", "q", "W_q", "p", "W_p")
+_FLOAT = ("R", "W_R", "q", "W_q", "p", "W_p", "detector")
 _INT = ("executions", "successes", "uses", "episodes", "belief")
 
 
@@ -49,6 +49,10 @@ class LearningState:
     uses: np.ndarray        # [S, P, N] times each production was used in a derivation
     episodes: np.ndarray    # [S, N] episodes learned in each believed state
     belief: np.ndarray      # [N] believed state index
+    #: [7, S, A, N] the change detector's statistics per action (with `detect` only):
+    #: outcomes seen since its last restart, their mean, the two Page-Hinkley sums and
+    #: their extremes, and how often it fired (see `hlsa.learning.detect`)
+    detector: np.ndarray | None = None
 
     @classmethod
     def initial(cls, layout: Layout, replicas: int = 1) -> LearningState:
@@ -81,8 +85,15 @@ class LearningState:
         return int(self.belief.shape[0])
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Every array by field name."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        """Every array by field name (the detector's only when there is one)."""
+        return {f.name: a for f in fields(self) if (a := getattr(self, f.name)) is not None}
+
+    def with_detector(self) -> LearningState:
+        """The state with a change detector's statistics (fresh ones if it had none)."""
+        if self.detector is not None:
+            return self
+        S, A, N = self.R.shape
+        return LearningState(**self.arrays(), detector=np.zeros((7, S, A, N)))
 
     def copy(self) -> LearningState:
         return LearningState(**{k: v.copy() for k, v in self.arrays().items()})
@@ -100,13 +111,16 @@ class LearningState:
         """Concatenate replicas of several states (of one machine)."""
         if not states:
             raise OptionsError("stack needs at least one state")
-        return cls(**{f.name: np.concatenate([getattr(s, f.name) for s in states], axis=-1)
-                      for f in fields(cls)})
+        names = states[0].arrays().keys()
+        if any(s.arrays().keys() != names for s in states):
+            raise OptionsError("stack: some states have a change detector and some do not")
+        return cls(**{k: np.concatenate([getattr(s, k) for s in states], axis=-1)
+                      for k in names})
 
     def equals(self, other: LearningState) -> bool:
         """Bit-for-bit equality of every array."""
         a, b = self.arrays(), other.arrays()
-        return all(a[k].shape == b[k].shape and a[k].dtype == b[k].dtype
+        return a.keys() == b.keys() and all(a[k].shape == b[k].shape and a[k].dtype == b[k].dtype
                    and a[k].tobytes() == b[k].tobytes() for k in a)
 
     def check(self, layout: Layout) -> None:
@@ -117,6 +131,8 @@ class LearningState:
         want = {"R": (S, A, n), "W_R": (S, A, n), "q": (S, A, n), "W_q": (S, E, n),
                 "p": (S, P, n), "W_p": (S, X, n), "executions": (S, A, n),
                 "successes": (S, A, n), "uses": (S, P, n), "episodes": (S, n), "belief": (n,)}
+        if self.detector is not None:
+            want["detector"] = (7, S, A, n)
         for k, shape in want.items():
             a = getattr(self, k)
             dtype = np.float64 if k in _FLOAT else np.int64

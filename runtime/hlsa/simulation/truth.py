@@ -11,7 +11,7 @@ best, and the ground truth gives both:
   production (None if that derivation never ends);
 - *task*: the optimal task is the task of least whole-task J, the product of
   its primitive tasks' true reliabilities and the sum of their costs, with the
-  optimal actions (see `hlsa.simulation.optimum`).
+  optimal actions (see `hlsa.learning.valuation`).
 
 Values within 1e-12 of the minimum tie; where optimal actions tie, the first
 declared one gives the production values.
@@ -39,8 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from ..learning.valuation import Best, Hulls
 from ..model.layout import Layout
-from .optimum import Best, Hulls
 
 __all__ = ["GroundTruth"]
 

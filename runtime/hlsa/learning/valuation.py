@@ -137,6 +137,37 @@ class Hulls:
                 out.append(Point(Rb, Cb, (i, *self.empty[nxt])))
         return out
 
+    def alternatives(self, x: int, R_pre: float, C_pre: float, empty_prefix: bool
+                     ) -> list[float]:
+        """J of each production of x valued by the best whole task through it, after a
+        prefix of reliability R_pre and cost C_pre (`empty_prefix`: no primitive yet);
+        inf for a production that leads to no task. The arithmetic is fixed (both engines
+        compute it in this order): sigma = R_pre * R_b, then sigma * R_w, and
+        (C_pre + C_b) + C_w, for the production's own terminals b and a continuation w."""
+        lay, rho = self.lay, self.rho
+        null = (1.0 - lay.null_reliability) + rho * lay.null_cost
+        out = []
+        for i in lay.nonterminal_productions[x]:
+            terms = lay.production_terminals[i]
+            Rb, Cb = 1.0, 0.0
+            for e in terms:
+                r, c = self.values[e]
+                Rb *= r
+                Cb += c
+            sigma, c0 = R_pre * Rb, C_pre + Cb
+            empty = empty_prefix and not terms
+            nxt = int(lay.production_next[i])
+            best = float("inf")
+            if nxt < 0 or nxt in self.empty:
+                best = null if empty else (1.0 - sigma) + rho * c0
+            if nxt >= 0:
+                for pt in self.hulls[nxt]:
+                    J = (1.0 - sigma * pt.R) + rho * (c0 + pt.C)
+                    if best > J:
+                        best = J
+            out.append(best)
+        return out
+
     def best(self, x: int | None = None) -> Best | None:
         """The least-J task derived from x (default: the start symbol); None if x derives
         no task."""
