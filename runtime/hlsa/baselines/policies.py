@@ -211,10 +211,13 @@ class Policy:
 class ThompsonSampling(Policy):
     """Beta(1 + s, 1 + n - s) posterior samples of theta; the greatest theta - rho*C.
 
-    An arm never pulled has the uniform Beta(1, 1). The arms each replica has pulled
-    are kept as a list, so that their Beta samples cost what they are: with at most
-    `ORDER_STATISTICS` pulls, the (1 + s)-th smallest of n + 1 uniforms (exactly
-    Beta(1 + s, 1 + n - s)), else numpy's Beta sampler.
+    A sample is below 1, so an arm of cost c scores below 1 - c: the arms are
+    sampled in the order of increasing cost, block by block, and a replica stops
+    as soon as no arm left could beat its best (an arm never pulled has the
+    uniform Beta(1, 1)). The choices have the distribution of sampling every arm,
+    at a cost that follows the arms that can win. A Beta sample of an arm pulled
+    at most `ORDER_STATISTICS` times is the (1 + s)-th smallest of n + 1
+    uniforms (exactly Beta(1 + s, 1 + n - s)), else numpy's.
     """
 
     name = "thompson"
@@ -223,70 +226,48 @@ class ThompsonSampling(Policy):
 
     def __init__(self, *args: Any, **kw: Any) -> None:
         super().__init__(*args, **kw)
-        #: per believed state, the (replica, arm) pairs pulled at least once, in order
-        self._pairs = [_Pairs() for _ in range(self.S)]
+        by_cost = np.argsort(self.rc, kind="stable")
+        #: learnable arms in the order of increasing cost, and their costs
+        self.sweep = by_cost[~self.fixed_mask[by_cost]]
+        self.sweep_rc = self.rc[self.sweep]
 
     def value(self, n: np.ndarray, s: np.ndarray, arms: np.ndarray | slice) -> np.ndarray:
         return (1.0 + s) / (2.0 + n) - self.rc[arms]
 
-    def update(self, belief: np.ndarray, arms: np.ndarray, success: np.ndarray) -> None:
-        b = np.asarray(belief, dtype=np.int64)
-        a = np.asarray(arms, dtype=np.int64)
-        first = (self.n[b, np.arange(self.N), a] == 0) & ~self.fixed_mask[a]
-        super().update(belief, arms, success)
-        if first.any():
-            r = np.flatnonzero(first)
-            for s, sel in _by_state(b[r], self.S):
-                self._pairs[s].add(r[sel], a[r[sel]])
-
     def _choose(self, s: int, rows: np.ndarray) -> np.ndarray:
-        pr, pa = self._pairs[s].get()
-        if rows.size < self.N:                    # replicas in other states: theirs only
-            pos_of = np.full(self.N, -1, dtype=np.int64)
-            pos_of[rows] = np.arange(rows.size)
-            pos = pos_of[pr]
-            keep = pos >= 0
-            pos, pa, pr = pos[keep], pa[keep], pr[keep]
-        else:
-            pos = pr
-        n, k = self.n[s, pr, pa], self.s[s, pr, pa]
-        theta = _beta(self.rng, 1 + k, 1 + n - k, self.ORDER_STATISTICS)
-        order = np.argsort(pos, kind="stable")
-        pos, pa, theta = pos[order], pa[order], theta[order]
-        out = np.empty(rows.size, dtype=np.int64)
-        step = max(1, _BLOCK // self.K)
-        buf = np.empty((min(step, rows.size), self.K))
-        for lo in range(0, rows.size, step):
-            hi = min(lo + step, rows.size)
-            score = buf[:hi - lo]
-            self.rng.random(out=score)             # Beta(1, 1) for the arms never pulled
-            a, b = np.searchsorted(pos, [lo, hi])
-            score[pos[a:b] - lo, pa[a:b]] = theta[a:b]
-            score -= self.rc
-            out[lo:hi] = self._with_fixed(score).argmax(axis=1)
-        return out
-
-
-class _Pairs:
-    """A growing list of (replica, arm) pairs."""
-
-    def __init__(self) -> None:
-        self.r = np.empty(0, dtype=np.int64)
-        self.a = np.empty(0, dtype=np.int64)
-        self.size = 0
-
-    def add(self, r: np.ndarray, a: np.ndarray) -> None:
-        need = self.size + r.size
-        if need > self.r.size:
-            cap = max(need, 2 * self.r.size, 1024)
-            self.r = np.resize(self.r, cap)
-            self.a = np.resize(self.a, cap)
-        self.r[self.size:need] = r
-        self.a[self.size:need] = a
-        self.size = need
-
-    def get(self) -> tuple[np.ndarray, np.ndarray]:
-        return self.r[:self.size], self.a[:self.size]
+        m = rows.size
+        best = np.full(m, -np.inf)
+        idx = np.zeros(m, dtype=np.int64)
+        if self.fixed_mask.any():
+            ids = np.flatnonzero(self.fixed_mask)
+            j = int(self.fixed_score[ids].argmax())
+            best[:] = self.fixed_score[ids[j]]
+            idx[:] = ids[j]
+        n_s, k_s = self.n[s], self.s[s]
+        active = np.arange(m)
+        lo, size = 0, 64
+        sweep, sweep_rc = self.sweep, self.sweep_rc
+        while lo < sweep.size:
+            active = active[best[active] < 1.0 - sweep_rc[lo]]
+            if not active.size:
+                break
+            blk = sweep[lo:lo + size]
+            rr = rows[active][:, None]
+            n = n_s[rr, blk]
+            theta = self.rng.random(n.shape)               # Beta(1, 1): never pulled
+            ri, ai = np.nonzero(n)
+            if ri.size:
+                k = k_s[rr[ri, 0], blk[ai]]
+                theta[ri, ai] = _beta(self.rng, 1 + k, 1 + n[ri, ai] - k, self.ORDER_STATISTICS)
+            theta -= sweep_rc[lo:lo + size]
+            j = theta.argmax(axis=1)
+            v = theta[np.arange(active.size), j]
+            win = v > best[active]
+            best[active[win]] = v[win]
+            idx[active[win]] = blk[j[win]]
+            lo += size
+            size = min(2 * size, 4096)
+        return idx
 
 
 def _beta(rng: np.random.Generator, a: np.ndarray, b: np.ndarray, small: int) -> np.ndarray:
