@@ -223,6 +223,11 @@ class ThompsonSampling(Policy):
     name = "thompson"
     #: most pulls of an arm whose Beta sample is drawn as an order statistic of uniforms
     ORDER_STATISTICS = 7
+    #: no sample reaches this (the sweep's bound: an arm of cost c scores below it - c)
+    SAMPLE_BOUND = 1.0
+    #: arms in the sweep's first block, and how each next block grows (up to 4096 arms)
+    FIRST_BLOCK = 64
+    BLOCK_GROWTH = 2
 
     def __init__(self, *args: Any, **kw: Any) -> None:
         super().__init__(*args, **kw)
@@ -245,10 +250,10 @@ class ThompsonSampling(Policy):
             idx[:] = ids[j]
         n_s, k_s = self.n[s], self.s[s]
         active = np.arange(m)
-        lo, size = 0, 64
+        lo, size = 0, self.FIRST_BLOCK
         sweep, sweep_rc = self.sweep, self.sweep_rc
         while lo < sweep.size:
-            active = active[best[active] < 1.0 - sweep_rc[lo]]
+            active = active[best[active] < self.SAMPLE_BOUND - sweep_rc[lo]]
             if not active.size:
                 break
             blk = sweep[lo:lo + size]
@@ -266,7 +271,7 @@ class ThompsonSampling(Policy):
             best[active[win]] = v[win]
             idx[active[win]] = blk[j[win]]
             lo += size
-            size = min(2 * size, 4096)
+            size = min(self.BLOCK_GROWTH * size, 4096)
         return idx
 
 
@@ -275,7 +280,7 @@ def _beta(rng: np.random.Generator, a: np.ndarray, b: np.ndarray, small: int) ->
     when a + b - 2 <= small, numpy's sampler otherwise."""
     out = np.empty(a.size)
     m = a + b - 1
-    for size in range(2, small + 2):
+    for size in range(1, small + 2):
         sel = np.flatnonzero(m == size)
         if sel.size:
             u = rng.random((sel.size, size))
