@@ -146,3 +146,62 @@ def test_a_retry_loop_does_not_run_away() -> None:
     run = simulate(m, sc, replicas=200, seed=1, options=Options(valuation="task",
                                                               max_derivation=500))
     assert run.trajectories.prefers_optimum[-1, 1] > 0.95
+
+
+@pytest.fixture(scope="module")
+def refined(paper) -> hlsa.Scenario:
+    from .conftest import SPECS
+
+    return hlsa.Scenario.load(SPECS / "grab_strut_refined_pose.toml", paper)
+
+
+@pytest.mark.parametrize("case", ["paper", "lri-task-abort", "thompson-task"])
+def test_dependent_outcomes_replay(paper, refined, case: str) -> None:
+    _replay_check(paper, refined, SCHEMES.get(case, Options()), N=10)
+
+
+@pytest.mark.slow
+def test_dependent_outcomes_are_drawn_alike(paper, refined) -> None:
+    """The grasp succeeds more often after a successful locate, in both engines."""
+    N, T = 160, 60
+    states = []
+    for i in range(N):
+        learner = Learner(paper, seed=41_000 + i)
+        learner.run(hlsa.Simulator(refined, seed=43_000 + i), T)
+        states.append(learner.state)
+    a = hlsa.LearningState.stack(states)
+    b = simulate(paper, refined, replicas=N, episodes=T, seed=4, record=False).state
+    qa, qb = _quantities(a, 0), _quantities(b, 0)
+    names = [n for n in qa if n in qb]
+    worst = min(min(_welch_p(qa[n], qb[n]), _ks_p(qa[n], qb[n])) * 2 * len(names)
+                for n in names)
+    assert worst >= ALPHA, f"corrected p = {worst:.2g}"
+
+
+def test_dependent_outcomes_change_what_succeeds(paper, refined) -> None:
+    lay = hlsa.Layout.of(paper)
+    env = hlsa.BatchSimulator(refined, 4000, seed=3)
+    env.observe()
+    a23, a31 = lay.actions.index("a23"), lay.actions.index("a31")
+    rough = env.execute(np.full(4000, a23)).mean()            # no locate yet this episode
+    located = env.execute(np.full(4000, a31))
+    after = env.execute(np.full(4000, a23))
+    assert rough == pytest.approx(0.35, abs=0.03)
+    assert after[located].mean() == pytest.approx(0.99, abs=0.01)
+    assert after[~located].mean() == pytest.approx(0.35, abs=0.06)
+    truth = hlsa.GroundTruth.compute(lay, refined.reliability, 0,
+                                     hlsa.simulation.dependence.Dependence(refined))
+    assert [lay.primitives[e] for e in truth.optimum(0, "task")[0]] == ["e3", "e4", "e1", "e2"]
+    assert [lay.primitives[e] for e in truth.optimum(0, "production")[0]] == ["e4", "e1", "e2"]
+
+
+def test_dependent_rules_errors(paper) -> None:
+    text = ("[scenario]\nepisodes = 5\n[reliability]\n" +
+            "".join(f"{a} = 0.5\n" for a in hlsa.Layout.of(paper).actions) +
+            "[[when]]\nafter = \"e9\"\noutcome = \"maybe\"\nreliability = { a99 = 2 }\n")
+    with pytest.raises(hlsa.ScenarioError) as err:
+        hlsa.Scenario.parse(text, paper, "x.toml")
+    msg = str(err.value)
+    assert "x.toml:15: when[0].after: unknown primitive task 'e9'" in msg
+    assert "when[0].outcome: must be 'none', 'success', 'failure', not 'maybe'" in msg
+    assert "unknown action 'a99'" in msg

@@ -85,6 +85,11 @@ class Episode:
     rows_x: dict[int, np.ndarray] = field(default_factory=dict)
     #: Thompson's sample for this episode (None for the other schemes)
     sample: Sample | None = None
+    #: dependent outcomes: the last outcome of every primitive a rule refers to, per
+    #: replica of the group, as it happened (`status`) and as if all had succeeded (for
+    #: the true J of what was run)
+    status: np.ndarray | None = None
+    status_ok: np.ndarray | None = None
     #: with a scheme that learns use by use (or valuing whole tasks): per step, the
     #: positions in the group of the active replicas and their productions; per
     #: execution slot, the step, the positions, primitives, actions and outcomes
@@ -146,6 +151,8 @@ class Engine:
         self.start = lay.command_start[command]
         if self.sim is not None:
             self._rel = np.ascontiguousarray(self.sim.scenario.reliability, dtype=np.float64)
+        #: dependent outcomes of the built-in simulator's scenario (None: independent)
+        self.dep = self.sim.dependence if self.sim is not None else None
         #: measure what each replica ran (its true J), for the regret: set by `simulate`
         #: to the [S, A] true reliabilities when the environment tells them
         self.measure: np.ndarray | None = None
@@ -175,6 +182,9 @@ class Engine:
         episodes = []
         for s, rid in groups:
             ep = Episode(Group(s, rid, self.N))
+            if self.dep is not None:
+                ep.status = self.dep.fresh(rid.size)
+                ep.status_ok = self.dep.fresh(rid.size)
             if self.measure is not None:
                 ep.run_R, ep.run_C = np.ones(rid.size), np.zeros(rid.size)
                 ep.run_any = np.zeros(rid.size, dtype=bool)
@@ -295,7 +305,11 @@ class Engine:
             c = _pick_rows(u, [g.get(st.q, a0 + j) for j in range(K - 1)])
         else:
             c = None
-        if u_out is not None:
+        if u_out is not None and ep.status is not None:
+            assert self.dep is not None
+            a_all = np.full(g.n, a0, dtype=np.int64) if c is None else a0 + c
+            o = u_out < self.dep.reliability(a_all, self._true_states(g.rid), ep.status)
+        elif u_out is not None:
             shared = self.sim.shared_state  # type: ignore[union-attr]
             if shared is not None:
                 rel = self._rel[shared, a0:a0 + K]
@@ -312,6 +326,10 @@ class Engine:
                 o[rows] = self._ask(chosen[rows], g.rid[rows])
         if m is not None:
             o &= m
+        if ep.status is not None:
+            assert self.dep is not None
+            run = np.arange(g.n) if m is None else np.flatnonzero(m)
+            self.dep.record(ep.status, np.full(run.size, e), o[run], run)
         if self.log or self.detect:
             pos = np.arange(g.n) if m is None else np.flatnonzero(m)
             a_pos = np.full(pos.size, a0, dtype=np.int64) if c is None else a0 + c[pos]
@@ -431,7 +449,12 @@ class Engine:
                         a[sel] += _pick(st.q, (s * A + a[sel]) * N + rp[sel], u[sel], K, N)
             if self.sim is not None:
                 u = self.sim.rng.random(rp.size)
-                if shared is not None:
+                ap = act if pp is None else act[pp]
+                if ep.status is not None:
+                    assert self.dep is not None
+                    o = u < self.dep.reliability(a, self._true_states(rp), ep.status, ap)
+                    self.dep.record(ep.status, e, o, ap)
+                elif shared is not None:
                     o = u < self._rel[shared].take(a)
                 else:
                     o = u < self._rel.take(self.sim.true_state[rp] * A + a)
@@ -499,7 +522,12 @@ class Engine:
         if pos.size == 0:
             return
         true = self._true_states(ep.rid[pos])
-        ep.run_R[pos] *= self.measure.reshape(-1)[true * self.lay.n_actions + a]
+        if ep.status_ok is not None:
+            assert self.dep is not None
+            ep.run_R[pos] *= self.dep.reliability(a, true, ep.status_ok, pos)
+            self.dep.record(ep.status_ok, self.tab.act_prim[a], np.ones(pos.size, bool), pos)
+        else:
+            ep.run_R[pos] *= self.measure.reshape(-1)[true * self.lay.n_actions + a]
         ep.run_C[pos] += self.tab.cost[a]
         ep.run_any[pos] = True  # type: ignore[index]
 
@@ -510,7 +538,13 @@ class Engine:
         a0, K = int(self.tab.first_act[e]), int(self.tab.n_act[e])
         true = self._true_states(ep.rid[pos])
         q = self.st.q[ep.s, a0:a0 + K][:, ep.rid[pos]]
-        rel = self.measure[true][:, a0:a0 + K].T
+        if ep.status_ok is not None:
+            assert self.dep is not None
+            rel = np.stack([self.dep.reliability(np.full(pos.size, a0 + k), true, ep.status_ok,
+                                                 pos) for k in range(K)])
+            self.dep.record(ep.status_ok, np.full(pos.size, e), np.ones(pos.size, bool), pos)
+        else:
+            rel = self.measure[true][:, a0:a0 + K].T
         ep.run_R[pos] *= (q * rel).sum(axis=0)
         ep.run_C[pos] += (q * self.tab.cost[a0:a0 + K, None]).sum(axis=0)
         ep.run_any[pos] = True  # type: ignore[index]

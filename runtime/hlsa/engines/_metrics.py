@@ -130,10 +130,22 @@ class Metrics:
             if g in need and need[g] != want:
                 return None
             need[g] = want
-        for e in task:
+        best = self.truth.task_optimum[t] if criterion == "task" else None
+        per_position = best.actions if best is not None and best.actions else None
+        for j, e in enumerate(task):
             g = int(self.g_of_e[e])
-            if g >= 0:
-                need[g] = int(self.opt[t, g])
+            if g < 0:
+                continue
+            if per_position is None:
+                want = int(self.opt[t, g])
+            else:
+                start = int(self.tab.first_act[e])
+                want = 0
+                for a in per_position[j]:
+                    want |= int(self._bit(a - start))
+            if g in need and need[g] != want:
+                return None
+            need[g] = want
         gs = np.array(sorted(need), dtype=np.int64)
         return gs, np.array([need[g] for g in gs.tolist()], dtype=self.dtype)
 

@@ -150,7 +150,8 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
         truth_r = _true_reliability(batch, lay)
     rng = np.random.Generator(np.random.PCG64(learn_seq))
     engine = Engine(lay, c, opt, state, rng, env)
-    truth = None if truth_r is None else GroundTruth.compute(lay, truth_r, c)
+    dependence = env.dependence if isinstance(env, BatchSimulator) else None
+    truth = None if truth_r is None else GroundTruth.compute(lay, truth_r, c, dependence)
     traj = Trajectories.empty(lay, c, T, kinds) if kinds else None
     stats = Recorder(lay, c, state, traj, engine.learn) if traj is not None else None
     metrics = None

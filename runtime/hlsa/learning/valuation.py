@@ -48,11 +48,14 @@ class Point:
 
 @dataclass(frozen=True)
 class Best:
-    """The optimal task of a command: J, the task (primitive ids) and its derivation."""
+    """The optimal task of a command: J, the task (primitive ids) and its derivation; and,
+    when the optimal actions depend on the position (dependent outcomes), the optimal
+    actions at each position of the task."""
 
     J: float
     task: tuple[int, ...]
     derivation: tuple[int, ...]
+    actions: tuple[tuple[int, ...], ...] = ()
 
 
 def _hull(points: list[Point]) -> list[Point]:

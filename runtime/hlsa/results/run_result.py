@@ -47,6 +47,7 @@ from ..learning.estimates import string_cost
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
+from ..simulation.dependence import Dependence
 from ..simulation.scenario import Scenario, Switch
 from ..simulation.truth import GroundTruth
 
@@ -153,7 +154,8 @@ class RunResult:
         simulated from, the optimum too; `true_state`: where the environment really was at
         the end, if it knows."""
         lay, c = learner.layout, learner.command
-        truth = None if scenario is None else GroundTruth.compute(lay, scenario.reliability, c)
+        truth = None if scenario is None else GroundTruth.compute(
+            lay, scenario.reliability, c, Dependence(scenario) if scenario.dependent else None)
         final_true = None if true_state is None else np.array([lay.state_index(true_state)])
         return cls(layout=lay, command=c, scenario=scenario, episodes=learner.episodes,
                    replicas=1, seed=seed, options=learner.options, state=learner.state.copy(),

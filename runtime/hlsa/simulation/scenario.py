@@ -17,7 +17,18 @@ a31 = { lights_on = 0.95, lights_off = 0.45 }
 observed = false                      # does the environment report the new state? (default true)
 lights_on = { lights_off = 0.01 }     # P(lights_on -> lights_off) before each episode
 lights_off = { lights_on = 0.05 }     # staying gets what remains
+
+[[when]]                              # optional: outcomes that depend on earlier ones
+after = "e3"                          # a primitive task of the machine
+outcome = "success"                   # its last execution earlier in the episode succeeded
+                                      # ("failure": failed; "none": it was not executed)
+reliability = { a21 = 0.98, a23 = { lights_on = 0.99, lights_off = 0.97 } }
 ```
+
+A `[[when]]` rule gives, in the episodes where its condition holds, the
+reliabilities of the actions it names; the rules are tried in file order,
+the first that holds wins, and an action no rule names (or whose rules do not
+hold) succeeds with its `[reliability]`.
 
 Markov transitions happen before every episode from episode 1 on, for each
 replica independently; a switch at episode k then overrides the state of
@@ -56,11 +67,14 @@ from ..model.layout import Layout
 from ..model.machine import Machine
 from ._tomlpos import KeyPath, key_lines, line_of
 
-__all__ = ["Scenario", "Switch"]
+__all__ = ["OUTCOMES", "Rule", "Scenario", "Switch"]
 
 _SCENARIO_KEYS = ("episodes", "initial_state", "switches")
 _SWITCH_KEYS = ("at", "to", "observed")
-_TOP_KEYS = ("scenario", "reliability", "transitions")
+_TOP_KEYS = ("scenario", "reliability", "transitions", "when")
+_WHEN_KEYS = ("after", "outcome", "reliability")
+#: a `[[when]]` rule's outcome: of the primitive's last execution earlier in the episode
+OUTCOMES = ("none", "success", "failure")
 #: A state's outgoing transition probabilities may exceed 1 by at most this (rounding).
 _SUM_SLACK = 1e-12
 
@@ -72,6 +86,17 @@ class Switch:
     at: int
     to: str
     observed: bool = True
+
+
+@dataclass(frozen=True, eq=False)
+class Rule:
+    """`[[when]]`: while primitive `after` (an index) had `outcome` (an index in
+    `OUTCOMES`) earlier in the episode, `actions` succeed with `reliability` ([S, k])."""
+
+    after: int
+    outcome: int
+    actions: tuple[int, ...]
+    reliability: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,6 +116,13 @@ class Scenario:
     #: [S, S] per-episode Markov transition matrix (rows sum to 1), or None.
     transitions: np.ndarray | None = None
     transitions_observed: bool = True
+    #: the `[[when]]` rules, in file order
+    rules: tuple[Rule, ...] = ()
+
+    @property
+    def dependent(self) -> bool:
+        """True when some action's reliability depends on earlier outcomes."""
+        return bool(self.rules)
 
     # -- loading ------------------------------------------------------------
 
@@ -150,6 +182,13 @@ class Scenario:
                                 for i, s in enumerate(self.states)}
                             for j, a in enumerate(self.actions)},
         }
+        if self.rules:
+            out["when"] = [{"after": _prim(self, r.after),
+                            "outcome": OUTCOMES[r.outcome],
+                            "reliability": {self.actions[a]: {s: float(r.reliability[i, k])
+                                                              for i, s in enumerate(self.states)}
+                                            for k, a in enumerate(r.actions)}}
+                           for r in self.rules]
         if self.transitions is not None:
             tr: dict[str, Any] = {"observed": self.transitions_observed}
             for i, s in enumerate(self.states):
@@ -233,6 +272,7 @@ class _Validator:
                 self.error(("scenario", key), f"unknown key{_hint(key, _SCENARIO_KEYS)}")
         reliability = self.reliability(self.table(data, "reliability", required=True))
         transitions, observed = self.transitions(self.table(data, "transitions", required=False))
+        rules = self.rules(data.get("when"))
         if self.problems:
             return None
         lay = self.lay
@@ -240,7 +280,7 @@ class _Validator:
                         action_primitives=tuple(lay.primitives[e] for e in lay.action_primitive),
                         episodes=episodes, initial_state=initial, switches=switches,
                         reliability=reliability, transitions=transitions,
-                        transitions_observed=observed)
+                        transitions_observed=observed, rules=rules)
 
     def episodes(self, sc: dict[str, Any]) -> int:
         if "episodes" not in sc:
@@ -337,6 +377,93 @@ class _Validator:
                                          f"(every action needs a true reliability)")
         return r
 
+    def rules(self, raw: Any) -> tuple[Rule, ...]:
+        if raw is None:
+            return ()
+        base: KeyPath = ("when",)
+        if not isinstance(raw, list):
+            self.error(base, "must be an array of tables [[when]] with after, outcome and "
+                             "reliability")
+            return ()
+        lay = self.lay
+        out = []
+        for n, item in enumerate(raw):
+            path = (*base, n)
+            if not isinstance(item, dict):
+                self.error(path, f"must be a table, not {_kind(item)}")
+                continue
+            for key in item:
+                if key not in _WHEN_KEYS:
+                    self.error((*path, key), f"unknown key{_hint(key, _WHEN_KEYS)}")
+            after = item.get("after")
+            e = None
+            if after is None:
+                self.error(path, "missing key after (the primitive task whose outcome counts)")
+            elif not isinstance(after, str):
+                self.error((*path, "after"), f"must be a primitive task's name, "
+                                             f"not {_kind(after)}")
+            elif after not in lay.primitives:
+                self.error((*path, "after"), f"unknown primitive task {after!r}"
+                                             f"{_hint(after, lay.primitives)}")
+            else:
+                e = lay.primitives.index(after)
+            outcome = item.get("outcome", "success")
+            if outcome not in OUTCOMES:
+                self.error((*path, "outcome"), f"must be {', '.join(map(repr, OUTCOMES))}, "
+                                               f"not {outcome!r}")
+                outcome = None
+            table = item.get("reliability")
+            values = None
+            if table is None:
+                self.error(path, "missing table reliability (the actions' reliabilities when "
+                                 "the rule holds)")
+            elif not isinstance(table, dict) or not table:
+                self.error((*path, "reliability"), f"must be a table of actions, not "
+                                                   f"{_kind(table)}")
+            else:
+                values = self._values((*path, "reliability"), table)
+            if e is not None and outcome is not None and values:
+                acts = tuple(sorted(values))
+                out.append(Rule(e, OUTCOMES.index(outcome), acts,
+                                np.array([values[a] for a in acts]).T.copy()))
+        return tuple(out)
+
+    def _values(self, path: KeyPath, table: dict[str, Any]) -> dict[int, list[float]]:
+        """{action: per-state reliabilities} of a table like [reliability] (some actions)."""
+        lay = self.lay
+        out: dict[int, list[float]] = {}
+        for key, value in table.items():
+            at: KeyPath = (*path, key)
+            if key not in lay.actions:
+                self.error(at, f"unknown action {key!r}{_hint(key, lay.actions)}")
+                continue
+            if isinstance(value, dict):
+                per = [0.0] * lay.n_states
+                ok = True
+                for s_name, sv in value.items():
+                    if s_name not in lay.states:
+                        self.error((*at, s_name), f"unknown state {s_name!r}"
+                                                  f"{_hint(s_name, lay.states)}")
+                        ok = False
+                        continue
+                    x = self.unit((*at, s_name), sv, "a reliability")
+                    if x is None:
+                        ok = False
+                    else:
+                        per[lay.states.index(s_name)] = x
+                missing = [s for s in lay.states if s not in value]
+                if missing:
+                    self.error(at, f"missing state {', '.join(missing)}: a per-state "
+                                   f"reliability names every state exactly once")
+                    ok = False
+                if ok:
+                    out[lay.actions.index(key)] = per
+            else:
+                x = self.unit(at, value, "a reliability (or a table of one per state)")
+                if x is not None:
+                    out[lay.actions.index(key)] = [x] * lay.n_states
+        return out
+
     def transitions(self, table: dict[str, Any] | None) -> tuple[np.ndarray | None, bool]:
         if table is None:
             return None, True
@@ -376,6 +503,12 @@ class _Validator:
         for i in range(lay.n_states):
             m[i, i] = max(0.0, 1.0 - math.fsum(m[i, j] for j in range(lay.n_states) if j != i))
         return m, observed
+
+
+def _prim(sc: Scenario, e: int) -> str:
+    """The name of primitive e (the scenario keeps the primitive of every action)."""
+    names = list(dict.fromkeys(sc.action_primitives))
+    return names[e]
 
 
 def _kind(x: Any) -> str:

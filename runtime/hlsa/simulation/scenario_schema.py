@@ -18,16 +18,16 @@ up to date.
 >>> ScenarioFile.model_validate(data).scenario.episodes
 10
 >>> sorted(ScenarioFile.json_schema()["properties"])
-['reliability', 'scenario', 'transitions']
+['reliability', 'scenario', 'transitions', 'when']
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["ScenarioFile", "ScenarioTable", "SwitchEntry", "TransitionsTable"]
+__all__ = ["ScenarioFile", "ScenarioTable", "SwitchEntry", "TransitionsTable", "WhenRule"]
 
 #: A probability: a number in [0, 1].
 Probability = Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
@@ -74,6 +74,19 @@ class TransitionsTable(BaseModel):
                                                 "a transition changed")] = True
 
 
+class WhenRule(_Table):
+    """`[[when]]`: while a primitive task had an outcome earlier in the episode, some actions
+    succeed with other reliabilities (the rules are tried in file order)."""
+
+    after: Annotated[Name, Field(description="the primitive task whose outcome counts")]
+    outcome: Annotated[Literal["success", "failure", "none"], Field(
+        description="its last execution earlier in the episode succeeded, failed, or it was "
+                    "not executed")] = "success"
+    reliability: Annotated[dict[Name, Probability | dict[Name, Probability]], Field(
+        description="the actions' reliabilities while the rule holds: one number, or one per "
+                    "state")]
+
+
 class ScenarioFile(_Table):
     """A scenario file of the built-in simulator (TOML)."""
 
@@ -84,6 +97,8 @@ class ScenarioFile(_Table):
         description="the true success probability of every action of the machine: one number "
                     "for every state, or a table with one per state")]
     transitions: TransitionsTable | None = None
+    when: Annotated[list[WhenRule], Field(
+        description="outcomes that depend on earlier outcomes of the episode")] = []
 
     @classmethod
     def json_schema(cls) -> dict[str, Any]:

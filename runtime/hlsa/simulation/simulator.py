@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import OptionsError, StoreError
 from ..rng import generator_state, make_rng, set_generator_state
+from .dependence import Dependence
 from .scenario import Scenario
 
 __all__ = ["BatchSimulator", "Simulator", "scenario_fingerprint"]
@@ -84,6 +85,9 @@ class Simulator:
         self._actions = {a: (i, scenario.action_primitives[i])
                          for i, a in enumerate(scenario.actions)}
         self._scenario_sha256: str | None = None
+        self._prims = list(dict.fromkeys(scenario.action_primitives))
+        self._dep = Dependence(scenario) if scenario.dependent else None
+        self._status = None if self._dep is None else self._dep.fresh(1)
 
     @property
     def episode(self) -> int:
@@ -98,6 +102,8 @@ class Simulator:
     def observe(self) -> str | None:
         """Start the next episode: apply state changes; the reported state, or None."""
         s = int(self._dyn.advance()[0])
+        if self._dep is not None:
+            self._status = self._dep.fresh(1)
         return None if s < 0 else self.scenario.states[s]
 
     def execute(self, primitive: str, action: str) -> bool:
@@ -111,8 +117,15 @@ class Simulator:
         if prim != primitive:
             raise OptionsError(f"action {action} translates primitive task {prim}, "
                                f"not {primitive}")
-        r = self.scenario.reliability[int(self._dyn.state[0]), a]
-        return bool(self.rng.random() < r)
+        true = int(self._dyn.state[0])
+        if self._dep is None:
+            return bool(self.rng.random() < self.scenario.reliability[true, a])
+        assert self._status is not None
+        r = float(self._dep.reliability(np.array([a]), np.array([true]), self._status)[0])
+        ok = bool(self.rng.random() < r)
+        self._dep.record(self._status, np.array([self._prims.index(prim)]), np.array([ok]),
+                         np.array([0]))
+        return ok
 
     def close(self) -> None:
         """Nothing to release."""
@@ -198,6 +211,11 @@ class BatchSimulator:
         self._r = np.zeros((S, A + 1))
         self._r[:, :A] = scenario.reliability
         self._flat = self._r.ravel()
+        #: dependent outcomes: the episode's status of every replica (see `Dependence`)
+        self.dependence = Dependence(scenario) if scenario.dependent else None
+        self._status = None if self.dependence is None else self.dependence.fresh(replicas)
+        self._prim_of = np.array([list(dict.fromkeys(scenario.action_primitives)).index(p)
+                                  for p in scenario.action_primitives], dtype=np.int64)
 
     @property
     def episode(self) -> int:
@@ -216,6 +234,8 @@ class BatchSimulator:
 
     def observe(self) -> np.ndarray:
         """Start the next episode; [N] reported state index per replica, -1 for none."""
+        if self.dependence is not None:
+            self._status = self.dependence.fresh(self.replicas)
         return self._dyn.advance()
 
     def execute(self, actions: np.ndarray, replicas: np.ndarray | None = None) -> np.ndarray:
@@ -225,6 +245,16 @@ class BatchSimulator:
         """
         n = actions.shape[0]
         u = self.rng.random(n)
+        if self.dependence is not None:
+            assert self._status is not None
+            pos = np.arange(n) if replicas is None else np.asarray(replicas)
+            run = actions >= 0
+            st = self._dyn.state[pos]
+            r = np.zeros(n)
+            r[run] = self.dependence.reliability(actions[run], st[run], self._status, pos[run])
+            o = u < r
+            self.dependence.record(self._status, self._prim_of[actions[run]], o[run], pos[run])
+            return o
         shared = self.shared_state
         if shared is not None:
             r = self._r[shared].take(actions)

@@ -13,6 +13,16 @@ best, and the ground truth gives both:
   its primitive tasks' true reliabilities and the sum of their costs, with the
   optimal actions (see `hlsa.learning.valuation`).
 
+When a scenario's outcomes depend on earlier ones (`[[when]]` rules), the
+per-production criterion values every action by its `[reliability]` (what
+it is when no rule holds: a production's own terminals cannot see the rest of
+the task), and the whole-task criterion by enumeration of the tasks (all of a
+finite language; those of at most as many productions as the command has
+nonterminals, plus two, otherwise): a task's reliability is then the
+probability that all its actions succeed, each action's with the rules that
+hold after all those before it succeeded, and each position takes the action
+of least J there.
+
 Values within 1e-12 of the minimum tie; where optimal actions tie, the first
 declared one gives the production values.
 
@@ -39,8 +49,9 @@ from typing import Any
 
 import numpy as np
 
-from ..learning.valuation import Best, Hulls
+from ..learning.valuation import Best, Hulls, enumerate_tasks
 from ..model.layout import Layout
+from .dependence import Dependence
 
 __all__ = ["GroundTruth"]
 
@@ -65,7 +76,10 @@ class GroundTruth:
     optimal_derivations: tuple[tuple[int, ...] | None, ...] = ()
 
     @classmethod
-    def compute(cls, layout: Layout, reliability: np.ndarray, command: int = 0) -> GroundTruth:
+    def compute(cls, layout: Layout, reliability: np.ndarray, command: int = 0,
+                dependence: Dependence | None = None) -> GroundTruth:
+        """The optimum for true reliabilities [S, A] (and `dependence`, a scenario's rules of
+        dependent outcomes, if it has any)."""
         lay = layout
         r = np.asarray(reliability, dtype=np.float64)
         S = lay.n_states
@@ -101,8 +115,12 @@ class GroundTruth:
             derivations.append(deriv)
             tasks.append(None if deriv is None else
                          tuple(e for i in deriv for e in lay.production_terminals[i]))
-            values = {e: (float(r[s, acts[e][0]]), float(lay.cost[acts[e][0]])) for e in prims}
-            whole.append(Hulls(lay, command, values).best())
+            if dependence is None or not dependence.rules:
+                values = {e: (float(r[s, acts[e][0]]), float(lay.cost[acts[e][0]]))
+                          for e in prims}
+                whole.append(Hulls(lay, command, values).best())
+            else:
+                whole.append(_enumerated(lay, command, s, dependence))
         for a in (r, J_a, J_p):
             a.setflags(write=False)
         return cls(lay, command, r, J_a, J_p, tuple(best_a), tuple(best_p), tuple(tasks),
@@ -157,6 +175,47 @@ class GroundTruth:
 def _argmins(values: list[float], offset: int) -> tuple[int, ...]:
     low = min(values)
     return tuple(offset + k for k, v in enumerate(values) if v <= low + TIE)
+
+
+#: Most tasks the whole-task optimum enumerates with dependent outcomes.
+ENUMERATION_CAP = 200_000
+
+
+def _enumerated(lay: Layout, command: int, s: int, dep: Dependence) -> Best | None:
+    """The least-J task by enumeration, with dependent outcomes."""
+    depth = lay.n_nonterminals + 2
+    best: Best | None = None
+    for count, (task, derivation) in enumerate(enumerate_tasks(lay, command, depth)):
+        if count >= ENUMERATION_CAP:
+            break
+        J, actions = _dependent_value(lay, task, s, dep)
+        if best is None or J < best.J - TIE:
+            best = Best(J, task, derivation, actions)
+    return best
+
+
+def _dependent_value(lay: Layout, task: tuple[int, ...], s: int, dep: Dependence
+                     ) -> tuple[float, tuple[tuple[int, ...], ...]]:
+    """J of a task with dependent outcomes (each position's action of least J, after all
+    before it succeeded), and those actions."""
+    if not task:
+        return (1.0 - lay.null_reliability) + lay.rho * lay.null_cost, ()
+    status = dep.fresh(1)
+    R, C = 1.0, 0.0
+    actions = []
+    for e in task:
+        acts = lay.primitive_actions[e]
+        ids = np.arange(acts.start, acts.stop)
+        rs = dep.reliability(ids, np.full(ids.size, s), status, np.zeros(ids.size, dtype=np.int64))
+        J = [(1.0 - float(rs[k])) + lay.rho * float(lay.cost[a]) for k, a in enumerate(ids)]
+        low = min(J)
+        best = tuple(int(a) for k, a in enumerate(ids) if J[k] <= low + TIE)
+        k0 = int(best[0] - acts.start)
+        R *= float(rs[k0])
+        C += float(lay.cost[best[0]])
+        actions.append(best)
+        dep.record(status, np.array([e]), np.array([True]), np.array([0]))
+    return (1.0 - R) + lay.rho * C, tuple(actions)
 
 
 def _derivation(lay: Layout, command: int,
