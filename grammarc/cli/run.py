@@ -67,6 +67,25 @@ def add_parser(sub: Any) -> None:
                    help="how a primitive task's R and C come from its actions (default expected)")
     p.add_argument("--on-failure", choices=["continue", "abort"], default="continue",
                    help="after a failed action: apply the rest of the task, or stop it")
+    p.add_argument("--scheme", choices=["paper", "lri", "pursuit", "thompson"],
+                   default="paper",
+                   help="how the automata learn (default paper: Nikolic & Fu's running means "
+                        "towards the choice of least estimated J); see docs/runtime.md")
+    p.add_argument("--valuation", choices=["production", "task"], default="production",
+                   help="value a production by its own terminals (production, the paper's) "
+                        "or by the best whole task it leads to (task)")
+    p.add_argument("--step", type=_unit_step, default=0.1, metavar="A",
+                   help="step of the lri, pursuit and thompson schemes, in (0, 1] "
+                        "(default 0.1)")
+    p.add_argument("--resolution", type=natural, default=0, metavar="N",
+                   help="discretised pursuit: steps of 1/(K*N) (default 0: continuous)")
+    p.add_argument("--detect", choices=["none", "page-hinkley"], default="none",
+                   help="a change detector on every action's outcomes that restarts what a "
+                        "change invalidates (default none)")
+    p.add_argument("--ph-delta", type=_non_negative, default=0.05, metavar="D",
+                   help="the change the detector tolerates (default 0.05)")
+    p.add_argument("--ph-threshold", type=_positive_number, default=5.0, metavar="L",
+                   help="how much evidence makes the detector fire (default 5)")
     p.add_argument("--max-derivation", type=positive, default=10000, metavar="N",
                    help="most productions one task derivation may use (default 10000)")
     p.add_argument("--format", choices=["text", "json"], default="text")
@@ -89,6 +108,37 @@ def _factor(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not 0.0 < value <= 1.0:
         raise argparse.ArgumentTypeError(f"a forgetting factor lies in (0, 1], not {text}")
+    return value
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return value
+
+
+def _unit_step(text: str) -> float:
+    value = _number(text)
+    if not 0.0 < value <= 1.0:
+        raise argparse.ArgumentTypeError(f"a step lies in (0, 1], not {text}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = _number(text)
+    if value < 0.0:
+        raise argparse.ArgumentTypeError(f"must not be negative: {text}")
+    return value
+
+
+def _positive_number(text: str) -> float:
+    value = _number(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be above 0: {text}")
     return value
 
 
@@ -169,8 +219,11 @@ def _read_scenario(path: str, machine: Machine) -> Scenario | int:
 def _options(args: argparse.Namespace) -> Options:
     from hlsa import Options
 
-    return Options(propagation=args.propagation, on_failure=args.on_failure,
+    return Options(scheme=args.scheme, valuation=args.valuation,
+                   propagation=args.propagation, on_failure=args.on_failure,
                    f_R=args.forgetting, f_q=args.forgetting, f_p=args.forgetting_top,
+                   step=args.step, resolution=args.resolution, detect=args.detect,
+                   ph_delta=args.ph_delta, ph_threshold=args.ph_threshold,
                    max_derivation=args.max_derivation)
 
 
@@ -237,7 +290,7 @@ def _run_vectorised(args: argparse.Namespace, machine: Machine, scenario: Scenar
             result = simulate(machine, scenario, command=command, episodes=args.episodes,
                               replicas=replicas, seed=args.seed, options=options,
                               trace=trace, trace_replicas=args.trace_replicas,
-                              progress=bar)
+                              progress=bar, record=True if args.plot else ("metrics",))
         finally:
             bar.close()
     except HlsaError as exc:

@@ -20,7 +20,14 @@ def run(paper, lights_on) -> hlsa.RunResult:
 def test_json_schema_is_exactly_the_documented_one(run) -> None:
     data = json.loads(json.dumps(run.to_json()))
     assert list(data) == ["command", "episodes", "replicas", "seed", "options", "final",
-                          "optimal", "at_optimum", "at_optimum_where_used"]
+                          "optimal", "at_optimum", "at_optimum_where_used", "preferences"]
+    pref = data["preferences"]["lights_on"]
+    assert list(pref) == ["state", "never_believed", "task", "task_share", "actions", "share",
+                          "judged_in", "true_J", "optimum"]
+    assert list(pref["optimum"]) == ["production", "task"]
+    assert pref["optimum"]["task"]["task"] == ["e4", "e1", "e2"]
+    assert pref["optimum"]["task"]["true_J"] == pytest.approx(0.707, abs=5e-4)
+    assert data["preferences"]["lights_off"]["never_believed"] is True
     assert (data["command"], data["episodes"], data["replicas"], data["seed"]) == (
         "grab_strut", 150, 30, 0)
     assert data["options"] == hlsa.Options().to_dict()

@@ -17,10 +17,15 @@ optimum only when its environment knew it.
 ...                     'a1 = 0.2\\na2 = 0.5\\na3 = 0.9\\n', m)
 >>> print(format_report(simulate(m, sc, replicas=20, seed=1)))
 tiny / go: 20 replicas x 200 episodes, seed 1, scenario <scenario>
-options: propagation=expected on_failure=continue f_R=1 f_q=1 f_p=1 max_derivation=10000
+options: scheme=paper valuation=production propagation=expected on_failure=continue
+         f_R=1 f_q=1 f_p=1 max_derivation=10000
 p/q: mean ± standard deviation over replicas; J est: mean estimate; * marks the optimum
 <BLANKLINE>
-state nominal: 95.0% of replicas at the optimum
+nominal: 100% of replicas prefer task e2 (95% with actions a3), true J 0.400
+  the optimum per production: that task (true J 0.400), 95% prefer it
+  the optimum as a whole task: that task (true J 0.400), 95% prefer it
+<BLANKLINE>
+state nominal: 95.0% of replicas at its optimum
   subset  production                 p  J est  J true
   S       S -> e1 S      0.006 ± 0.011  0.984   0.900
           S -> e2     *  0.994 ± 0.011  0.408   0.400
@@ -29,7 +34,8 @@ state nominal: 95.0% of replicas at the optimum
   e2         a2         0.068 ± 0.216  0.770   0.700
              a3      *  0.932 ± 0.216  0.410   0.400
   most probable task: e2 (p = 0.994, J = 0.408 ± 0.063)
-  optimal task: e2 (true J = 0.400)
+  optimal task per production: e2 (true J = 0.400)
+  optimal task as a whole task: e2 (true J = 0.400)
 """
 
 from __future__ import annotations
@@ -74,38 +80,45 @@ def format_report(result: RunResult) -> str:
     known = truth is not None
     nts = lay.learning_nonterminals(r.command)
     prims = lay.used_primitives(r.command)
+    lines.append("")
+    lines += _summary(r)
     for s, name in enumerate(lay.states):
         R_s, q_s = st.R[s], st.q[s]
-        believed = int(st.episodes[s].sum())
+        if not int(st.episodes[s].sum()):
+            continue
+        t = r._judged_against(s) if known else s
         lines.append("")
-        lines.append(f"state {name}: "
-                     + (f"{100 * at[name]:.1f}% of replicas at the optimum" if at is not None
-                        else "optimum unknown")
-                     + ("" if believed else " (never believed: initial values)"))
-        lines += _where_used(r, name)
+        if not known:
+            lines.append(f"state {name}: optimum unknown")
+        elif t == s:
+            lines.append(f"state {name}: {100 * at[name]:.1f}% of replicas at its optimum")
+        else:
+            frac = float(r.optimal_in(s, t).mean())
+            lines.append(f"state {name}, judged against {lay.states[t]} (where its believers "
+                         f"really were): {100 * frac:.1f}% of replicas at that optimum")
         rows = [["subset", "production", "", "p", "J est", *(["J true"] * known)]]
         cache: Cache = {}
         for x in nts:
-            best = truth.optimal_productions[s][x] if truth is not None else ()
+            best = truth.optimal_productions[t][x] if truth is not None else ()
             for k, i in enumerate(lay.nonterminal_productions[x]):
                 pm, ps = float(st.p[s, i].mean()), float(st.p[s, i].std())
                 J = production_cost(lay, R_s, q_s, i, opt.propagation, cache)
                 rows.append([lay.nonterminals[x] if k == 0 else "", lay.production_text[i],
                              "*" if i in best else "", f"{pm:.3f} ± {ps:.3f}",
                              _num(float(np.mean(J))),
-                             *([_num(float(truth.production_cost[s, i]))] if truth else [])])
+                             *([_num(float(truth.production_cost[t, i]))] if truth else [])])
         if len(rows) > 1:
             lines += _table(rows, {3, 4, 5})
         rows = [["primitive", "action", "", "q", "J est", *(["J true"] * known)]]
         for e in prims:
-            best = truth.optimal_actions[s][e] if truth is not None else ()
+            best = truth.optimal_actions[t][e] if truth is not None else ()
             for k, a in enumerate(lay.primitive_actions[e]):
                 qm, qs = float(st.q[s, a].mean()), float(st.q[s, a].std())
                 J = action_cost(lay, R_s, a)
                 rows.append([lay.primitives[e] if k == 0 else "", lay.actions[a],
                              "*" if a in best else "", f"{qm:.3f} ± {qs:.3f}",
                              _num(float(np.mean(J))),
-                             *([_num(float(truth.action_cost[s, a]))] if truth else [])])
+                             *([_num(float(truth.action_cost[t, a]))] if truth else [])])
         lines += _table(rows, {3, 4, 5})
         task = r.most_probable_task(s)
         if task.task is None:
@@ -114,24 +127,95 @@ def format_report(result: RunResult) -> str:
             lines.append(f"  most probable task: {' '.join(task.task) or 'ε'} "
                          f"(p = {task.probability:.3f}, J = {_num(task.J_mean)} ± "
                          f"{_num(task.J_std)})")
-        if truth is None:
-            continue
-        best_task = truth.optimal_task_names(s)
-        if best_task is None:
-            lines.append("  optimal task: none (the optimal derivation never ends)")
-        else:
-            lines.append(f"  optimal task: {' '.join(best_task) or 'ε'} "
-                         f"(true J = {_num(truth.optimal_task_cost(s) or 0.0)})")
+        if truth is not None:
+            lines += _optima(r, t)
     return "\n".join(lines)
+
+
+def _optima(r: RunResult, t: int) -> list[str]:
+    """The optimal task of true state t by each criterion, labelled."""
+    truth, lay = r.truth, r.layout
+    assert truth is not None
+    out = []
+    for criterion, label in (("production", "per production"), ("task", "as a whole task")):
+        opt = truth.optimum(t, criterion)
+        if opt is None:
+            out.append(f"  optimal task {label}: none (the optimal derivation never ends)")
+        else:
+            task, _, J = opt
+            out.append(f"  optimal task {label}: "
+                       f"{' '.join(lay.primitives[e] for e in task) or 'ε'} (true J = {J:.3f})")
+    return out
+
+
+def _summary(r: RunResult) -> list[str]:
+    """A few plain lines per state: what the replicas prefer, what is best and who prefers
+    it (judged where the replicas believing the state really were)."""
+    lines = []
+    many = r.replicas > 1
+    for name in r.states:
+        pref = r.preference(name)
+        if pref is None or pref["never_believed"]:
+            lines.append(f"{name}: never believed (its automata kept their initial values)")
+            continue
+        if pref.get("judged_in") not in (None, name):
+            lines.append(f"{name}: believed while the environment was really in "
+                         f"{pref['judged_in']}; judged there:")
+            lead = "  "
+        else:
+            lead = f"{name}: "
+        if pref["task"] is None:
+            lines.append(f"{lead}the preferred derivation never ends")
+            continue
+        who = (f"{_pct(pref['task_share'])} of replicas prefer" if many else "prefers")
+        line = f"{lead}{who} task {_task(pref['task'])}"
+        if many and pref["share"] != pref["task_share"]:
+            line += f" ({_pct(pref['share'])} with actions {' '.join(pref['actions'])})"
+        else:
+            line += f" with actions {' '.join(pref['actions'])}"
+        if "true_J" in pref:
+            line += f", true J {pref['true_J']:.3f}"
+        lines.append(line)
+        for criterion, label in (("production", "per production"),
+                                 ("task", "as a whole task")):
+            o = (pref.get("optimum") or {}).get(criterion, False)
+            if o is False:
+                continue
+            if o is None:
+                lines.append(f"  the optimum {label}: none (its derivation never ends)")
+                continue
+            same = o["task"] == pref["task"] and o["actions"] == pref["actions"]
+            desc = "that task" if same else \
+                f"{_task(o['task'])} with {' '.join(o['actions'])}"
+            share = f", {_pct(o['share'])} prefer it" if many else ""
+            lines.append(f"  the optimum {label}: {desc} (true J {o['true_J']:.3f}){share}")
+    return lines
+
+
+def _task(names: list[str]) -> str:
+    return " ".join(names) or "ε"
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f}%" if x >= 0.01 or x == 0 else f"{100 * x:.1f}%"
 
 
 def _header(r: RunResult, what: str, source: str) -> list[str]:
     """The run's first lines: machine, command, size, seed, source; options; changes of state."""
     opt = r.options
+    scheme = opt.scheme
+    if opt.scheme in ("lri", "pursuit", "thompson"):
+        scheme += f" step={opt.step:g}"
+    if opt.scheme == "pursuit" and opt.resolution:
+        scheme += f" resolution={opt.resolution}"
+    detect = "" if opt.detect == "none" else \
+        f" detect={opt.detect} ph_delta={opt.ph_delta:g} ph_threshold={opt.ph_threshold:g}"
     lines = [
         f"{r.layout.machine.name} / {r.command_name}: {what}, seed {r.seed}, {source}",
-        f"options: propagation={opt.propagation} on_failure={opt.on_failure} "
-        f"f_R={opt.f_R:g} f_q={opt.f_q:g} f_p={opt.f_p:g} max_derivation={opt.max_derivation}",
+        f"options: scheme={scheme} valuation={opt.valuation} propagation={opt.propagation} "
+        f"on_failure={opt.on_failure}",
+        f"         f_R={opt.f_R:g} f_q={opt.f_q:g} f_p={opt.f_p:g}{detect} "
+        f"max_derivation={opt.max_derivation}",
     ]
     if r.switches:
         lines.append("switches: " + ", ".join(
@@ -169,13 +253,15 @@ def _format_single(r: RunResult) -> str:
     nts = lay.learning_nonterminals(r.command)
     prims = lay.used_primitives(r.command)
     known = truth is not None
+    lines.append("")
+    lines += _summary(r)
     for s, name in enumerate(lay.states):
         R_s, q_s = st.R[s], st.q[s]
         believed = int(st.episodes[s].sum())
+        if not believed:
+            continue
         lines.append("")
         head = f"state {name}: {believed} episode{'s' if believed != 1 else ''}"
-        if not believed:
-            head += " (never believed: initial values)"
         if at is not None:
             head += "; at the optimum" if at[name] == 1.0 else "; not at the optimum"
         lines.append(head)
@@ -210,10 +296,5 @@ def _format_single(r: RunResult) -> str:
             lines.append(f"  most probable task: {' '.join(task.task) or 'ε'} "
                          f"(p = {task.probability:.3f}, J = {_num(task.J_mean)})")
         if truth is not None:
-            best_task = truth.optimal_task_names(s)
-            if best_task is None:
-                lines.append("  optimal task: none (the optimal derivation never ends)")
-            else:
-                lines.append(f"  optimal task: {' '.join(best_task) or 'ε'} "
-                             f"(true J = {_num(truth.optimal_task_cost(s) or 0.0)})")
+            lines += _optima(r, s)
     return "\n".join(lines)

@@ -24,10 +24,15 @@ Definitions used throughout (and in the text report and plots):
 "options", "final": {STATE: {"productions": {X: {"X -> ...": mean_p}},
 "actions": {e: {a: mean_q}}, "reliability": {a: mean_R}}}, "optimal": {STATE:
 {"productions": {X: "X -> ..."}, "actions": {e: a}}}, "at_optimum": {STATE:
-fraction}, "at_optimum_where_used": {STATE: fraction}}` (the last lists the
-states believed in the last episode). "productions" lists the conflicting subsets reachable in the
-command; "actions", "reliability" and "optimal.actions" list every primitive
-the command uses (single-action ones too) and their actions. A single
+fraction}, "at_optimum_where_used": {STATE: fraction}, "preferences": {STATE:
+{"state", "never_believed", "task", "task_share", "actions", "share",
+"judged_in", "true_J", "optimum": {"production": {"task", "actions",
+"true_J", "share"}, "task": {...}}}}}` ("at_optimum_where_used" lists the
+states believed in the last episode; "preferences" is `preference()`: the
+task most replicas prefer, with the optimum by each criterion). "productions"
+lists the conflicting subsets reachable in the command; "actions",
+"reliability" and "optimal.actions" list every primitive the command uses
+(single-action ones too) and their actions. A single
 learner's run (`RunResult.of_learner`, what `grammarc run --db` or
 `--backend` reports) has the same schema with "replicas": 1, its own values
 as the means, and "optimal" and the "at_optimum"s null unless the environment was
@@ -304,6 +309,117 @@ class RunResult:
         return TaskSummary(tuple(lay.primitives[e] for e in task),
                            best[lay.command_start[self.command]], float(J.mean()), float(J.std()))
 
+    # -- what was learned, in plain terms -------------------------------------------
+
+    def preferred(self, state: str | int) -> list[tuple[tuple[int, ...], tuple[int, ...]] | None]:
+        """Per replica, the task its automata of `state` prefer, with the actions: at every
+        nonterminal its most probable production (the first on a tie), for every primitive
+        its most probable action; None where that derivation never ends."""
+        lay, st = self.layout, self.state
+        s = state if isinstance(state, int) else lay.state_index(state)
+        start = lay.command_start[self.command]
+        best_p = {x: [lay.nonterminal_productions[x].start +
+                      int(k) for k in np.argmax(st.p[s, lay.nonterminal_productions[x].start:
+                                                      lay.nonterminal_productions[x].stop],
+                                                axis=0)]
+                  for x in lay.reachable(self.command)}
+        best_a = {e: [lay.primitive_actions[e].start + int(k) for k in
+                      np.argmax(st.q[s, lay.primitive_actions[e].start:
+                                     lay.primitive_actions[e].stop], axis=0)]
+                  for e in lay.used_primitives(self.command)}
+        out: list[tuple[tuple[int, ...], tuple[int, ...]] | None] = []
+        for r in range(self.replicas):
+            x, task, seen = start, [], set()
+            while x >= 0 and x not in seen:
+                seen.add(x)
+                i = best_p[x][r]
+                task.extend(lay.production_terminals[i])
+                x = int(lay.production_next[i])
+            out.append(None if x >= 0 else
+                       (tuple(task), tuple(best_a[e][r] for e in task)))
+        return out
+
+    def true_J(self, truth_state: int, task: tuple[int, ...], actions: tuple[int, ...]) -> float:
+        """The true J of a task run with these actions in a state (the probability that all
+        succeed, with the scenario's dependent outcomes if it has them)."""
+        lay, truth = self.layout, self.truth
+        if truth is None:
+            raise OptionsError("this run's environment does not know the truth")
+        if not task:
+            return (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
+        dep = (Dependence(self.scenario) if self.scenario is not None and
+               self.scenario.dependent else None)
+        status = None if dep is None else dep.fresh(1)
+        R, C = 1.0, 0.0
+        for e, a in zip(task, actions, strict=True):
+            if dep is None or status is None:
+                R *= float(truth.reliability[truth_state, a])
+            else:
+                zero = np.zeros(1, dtype=np.int64)
+                R *= float(dep.reliability(np.array([a]), np.array([truth_state]), status,
+                                           zero)[0])
+                dep.record(status, np.array([e]), np.array([True]), zero)
+            C += float(lay.cost[a])
+        return (1.0 - R) + lay.rho * C
+
+    def _judged_against(self, s: int) -> int:
+        """The true state the automata of s are judged against: where their believers really
+        were in the last episode (the most of them), else s."""
+        if self.final_true is None:
+            return s
+        mine = self.state.belief == s
+        if not mine.any():
+            return s
+        return int(np.bincount(self.final_true[mine]).argmax())
+
+    def preference(self, state: str | int) -> dict[str, Any] | None:
+        """The task most replicas prefer in `state` (see `preferred`), its share, and, when
+        the truth is known, its true J and the optimum by each criterion (of the state the
+        believers were really in) with the share that prefers it. None: no replica's
+        preferred derivation ends."""
+        lay = self.layout
+        s = state if isinstance(state, int) else lay.state_index(state)
+        prefs = self.preferred(s)
+        counts: dict[tuple[tuple[int, ...], tuple[int, ...]], int] = {}
+        for pr in prefs:
+            if pr is not None:
+                counts[pr] = counts.get(pr, 0) + 1
+        out: dict[str, Any] = {"state": lay.states[s], "never_believed":
+                               int(self.state.episodes[s].sum()) == 0}
+        if not counts:
+            out["task"] = None
+            return out
+        tasks: dict[tuple[int, ...], int] = {}
+        for (tk, _), n in counts.items():
+            tasks[tk] = tasks.get(tk, 0) + n
+        task, n_task = max(tasks.items(), key=lambda kv: (kv[1], kv[0]))
+        actions, n = max(((a, n) for (tk, a), n in counts.items() if tk == task),
+                         key=lambda kv: (kv[1], kv[0]))
+        out.update(task=[lay.primitives[e] for e in task], task_share=n_task / self.replicas,
+                   actions=[lay.actions[a] for a in actions], share=n / self.replicas)
+        if self.truth is None:
+            return out
+        t = self._judged_against(s)
+        out["judged_in"] = lay.states[t]
+        out["true_J"] = self.true_J(t, task, actions)
+        optimum: dict[str, Any] = {}
+        for criterion in ("production", "task"):
+            opt = self.truth.optimum(t, criterion)
+            if opt is None:
+                optimum[criterion] = None
+                continue
+            otask, _, J = opt
+            best = self.truth.task_optimum[t] if criterion == "task" else None
+            sets = (list(best.actions) if best is not None and best.actions else
+                    [self.truth.optimal_actions[t][e] for e in otask])
+            share = sum(1 for pr in prefs if pr is not None and pr[0] == otask and
+                        all(a in ok for a, ok in zip(pr[1], sets, strict=True))) / self.replicas
+            optimum[criterion] = {"task": [lay.primitives[e] for e in otask],
+                                  "actions": [lay.actions[ok[0]] for ok in sets],
+                                  "true_J": J, "share": share}
+        out["optimum"] = optimum
+        return out
+
     # -- JSON -------------------------------------------------------------------
 
     def to_json(self) -> dict[str, Any]:
@@ -320,4 +436,5 @@ class RunResult:
             "at_optimum": self.at_optimum,
             "at_optimum_where_used": (None if (w := self.where_used()) is None else
                                       {s: v["at_optimum"] for s, v in w.items()}),
+            "preferences": {name: self.preference(s) for s, name in enumerate(self.states)},
         }
