@@ -82,10 +82,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--detect", choices=["none", "page-hinkley"], default="none",
                    help="a change detector on every action's outcomes that restarts what a "
                         "change invalidates (default none)")
-    p.add_argument("--ph-delta", type=_non_negative, default=0.05, metavar="D",
-                   help="the change the detector tolerates (default 0.05)")
-    p.add_argument("--ph-threshold", type=_positive_number, default=5.0, metavar="L",
-                   help="how much evidence makes the detector fire (default 5)")
+    p.add_argument("--ph-delta", type=_non_negative, default=0.1, metavar="D",
+                   help="the change the detector tolerates (default 0.1)")
+    p.add_argument("--ph-threshold", type=_positive_number, default=8.0, metavar="L",
+                   help="how much evidence makes the detector fire (default 8)")
     p.add_argument("--max-derivation", type=positive, default=10000, metavar="N",
                    help="most productions one task derivation may use (default 10000)")
     p.add_argument("--format", choices=["text", "json"], default="text")

@@ -135,7 +135,7 @@ class Engine:
         #: do the automata choose by sampling p and q (else: Thompson's sample decides)
         self.sampling = opt.scheme != "thompson"
         #: keep a log of the episode (for schemes that learn use by use, or whole tasks)
-        self.log = opt.scheme in ("lri", "thompson") or opt.valuation == "task"
+        self.log = opt.scheme == "lri" or opt.valuation == "task"
         self.detect = opt.detect != "none"
         if self.detect and st.detector is None:
             raise OptionsError("the change detector needs a learning state with its "
@@ -405,6 +405,7 @@ class Engine:
                 else:
                     k[sel] = _pick(st.p, (s * P + tab.first_prod[x[sel]]) * N + r[sel], u[sel],
                                    c, N)
+        if several.any():
             cs = slice(None) if several.all() else np.flatnonzero(several)
             ep.use_r.append(r[cs])
             ep.use_x.append(x[cs])

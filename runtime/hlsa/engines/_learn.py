@@ -278,7 +278,7 @@ class Learning:
         restarts the change detector asked for."""
         g = ep.group
         opt = self.opt
-        closed_b = opt.scheme in ("paper", "pursuit")
+        closed_b = opt.scheme in ("paper", "pursuit", "thompson")
         closed_c = closed_b and opt.valuation == "production"
         if not closed_b:
             self._sequential_b(ep)
@@ -313,8 +313,7 @@ class Learning:
     # -- schemes that learn execution by execution, use by use -------------------------
 
     def _sequential_b(self, ep: Episode) -> None:
-        """Step b of `lri` and `thompson`: every execution of a multi-action primitive, in
-        order."""
+        """Step b of `lri`: every execution of a multi-action primitive, in order."""
         tab, N, A, opt = self.tab, self.N, self.A, self.opt
         s = ep.s
         qf, Wf = self.st.q.reshape(-1), self.st.W_q.reshape(-1)
@@ -334,27 +333,24 @@ class Learning:
                 flat = (s * A + rows) * N + rs
                 old = qf[flat]
                 onehot = (rows == as_).astype(np.float64)
-                if opt.scheme == "lri":
-                    top = self.top_cost[es]
-                    beta = (os_ - self.rho * tab.cost[as_] + top) / (1.0 + top)
-                    new = old + (opt.step * beta) * (onehot - old)
-                else:
-                    new = old + opt.step * (onehot - old)
+                top = self.top_cost[es]
+                beta = (os_ - self.rho * tab.cost[as_] + top) / (1.0 + top)
+                new = old + (opt.step * beta) * (onehot - old)
                 qf[flat] = new
                 if self.listener is not None:
                     self.listener.changed_pairs(s, "q", rows, rs, old, new)
             self.pending_q.reshape(-1)[wflat] = True
 
     def _sequential_c(self, ep: Episode) -> None:
-        """Step c use by use, in derivation order: `lri`, `thompson`, and any scheme valuing
-        whole tasks (a use's lambda then depends on the prefix before it)."""
+        """Step c use by use, in derivation order: `lri`, and any scheme valuing whole tasks
+        (a use's lambda then depends on the prefix before it)."""
         tab, N, P, opt, lay = self.tab, self.N, self.P, self.opt, self.lay
         g, s = ep.group, ep.s
         n = g.n
         pf, Wf = self.st.p.reshape(-1), self.st.W_p.reshape(-1)
         by_task = opt.valuation == "task"
         hulls = None
-        if by_task and opt.scheme in ("paper", "pursuit"):
+        if by_task and opt.scheme in ("paper", "pursuit", "thompson"):
             R = g.block(self.R3, 0, self.E1)
             C = g.block(self.C3, 0, self.E1)
             hulls = GroupHulls(lay, tab, self.command, R, C)
@@ -376,7 +372,7 @@ class Learning:
                     flat = (s * P + rows) * N + rs
                     old = pf[flat]
                     onehot = (rows == is_).astype(np.float64)
-                    if opt.scheme in ("paper", "pursuit"):
+                    if opt.scheme in ("paper", "pursuit", "thompson"):
                         if hulls is not None:
                             J = np.empty(rows.shape)
                             for xx in np.unique(xs).tolist():
@@ -389,17 +385,15 @@ class Learning:
                         w = Wf[wsel]
                         new = self._move(old, tie_block(J), w, np.ones(rs.size), opt.f_p, "p")
                         Wf[wsel] = w                 # the move counted the use
-                    elif opt.scheme == "lri":
+                    else:
                         assert realized is not None
                         Jr, ok = realized(k, ps_, is_)
                         beta = np.where(ok, np.maximum(0.0, 1.0 - Jr / self.bounds[xs]), 0.0)
                         new = old + (opt.step * beta) * (onehot - old)
-                    else:
-                        new = old + opt.step * (onehot - old)
                     pf[flat] = new
                     if self.listener is not None:
                         self.listener.changed_pairs(s, "p", rows, rs, old, new)
-                if opt.scheme in ("lri", "thompson"):
+                if opt.scheme == "lri":
                     Wf[wflat] = opt.f_p * Wf[wflat] + 1.0
                 self.pending_p.reshape(-1)[wflat] = True
             if by_task:                          # extend the prefixes by the productions taken
@@ -552,6 +546,8 @@ class Learning:
             d = lam - old
             d *= step
             return old + d
+        if opt.scheme == "thompson":             # the one-hot the estimates favour
+            return np.where(k > 0, lam, old)
         if opt.resolution == 0:                  # continuous pursuit: 1 - (1 - a)**k of the way
             s = 1.0 - np.power(1.0 - opt.step, k.astype(np.float64))
             return old + (lam - old) * s

@@ -428,19 +428,19 @@ class Episode:
                 pcost[name] = {lay.production_text[j]: c
                                for j, c in zip(prods, costs, strict=True)}
             W_p[x] = opt.f_p * W_p[x] + 1.0
-            if scheme in ("paper", "pursuit"):
+            if scheme in ("paper", "pursuit", "thompson"):
                 lam = tie_lambda(costs)
                 if scheme == "paper":
                     schemes.nikolic_fu(p, prods, lam, W_p[x])
-                else:
+                elif scheme == "pursuit":
                     schemes.pursuit(p, prods, lam, opt.step, opt.resolution)
-            elif scheme == "lri":
+                else:                           # thompson: p says what the estimates favour
+                    schemes.pursuit(p, prods, lam, 1.0, 0)
+            else:
                 J = realized[-1] if by_task else realized[k]
                 if J is not None:
                     beta = max(0.0, 1.0 - J / bounds[x])
                     schemes.lri(p, prods, i - prods.start, beta, opt.step)
-            else:
-                schemes.follow(p, prods, i - prods.start, opt.step)
         return pcost
 
     def _realized(self) -> list[float | None]:
@@ -527,17 +527,17 @@ class Episode:
             if len(acts) == 1:
                 continue
             W_q[e] = opt.f_q * W_q[e] + 1.0
-            if scheme in ("paper", "pursuit"):
+            if scheme in ("paper", "pursuit", "thompson"):
                 if e not in lambdas:
                     lambdas[e] = tie_lambda([action_cost(lay, R, b) for b in acts])
                 if scheme == "paper":
                     schemes.nikolic_fu(q, acts, lambdas[e], W_q[e])
-                else:
+                elif scheme == "pursuit":
                     schemes.pursuit(q, acts, lambdas[e], opt.step, opt.resolution)
-            elif scheme == "lri":
-                schemes.lri(q, acts, a - acts.start, schemes.action_reward(lay, a, o), opt.step)
+                else:                           # thompson: q says what the estimates favour
+                    schemes.pursuit(q, acts, lambdas[e], 1.0, 0)
             else:
-                schemes.follow(q, acts, a - acts.start, opt.step)
+                schemes.lri(q, acts, a - acts.start, schemes.action_reward(lay, a, o), opt.step)
         # c. every use of a conflicting nonterminal, by the scheme and the valuation
         pcost = self._learn_productions(R, q, p, W_p)
         uses = st.uses[s, :, 0].tolist()

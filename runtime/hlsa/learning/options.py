@@ -53,7 +53,7 @@ class Options:
       `pursuit` (towards the choice of least estimated J by a constant step
       `step`, or, with `resolution` N > 0, by steps of 1/(K*N)), `thompson`
       (choices by J sampled from Beta posteriors of the reliabilities; p and q
-      then follow the choices made, step `step`). See docs/runtime.md.
+      then say which choice the current estimates favour). See docs/runtime.md.
     - `valuation`: `production` (the paper's: a production by its own
       terminals) or `task` (by the best whole task it leads to).
     - `propagation`: how a primitive task's R and C come from its actions:
@@ -64,7 +64,7 @@ class Options:
     - `f_R`, `f_q`, `f_p`: forgetting factors in (0, 1] of the reliability
       estimates (every scheme), the bottom-stage and the top-stage running
       means of the paper scheme (1: none).
-    - `step`: in (0, 1], the step of `lri`, `pursuit` and `thompson`.
+    - `step`: in (0, 1], the step of `lri` and `pursuit`.
     - `resolution`: a whole number >= 0, `pursuit`'s discretisation (0: continuous).
     - `detect`: `none` or `page-hinkley`: a change detector on every action's
       outcomes that, when it fires, restarts the statistics of that action and
@@ -83,8 +83,8 @@ class Options:
     step: float = 0.1
     resolution: int = 0
     detect: Detect = "none"
-    ph_delta: float = 0.05
-    ph_threshold: float = 5.0
+    ph_delta: float = 0.1
+    ph_threshold: float = 8.0
     max_derivation: int = 10000
 
     def __post_init__(self) -> None:

@@ -15,9 +15,10 @@ moves and then renormalises. The schemes (`Options.scheme`):
   1989): after choice i with reward beta in [0, 1],
   `p_i <- p_i + a*beta*(1 - p_i)`, `p_j <- p_j - a*beta*p_j`; no change when
   beta = 0;
-- `thompson`: choices are made by sampling (see the learners); the group
-  then follows the choices made, `p <- p + a*(onehot(choice) - p)`, so that
-  it says how the automaton chooses now.
+- `thompson`: choices are made by sampling the posteriors of the
+  reliabilities (see the learners); after each update a group is the
+  lambda itself (a pursuit step of 1), so that it says which choice the
+  current estimates favour.
 
 Rewards of `lri` are affine in J (so the choice of greatest expected reward is
 the choice of least expected J): for an action, `(o - rho*C + m)/(1 + m)`
@@ -40,7 +41,7 @@ from collections.abc import Sequence
 
 from ..model.layout import Layout
 
-__all__ = ["action_reward", "follow", "lri", "nikolic_fu", "pursuit", "renormalise",
+__all__ = ["action_reward", "lri", "nikolic_fu", "pursuit", "renormalise",
            "reward_bounds"]
 
 
@@ -90,13 +91,6 @@ def lri(prob: list[float], rows: range, chosen: int, beta: float, step: float) -
             prob[r] += g * (1.0 - prob[r])
         else:
             prob[r] -= g * prob[r]
-    renormalise(prob, rows)
-
-
-def follow(prob: list[float], rows: range, chosen: int, step: float) -> None:
-    """Move a group towards the one-hot of the choice made (Thompson's probabilities)."""
-    for k, r in enumerate(rows):
-        prob[r] += step * ((1.0 if k == chosen else 0.0) - prob[r])
     renormalise(prob, rows)
 
 
