@@ -1,18 +1,25 @@
-"""Throughput of the vectorised HLSA runtime against a plain pure-Python one.
+"""Throughput of the vectorised HLSA runtime against a plain pure-Python one, by machine size.
 
-Runs the paper's machine (specs/grab_strut.hgd, compiled if the compiler is
+Machines: the paper's (specs/grab_strut.hgd, compiled if the compiler is
 installed, else the compiled fixture) on the lights scenario (400 episodes,
 lights off unobserved at episode 150, bottom-stage forgetting 0.95) for 50,
-1,000, 10,000 and 100,000 replicas with `hlsa.simulate` (trajectories
-recorded, as `grammarc run` does), and with a straightforward pure-Python
-implementation of SEMANTICS.md written below. Pure Python runs replicas one
-after the other, so its rate does not depend on the replica count: it runs a
-few hundred replicas and the table extrapolates its episodes per second (and
-marks it so). Each configuration runs in its own subprocess, which reports
-its time and its peak resident memory (ru_maxrss) above the interpreter with
-numpy and hlsa imported.
+1,000, 10,000 and 100,000 replicas; the same machine with Markov changes of
+state (replicas believing different states: the engine's grouped path); and
+generated layered machines of growing size (`hlsa.simulation.generate`: about
+155, 450 and 900 productions, 160, 320 and 500 actions, 3 states; a task is
+about 11 productions and 15 executions whatever the size), at 10,000
+replicas. Each runs `hlsa.simulate` as `grammarc run` does without a plot
+(the per-episode metrics recorded), and, on the generated machines, also with
+every trajectory recorded. The pure-Python reference, written below, is a
+straightforward implementation of the paper's semantics run one replica after
+the other (its rate does not depend on the replica count: it runs a few
+hundred replicas and the table extrapolates). Each configuration runs in its
+own subprocess, which reports its time, its peak resident memory (ru_maxrss)
+above the interpreter with numpy and hlsa imported, the learning state's and
+the engine's working arrays' bytes per replica, and the cost of start-up and
+summary (a run's time beyond its episodes, in episodes).
 
-    python benchmarks/runtime_throughput.py [--out FILE] [--replicas 50,1000,...]
+    python benchmarks/runtime_throughput.py [--out FILE] [--replicas 50,1000,...] [--quick]
 
 Prints a table and writes JSON (default benchmarks/results/runtime_throughput.json).
 """
@@ -38,6 +45,15 @@ DEFAULT_OUT = ROOT / "benchmarks" / "results" / "runtime_throughput.json"
 EPISODES = 400
 FORGETTING = 0.95
 PY_REPLICAS = 200
+#: generated layered machines, by name: the generator's arguments
+LAYERED = {
+    "layered-155": dict(primitives=40, actions=4, layers=11, width=5, alternatives=3),
+    "layered-450": dict(primitives=80, actions=4, layers=11, width=15, alternatives=3),
+    "layered-900": dict(primitives=125, actions=4, layers=11, width=30, alternatives=3),
+}
+LAYERED_EPISODES = 60
+MARKOV = ("\n[transitions]\nobserved = true\nlights_on = { lights_off = 0.05 }\n"
+          "lights_off = { lights_on = 0.05 }\n")
 
 
 def load_machine() -> tuple[Any, str]:
@@ -56,6 +72,27 @@ def load_machine() -> tuple[Any, str]:
         except Exception:  # a compiler still in progress: fall back to the fixture
             pass
     return hlsa.Machine.load(MACHINE_JSON), "tests/hlsa/data/grab_strut.machine.json"
+
+
+def setup(name: str) -> tuple[Any, Any, Any, int, str]:
+    """(machine, scenario, options, episodes, description) of a named configuration."""
+    import hlsa
+    from hlsa.simulation.generate import layered
+
+    if name in LAYERED:
+        m, sc = layered(**LAYERED[name], states=3, episodes=LAYERED_EPISODES, seed=0)
+        lay = hlsa.Layout.of(m)
+        desc = (f"{lay.n_productions} productions, {lay.n_actions} actions, "
+                f"{lay.n_nonterminals} nonterminals, 3 states")
+        return m, sc, hlsa.Options(), LAYERED_EPISODES, desc
+    m, source = load_machine()
+    text = SCENARIO.read_text(encoding="utf-8")
+    if name == "paper-markov":
+        text += MARKOV
+    sc = hlsa.Scenario.parse(text, m, SCENARIO.name)
+    desc = source + (" + Markov changes of state (5% per episode, observed)"
+                     if name == "paper-markov" else "")
+    return m, sc, hlsa.Options(f_R=FORGETTING, f_q=FORGETTING), EPISODES, desc
 
 
 # -- the pure-Python reference ------------------------------------------------------
@@ -87,6 +124,9 @@ class PurePython:
         self.switch = {s.at: (lay.state_index(s.to), s.observed) for s in scenario.switches}
         self.initial = lay.state_index(scenario.initial_state)
         self.f_R, self.f_q, self.f_p = f_R, f_q, f_p
+        tr = scenario.transitions
+        self.markov = None if tr is None else tr.cumsum(axis=1).tolist()
+        self.markov_observed = scenario.transitions_observed
 
     def new_state(self) -> dict[str, Any]:
         S = self.S
@@ -107,6 +147,13 @@ class PurePython:
         true = self.initial
         for t in range(episodes):
             reported = true if t == 0 else None
+            if t > 0 and self.markov is not None:     # a Markov change of state
+                u, row, new = rnd(), self.markov[true], 0
+                while new < self.S - 1 and u >= row[new]:
+                    new += 1
+                if new != true and self.markov_observed:
+                    reported = new
+                true = new
             if t in self.switch:
                 true, observed = self.switch[t]
                 reported = true if observed else None
@@ -144,6 +191,7 @@ class PurePython:
                                 a = b
                                 break
                     executions.append((e, a, 1.0 if rnd() < r[a] else 0.0))
+            st["executions"] = st.get("executions", 0) + len(executions)
             # a. reliabilities, in execution order
             for _e, a, o in executions:
                 w = f_R * W_R[a] + 1.0
@@ -215,96 +263,167 @@ class PurePython:
 # -- workers (one configuration per subprocess) --------------------------------------
 
 
-def worker(kind: str, replicas: int, episodes: int) -> dict[str, Any]:
+def worker(kind: str, name: str, replicas: int, episodes: int, record: str) -> dict[str, Any]:
     import hlsa
     import numpy as np
+    from hlsa.engines._kernel import Engine
 
-    machine, source = load_machine()
-    scenario = hlsa.Scenario.load(SCENARIO, machine)
+    machine, scenario, opts, default_T, desc = setup(name)
+    T = episodes or default_T
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    lay = hlsa.Layout.of(machine)
+    out: dict[str, Any] = {"kind": kind, "machine": name, "description": desc,
+                           "replicas": replicas, "episodes": T}
     if kind == "vectorized":
-        opts = hlsa.Options(f_R=FORGETTING, f_q=FORGETTING)
+        rec: Any = True if record == "all" else ("metrics",) if record == "metrics" else False
         t0 = time.perf_counter()
-        run = hlsa.simulate(machine, scenario, replicas=replicas, episodes=episodes, seed=0,
-                            options=opts)
+        run = hlsa.simulate(machine, scenario, replicas=replicas, episodes=T, seed=0,
+                            options=opts, record=rec)
         seconds = time.perf_counter() - t0
-        p_final = run.state.p[0].mean(axis=1).tolist()
+        # the same start-up and summary with 1 episode: what a run costs beyond its episodes
+        t1 = time.perf_counter()
+        hlsa.simulate(machine, scenario, replicas=replicas, episodes=1, seed=0, options=opts,
+                      record=rec)
+        one = time.perf_counter() - t1
+        per = (seconds - one) / (T - 1)
+        st = hlsa.LearningState.initial(lay, min(replicas, 1000))
+        eng = Engine(lay, 0, opts, st, np.random.default_rng(0),
+                     hlsa.BatchSimulator(scenario, st.n_replicas, 0))
+        n = st.n_replicas
+        out.update(seconds=seconds, per_episode=per, overhead_episodes=(one - per) / per,
+                   state_bytes_per_replica=sum(a.nbytes for a in st.arrays().values()) / n,
+                   working_bytes_per_replica=eng.working_nbytes() / n,
+                   executions=int(run.state.executions.sum()),
+                   p_final=run.state.p[0].mean(axis=1)[:5].tolist())
     else:
-        sim = PurePython(machine, scenario, FORGETTING, FORGETTING, 1.0)
+        sim = PurePython(machine, scenario, opts.f_R, opts.f_q, opts.f_p)
         rng = random.Random(0)
         states = [sim.new_state() for _ in range(replicas)]   # N replicas kept, as in a run
         t0 = time.perf_counter()
-        for st in states:
-            sim.run(episodes, rng, st)
+        executions = 0
+        for st_ in states:
+            sim.run(T, rng, st_)
+            executions += st_["executions"]
         seconds = time.perf_counter() - t0
-        p_final = np.mean([st["p"][0] for st in states], axis=0).tolist()
+        out.update(seconds=seconds, executions=executions,
+                   p_final=np.mean([st_["p"][0] for st_ in states], axis=0)[:5].tolist())
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return {"kind": kind, "replicas": replicas, "episodes": episodes, "seconds": seconds,
-            "episodes_per_second": replicas * episodes / seconds,
-            "peak_rss_mib": peak / 1024, "rss_above_imports_mib": (peak - base) / 1024,
-            "machine": source, "mean_final_p_lights_on": p_final}
+    out.update(episodes_per_second=replicas * T / out["seconds"],
+               executions_per_second=out["executions"] / out["seconds"],
+               peak_rss_mib=peak / 1024, rss_above_imports_mib=(peak - base) / 1024)
+    return out
 
 
-def run_worker(kind: str, replicas: int, episodes: int) -> dict[str, Any]:
-    out = subprocess.run([sys.executable, __file__, "--worker", kind, "--replicas",
-                          str(replicas), "--episodes", str(episodes)],
-                         capture_output=True, text=True, check=True)
+def run_worker(kind: str, name: str, replicas: int, episodes: int = 0,
+               record: str = "metrics") -> dict[str, Any]:
+    out = subprocess.run([sys.executable, __file__, "--worker", kind, "--machine", name,
+                          "--replicas", str(replicas), "--episodes", str(episodes),
+                          "--record", record], capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
-    ap.add_argument("--replicas", default="50,1000,10000,100000")
-    ap.add_argument("--episodes", type=int, default=EPISODES)
+    ap.add_argument("--replicas", default="50,1000,10000,100000",
+                    help="replica counts of the paper's machine")
+    ap.add_argument("--episodes", type=int, default=0, help=argparse.SUPPRESS)
     ap.add_argument("--py-replicas", type=int, default=PY_REPLICAS,
                     help="replicas actually run by pure Python (its rate is extrapolated)")
+    ap.add_argument("--quick", action="store_true",
+                    help="fewer configurations (paper at 10,000, the smallest layered one)")
     ap.add_argument("--worker", choices=["vectorized", "python"], help=argparse.SUPPRESS)
+    ap.add_argument("--machine", default="paper", help=argparse.SUPPRESS)
+    ap.add_argument("--record", default="metrics", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
-        print(json.dumps(worker(args.worker, int(args.replicas), args.episodes)))
+        print(json.dumps(worker(args.worker, args.machine, int(args.replicas), args.episodes,
+                                args.record)))
         return
-
-    sizes = [int(x) for x in args.replicas.split(",")]
-    print(f"HLSA runtime throughput: paper machine, {SCENARIO.name}, {args.episodes} episodes, "
-          f"f_R = f_q = {FORGETTING}; {platform.python_version()}, {platform.machine()}")
-    py = run_worker("python", args.py_replicas, args.episodes)
-    rows = []
-    for n in sizes:
-        vec = run_worker("vectorized", n, args.episodes)
-        rows.append({"replicas": n, "vectorized": vec, "speedup":
-                     vec["episodes_per_second"] / py["episodes_per_second"]})
-    head = (f"{'replicas':>9} | {'vectorised eps/s':>16} {'peak MiB':>9} {'+MiB':>8} "
-            f"{'KiB/replica':>11} | {'pure Python eps/s':>18} | {'speedup':>8}")
-    print(f"machine: {py['machine']}")
+    try:
+        sizes = [int(x) for x in args.replicas.split(",")]
+    except ValueError:
+        ap.error(f"--replicas: not a list of whole numbers: {args.replicas!r}")
+    if args.quick:
+        sizes = [10000]
+    print(f"HLSA runtime throughput; {platform.python_version()}, {platform.machine()}")
+    rows: list[dict[str, Any]] = []
+    py: dict[str, dict[str, Any]] = {}
+    configs = [("paper", n) for n in sizes] + [("paper-markov", 10000)]
+    layered_names = list(LAYERED)[:1] if args.quick else list(LAYERED)
+    configs += [(name, 10000) for name in layered_names]
+    for name, n in configs:
+        if name not in py:
+            py[name] = run_worker("python", name, args.py_replicas if "layered" not in name
+                                  else max(20, args.py_replicas // 4))
+        vec = run_worker("vectorized", name, n)
+        row = {"machine": name, "replicas": n, "vectorized": vec, "pure_python": py[name],
+               "speedup": vec["episodes_per_second"] / py[name]["episodes_per_second"]}
+        if name in LAYERED:
+            row["vectorized_all_trajectories"] = run_worker("vectorized", name, n, record="all")
+        rows.append(row)
+    head = (f"{'machine':>13} {'replicas':>8} | {'eps/s':>10} {'exec/s':>11} {'speedup':>8} | "
+            f"{'+MiB':>7} {'state B/r':>9} {'work B/r':>8} {'start+end':>9} | "
+            f"{'all traj eps/s':>14} | {'python eps/s':>12}")
     print(head)
     print("-" * len(head))
     for row in rows:
-        v = row["vectorized"]
-        per = 1024 * v["rss_above_imports_mib"] / row["replicas"]
-        print(f"{row['replicas']:>9,} | {v['episodes_per_second']:>16,.0f} "
-              f"{v['peak_rss_mib']:>9.1f} {v['rss_above_imports_mib']:>8.1f} {per:>11.2f} | "
-              f"{py['episodes_per_second']:>17,.0f}* | {row['speedup']:>7.1f}x")
-    print(f"* pure Python ran {py['replicas']} replicas x {py['episodes']} episodes "
-          f"({py['seconds']:.1f} s, peak {py['peak_rss_mib']:.1f} MiB); one replica after "
-          f"another, so its rate is the same at every size (extrapolated).")
-    print("sanity, mean final p in lights_on (vectorised at the largest size / pure Python): "
-          + ", ".join(f"{a:.3f}/{b:.3f}" for a, b in zip(
-              rows[-1]["vectorized"]["mean_final_p_lights_on"],
-              py["mean_final_p_lights_on"], strict=True)))
-    at_10k = next((r for r in rows if r["replicas"] == 10000), None)
-    if at_10k is not None:
-        eps = at_10k["vectorized"]["episodes_per_second"]
-        print(f"goal at 10,000 replicas: >= 2,000,000 episodes/s: {eps:,.0f} "
-              f"({'met' if eps >= 2e6 else 'NOT met'}); >= 40x pure Python: "
-              f"{at_10k['speedup']:.0f}x ({'met' if at_10k['speedup'] >= 40 else 'NOT met'})")
+        v, p = row["vectorized"], row["pure_python"]
+        allt = row.get("vectorized_all_trajectories")
+        print(f"{row['machine']:>13} {row['replicas']:>8,} | {v['episodes_per_second']:>10,.0f} "
+              f"{v['executions_per_second']:>11,.0f} {row['speedup']:>7.1f}x | "
+              f"{v['rss_above_imports_mib']:>7.1f} {v['state_bytes_per_replica']:>9,.0f} "
+              f"{v['working_bytes_per_replica']:>8,.0f} {v['overhead_episodes']:>8.1f}e | "
+              f"{(allt['episodes_per_second'] if allt else float('nan')):>14,.0f} | "
+              f"{p['episodes_per_second']:>11,.0f}*")
+    print("* pure Python runs replicas one after the other: its rate is the same at every size "
+          "(extrapolated); start+end: a run's cost beyond its episodes, in episodes")
+    for name in py:
+        d = next(r["vectorized"]["description"] for r in rows if r["machine"] == name)
+        print(f"  {name}: {d}")
+    _goals(rows)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({
-        "benchmark": "runtime_throughput", "episodes": args.episodes,
-        "scenario": SCENARIO.name, "forgetting": FORGETTING,
-        "python": platform.python_version(), "platform": platform.platform(),
-        "pure_python": py, "rows": rows}, indent=2) + "\n", encoding="utf-8")
+        "benchmark": "runtime_throughput", "python": platform.python_version(),
+        "platform": platform.platform(), "rows": rows}, indent=2) + "\n", encoding="utf-8")
     print(f"wrote {args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out}")
+
+
+def _goals(rows: list[dict[str, Any]]) -> None:
+    """The goals of the engine, measured."""
+    def find(name: str, n: int = 10000) -> dict[str, Any] | None:
+        return next((r for r in rows if r["machine"] == name and r["replicas"] == n), None)
+
+    def say(text: str, ok: bool) -> None:
+        print(f"goal: {text}: {'met' if ok else 'NOT met'}")
+
+    paper, markov, small = find("paper"), find("paper-markov"), find("layered-155")
+    largest = next((r for r in reversed(rows) if r["machine"] in LAYERED), None)
+    if small is not None:
+        say(f"layered-155 at 10,000 replicas >= 40x pure Python: {small['speedup']:.1f}x",
+            small["speedup"] >= 40)
+        v = small["vectorized"]
+        twenty = v["per_episode"] * (20 + v["overhead_episodes"] + 1)
+        say(f"a 20-episode run of layered-155 < 2 x 20 episodes' time: {twenty:.2f} s against "
+            f"{40 * v['per_episode']:.2f} s", twenty < 40 * v["per_episode"])
+    if paper is not None:
+        eps = paper["vectorized"]["episodes_per_second"]
+        say(f"paper machine at 10,000 replicas no slower than before (about 2.7 M/s): "
+            f"{eps:,.0f}/s", eps >= 2.7e6)
+        if largest is not None:
+            ratio = (paper["vectorized"]["executions_per_second"] /
+                     largest["vectorized"]["executions_per_second"])
+            say(f"executions/s on {largest['machine']} within 2x of the paper's: the paper's "
+                f"is {ratio:.1f}x", ratio <= 2.0)
+    if markov is not None:
+        eps = markov["vectorized"]["episodes_per_second"]
+        say(f"paper machine with Markov changes of state >= 2 M episodes/s: {eps:,.0f}/s",
+            eps >= 2e6)
+    for r in rows:
+        v = r["vectorized"]
+        if v["working_bytes_per_replica"] > v["state_bytes_per_replica"]:
+            print(f"goal: working arrays no larger than the learning state on {r['machine']}: "
+                  "NOT met")
 
 
 if __name__ == "__main__":

@@ -79,6 +79,8 @@ class Episode:
     #: with the engine measuring: per replica of the group, the true reliability and cost
     #: of what it ran, and whether its task had any primitive
     run_R: np.ndarray | None = None
+    #: with the engine measuring: the true state of every replica of the group
+    true: np.ndarray | None = None
     run_C: np.ndarray | None = None
     run_any: np.ndarray | None = None
     rows_e: dict[int, np.ndarray] = field(default_factory=dict)
@@ -157,6 +159,18 @@ class Engine:
         #: to the [S, A] true reliabilities when the environment tells them
         self.measure: np.ndarray | None = None
 
+    def working_nbytes(self) -> int:
+        """Bytes of the arrays the engine keeps beside the learning state (caches, pending
+        flags, scratch tables; the listeners' sums, caches and masks), for all replicas."""
+        total = self.learn.working_nbytes()
+        for x in _listeners(self.learn.listener):
+            total += sum(a.nbytes for a in vars(x).values() if isinstance(a, np.ndarray))
+            for sums in vars(x).values():
+                if hasattr(sums, "hi"):
+                    total += sum(a.nbytes for a in vars(sums).values()
+                                 if isinstance(a, np.ndarray))
+        return total
+
     def finish(self) -> None:
         """Renormalise what is pending (the state is then complete)."""
         for s in range(self.lay.n_states):
@@ -186,6 +200,7 @@ class Engine:
                 ep.status = self.dep.fresh(rid.size)
                 ep.status_ok = self.dep.fresh(rid.size)
             if self.measure is not None:
+                ep.true = self._true_states(rid)
                 ep.run_R, ep.run_C = np.ones(rid.size), np.zeros(rid.size)
                 ep.run_any = np.zeros(rid.size, dtype=bool)
             self._derive_and_apply(ep)
@@ -522,13 +537,16 @@ class Engine:
         assert self.measure is not None and ep.run_R is not None and ep.run_C is not None
         if pos.size == 0:
             return
-        true = self._true_states(ep.rid[pos])
+        assert ep.true is not None
         if ep.status_ok is not None:
             assert self.dep is not None
+            true = ep.true[pos]
             ep.run_R[pos] *= self.dep.reliability(a, true, ep.status_ok, pos)
             self.dep.record(ep.status_ok, self.tab.act_prim[a], np.ones(pos.size, bool), pos)
         else:
-            ep.run_R[pos] *= self.measure.reshape(-1)[true * self.lay.n_actions + a]
+            at: np.ndarray | slice = slice(None) if pos.size == ep.true.size else pos
+            ep.run_R[at] *= self.measure.reshape(-1)[ep.true[at] * self.lay.n_actions + a]
+            pos = at  # type: ignore[assignment]
         ep.run_C[pos] += self.tab.cost[a]
         ep.run_any[pos] = True  # type: ignore[index]
 
@@ -537,7 +555,8 @@ class Engine:
         cost its actions would have had on average, under the replicas' q."""
         assert self.measure is not None and ep.run_R is not None and ep.run_C is not None
         a0, K = int(self.tab.first_act[e]), int(self.tab.n_act[e])
-        true = self._true_states(ep.rid[pos])
+        assert ep.true is not None
+        true = ep.true[pos]
         q = self.st.q[ep.s, a0:a0 + K][:, ep.rid[pos]]
         if ep.status_ok is not None:
             assert self.dep is not None
@@ -681,6 +700,13 @@ def _factor(f: float, w: np.ndarray) -> np.ndarray:
     if (f - 1.0) + 1.0 == f:     # always so for f >= 0.5 (Sterbenz)
         return (f - 1.0) * w + 1.0
     return w * f + (1.0 - w)
+
+
+def _listeners(listener: object) -> list[object]:
+    if listener is None:
+        return []
+    inner = getattr(listener, "all", None)
+    return list(inner) if inner is not None else [listener]
 
 
 def _pick(prob: np.ndarray, base: np.ndarray, u: np.ndarray, K: int, N: int) -> np.ndarray:

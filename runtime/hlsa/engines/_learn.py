@@ -191,6 +191,13 @@ class Learning:
             for e in range(E):
                 self._estimate_row(g, e)
 
+    def working_nbytes(self) -> int:
+        """Bytes of the arrays kept beside the learning state."""
+        arrays = [self.pending_q, self.pending_p, self.pairs_e.count, self.pairs_e.stamp,
+                  self.pairs_x.count, self.pairs_x.stamp, self.R3, self.C3, self._pow_q,
+                  self._pow_p, self.bounds, self.top_cost]
+        return sum(a.nbytes for a in arrays)
+
     # -- estimates --------------------------------------------------------------------
 
     def _estimate_row(self, g: Group, e: int) -> None:

@@ -191,28 +191,37 @@ class Metrics:
                J_run: np.ndarray | None) -> None:
         """Write episode t's row. `true`: [N] true states (or `shared` for all); `J_run`:
         [N] true J of what each replica ran, when the engine measured it."""
-        N = self.N
-        self.out_at[t] = (self.bad == 0).mean(axis=1)
+        N, S = self.N, self.lay.n_states
+        self.out_at[t] = np.count_nonzero(self.bad == 0, axis=1) / N
         belief = self.st.belief
-        tr = np.full(N, shared, dtype=np.int64) if shared is not None else true
-        if tr is None:
+        if shared is None and true is None:
             return
+        b0 = int(belief[0])
+        one_belief = bool((belief == b0).all())
+        if shared is not None and one_belief:
+            pairs = [(b0, shared, slice(None))]
+        else:
+            tr = np.full(N, shared, dtype=np.int64) if shared is not None else true
+            assert tr is not None
+            key = belief * S + tr
+            pairs = [(int(k) // S, int(k) % S, np.flatnonzero(key == k))
+                     for k in np.flatnonzero(np.bincount(key, minlength=S * S))]
         for c in range(len(CRITERIA)):
-            ok = np.zeros(N, dtype=bool)
-            for b in np.unique(belief).tolist():
-                for s_true in np.unique(tr[belief == b]).tolist():
-                    who = np.flatnonzero((belief == b) & (tr == s_true))
-                    path = self.paths[s_true][c]
-                    if path is None:
-                        continue
-                    gs, need = path
-                    if gs.size == 0:
-                        ok[who] = True
-                        continue
-                    masks = self.amax[b][gs][:, who]
-                    ok[who] = ((masks & ~need[:, None]) == 0).all(axis=0)
-            self.out_pref[t, c] = ok.mean()
+            n_ok = 0
+            for b, s_true, who in pairs:
+                path = self.paths[s_true][c]
+                if path is None:
+                    continue
+                gs, need = path
+                count = N if isinstance(who, slice) else who.size
+                if gs.size == 0:
+                    n_ok += count
+                    continue
+                masks = self.amax[b][gs] if isinstance(who, slice) else self.amax[b][gs][:, who]
+                n_ok += int(((masks & ~need[:, None]) == 0).all(axis=0).sum())
+            self.out_pref[t, c] = n_ok / N
         if J_run is not None:
-            regret = J_run - self.J_star[tr]
+            tr_all = np.full(N, shared, dtype=np.int64) if shared is not None else true
+            regret = J_run - self.J_star[tr_all]
             self.cumulative += regret
             self.out_regret[t] = regret.mean()
