@@ -79,12 +79,19 @@ class Episode:
     #: with the engine measuring: per replica of the group, the true reliability and cost
     #: of what it ran, and whether its task had any primitive
     run_R: np.ndarray | None = None
+    #: with the engine measuring: the true state of every replica of the group
+    true: np.ndarray | None = None
     run_C: np.ndarray | None = None
     run_any: np.ndarray | None = None
     rows_e: dict[int, np.ndarray] = field(default_factory=dict)
     rows_x: dict[int, np.ndarray] = field(default_factory=dict)
     #: Thompson's sample for this episode (None for the other schemes)
     sample: Sample | None = None
+    #: dependent outcomes: the last outcome of every primitive a rule refers to, per
+    #: replica of the group, as it happened (`status`) and as if all had succeeded (for
+    #: the true J of what was run)
+    status: np.ndarray | None = None
+    status_ok: np.ndarray | None = None
     #: with a scheme that learns use by use (or valuing whole tasks): per step, the
     #: positions in the group of the active replicas and their productions; per
     #: execution slot, the step, the positions, primitives, actions and outcomes
@@ -130,7 +137,7 @@ class Engine:
         #: do the automata choose by sampling p and q (else: Thompson's sample decides)
         self.sampling = opt.scheme != "thompson"
         #: keep a log of the episode (for schemes that learn use by use, or whole tasks)
-        self.log = opt.scheme in ("lri", "thompson") or opt.valuation == "task"
+        self.log = opt.scheme == "lri" or opt.valuation == "task"
         self.detect = opt.detect != "none"
         if self.detect and st.detector is None:
             raise OptionsError("the change detector needs a learning state with its "
@@ -146,9 +153,23 @@ class Engine:
         self.start = lay.command_start[command]
         if self.sim is not None:
             self._rel = np.ascontiguousarray(self.sim.scenario.reliability, dtype=np.float64)
+        #: dependent outcomes of the built-in simulator's scenario (None: independent)
+        self.dep = self.sim.dependence if self.sim is not None else None
         #: measure what each replica ran (its true J), for the regret: set by `simulate`
         #: to the [S, A] true reliabilities when the environment tells them
         self.measure: np.ndarray | None = None
+
+    def working_nbytes(self) -> int:
+        """Bytes of the arrays the engine keeps beside the learning state (caches, pending
+        flags, scratch tables; the listeners' sums, caches and masks), for all replicas."""
+        total = self.learn.working_nbytes()
+        for x in _listeners(self.learn.listener):
+            total += sum(a.nbytes for a in vars(x).values() if isinstance(a, np.ndarray))
+            for sums in vars(x).values():
+                if hasattr(sums, "hi"):
+                    total += sum(a.nbytes for a in vars(sums).values()
+                                 if isinstance(a, np.ndarray))
+        return total
 
     def finish(self) -> None:
         """Renormalise what is pending (the state is then complete)."""
@@ -175,7 +196,11 @@ class Engine:
         episodes = []
         for s, rid in groups:
             ep = Episode(Group(s, rid, self.N))
+            if self.dep is not None:
+                ep.status = self.dep.fresh(rid.size)
+                ep.status_ok = self.dep.fresh(rid.size)
             if self.measure is not None:
+                ep.true = self._true_states(rid)
                 ep.run_R, ep.run_C = np.ones(rid.size), np.zeros(rid.size)
                 ep.run_any = np.zeros(rid.size, dtype=bool)
             self._derive_and_apply(ep)
@@ -295,7 +320,11 @@ class Engine:
             c = _pick_rows(u, [g.get(st.q, a0 + j) for j in range(K - 1)])
         else:
             c = None
-        if u_out is not None:
+        if u_out is not None and ep.status is not None:
+            assert self.dep is not None
+            a_all = np.full(g.n, a0, dtype=np.int64) if c is None else a0 + c
+            o = u_out < self.dep.reliability(a_all, self._true_states(g.rid), ep.status)
+        elif u_out is not None:
             shared = self.sim.shared_state  # type: ignore[union-attr]
             if shared is not None:
                 rel = self._rel[shared, a0:a0 + K]
@@ -312,6 +341,10 @@ class Engine:
                 o[rows] = self._ask(chosen[rows], g.rid[rows])
         if m is not None:
             o &= m
+        if ep.status is not None:
+            assert self.dep is not None
+            run = np.arange(g.n) if m is None else np.flatnonzero(m)
+            self.dep.record(ep.status, np.full(run.size, e), o[run], run)
         if self.log or self.detect:
             pos = np.arange(g.n) if m is None else np.flatnonzero(m)
             a_pos = np.full(pos.size, a0, dtype=np.int64) if c is None else a0 + c[pos]
@@ -387,6 +420,7 @@ class Engine:
                 else:
                     k[sel] = _pick(st.p, (s * P + tab.first_prod[x[sel]]) * N + r[sel], u[sel],
                                    c, N)
+        if several.any():
             cs = slice(None) if several.all() else np.flatnonzero(several)
             ep.use_r.append(r[cs])
             ep.use_x.append(x[cs])
@@ -431,7 +465,12 @@ class Engine:
                         a[sel] += _pick(st.q, (s * A + a[sel]) * N + rp[sel], u[sel], K, N)
             if self.sim is not None:
                 u = self.sim.rng.random(rp.size)
-                if shared is not None:
+                ap = act if pp is None else act[pp]
+                if ep.status is not None:
+                    assert self.dep is not None
+                    o = u < self.dep.reliability(a, self._true_states(rp), ep.status, ap)
+                    self.dep.record(ep.status, e, o, ap)
+                elif shared is not None:
                     o = u < self._rel[shared].take(a)
                 else:
                     o = u < self._rel.take(self.sim.true_state[rp] * A + a)
@@ -498,8 +537,16 @@ class Engine:
         assert self.measure is not None and ep.run_R is not None and ep.run_C is not None
         if pos.size == 0:
             return
-        true = self._true_states(ep.rid[pos])
-        ep.run_R[pos] *= self.measure.reshape(-1)[true * self.lay.n_actions + a]
+        assert ep.true is not None
+        if ep.status_ok is not None:
+            assert self.dep is not None
+            true = ep.true[pos]
+            ep.run_R[pos] *= self.dep.reliability(a, true, ep.status_ok, pos)
+            self.dep.record(ep.status_ok, self.tab.act_prim[a], np.ones(pos.size, bool), pos)
+        else:
+            at: np.ndarray | slice = slice(None) if pos.size == ep.true.size else pos
+            ep.run_R[at] *= self.measure.reshape(-1)[ep.true[at] * self.lay.n_actions + a]
+            pos = at  # type: ignore[assignment]
         ep.run_C[pos] += self.tab.cost[a]
         ep.run_any[pos] = True  # type: ignore[index]
 
@@ -508,9 +555,16 @@ class Engine:
         cost its actions would have had on average, under the replicas' q."""
         assert self.measure is not None and ep.run_R is not None and ep.run_C is not None
         a0, K = int(self.tab.first_act[e]), int(self.tab.n_act[e])
-        true = self._true_states(ep.rid[pos])
+        assert ep.true is not None
+        true = ep.true[pos]
         q = self.st.q[ep.s, a0:a0 + K][:, ep.rid[pos]]
-        rel = self.measure[true][:, a0:a0 + K].T
+        if ep.status_ok is not None:
+            assert self.dep is not None
+            rel = np.stack([self.dep.reliability(np.full(pos.size, a0 + k), true, ep.status_ok,
+                                                 pos) for k in range(K)])
+            self.dep.record(ep.status_ok, np.full(pos.size, e), np.ones(pos.size, bool), pos)
+        else:
+            rel = self.measure[true][:, a0:a0 + K].T
         ep.run_R[pos] *= (q * rel).sum(axis=0)
         ep.run_C[pos] += (q * self.tab.cost[a0:a0 + K, None]).sum(axis=0)
         ep.run_any[pos] = True  # type: ignore[index]
@@ -646,6 +700,13 @@ def _factor(f: float, w: np.ndarray) -> np.ndarray:
     if (f - 1.0) + 1.0 == f:     # always so for f >= 0.5 (Sterbenz)
         return (f - 1.0) * w + 1.0
     return w * f + (1.0 - w)
+
+
+def _listeners(listener: object) -> list[object]:
+    if listener is None:
+        return []
+    inner = getattr(listener, "all", None)
+    return list(inner) if inner is not None else [listener]
 
 
 def _pick(prob: np.ndarray, base: np.ndarray, u: np.ndarray, K: int, N: int) -> np.ndarray:
