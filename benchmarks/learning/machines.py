@@ -20,8 +20,8 @@ ROOT = Path(__file__).resolve().parents[2]
 SPECS = ROOT / "specs"
 
 #: The dependent-outcome variant of the cell (the lead's item 2): machine and scenario files.
-#: Until they are in specs/ the benchmark reports the slot as pending.
-DEPENDENT = ("grab_strut.hgd", "grab_strut_dependent.toml")
+#: Without them in specs/ the benchmark reports the slot as pending.
+DEPENDENT = ("grab_strut.hgd", "grab_strut_refined_pose.toml")
 
 #: The generated machines' parameters (`hlsa.simulation.generate_language.chain_language`).
 LARGE = {"layers": 6, "pool": 5, "multi": 2, "actions": 2, "seed": 0}

@@ -27,14 +27,13 @@ import numpy as np
 from ..errors import OptionsError
 from ..model.layout import Layout
 from ..model.machine import Machine
+from ..simulation.dependence import Dependence
 from ..simulation.truth import GroundTruth
 
-__all__ = ["CRITERIA", "DEFAULT_CAP", "TIE", "Arms"]
+__all__ = ["CRITERIA", "DEFAULT_CAP", "Arms"]
 
 #: The most arms `Arms.of` makes unless told otherwise.
 DEFAULT_CAP = 50_000
-#: True J values within this of the least tie (as in the ground truth).
-TIE = 1e-12
 #: The optimality criteria of the ground truth, in the order of `prefers_optimum`'s columns.
 CRITERIA = ("production", "task")
 
@@ -158,51 +157,74 @@ class Arms:
                 return k
         raise OptionsError(f"no arm runs {' '.join(actions) or 'eps'}")
 
-    def true_J(self, reliability: np.ndarray) -> np.ndarray:
-        """[S, K] true J = 1 - prod r + rho * sum C of every arm, from [S, A] true success
-        probabilities (outcomes independent; the null values for the empty task)."""
+    def true_J(self, reliability: np.ndarray, dependence: Dependence | None = None
+               ) -> np.ndarray:
+        """[S, K] true J = 1 - R + rho * sum C of every arm, R the probability that all its
+        actions succeed: from [S, A] true success probabilities, and with `dependence` (a
+        scenario's `[[when]]` rules) each action's given that all before it succeeded.
+        The empty task has the null values."""
         r = np.asarray(reliability, dtype=np.float64)
-        R = np.ones((r.shape[0], len(self)))
-        for j in range(self.actions.shape[1]):
-            a = self.actions[:, j]
-            R *= np.where(a >= 0, r[:, np.maximum(a, 0)], 1.0)
-        R[:, self.length == 0] = self.layout.null_reliability
+        S, K = r.shape[0], len(self)
+        R = np.ones((S, K))
+        lay = self.layout
+        for s in range(S):
+            status = None if dependence is None else dependence.fresh(K)
+            for j in range(self.actions.shape[1]):
+                a = self.actions[:, j]
+                run = np.flatnonzero(a >= 0)
+                if status is None:
+                    R[s, run] *= r[s, a[run]]
+                    continue
+                states = np.full(run.size, s, dtype=np.int64)
+                R[s, run] *= dependence.reliability(a[run], states, status,  # type: ignore[union-attr]
+                                                    run)
+                dependence.record(status, lay.action_primitive[a[run]],  # type: ignore[union-attr]
+                                  np.ones(run.size, dtype=bool), run)
+        R[:, self.length == 0] = lay.null_reliability
         return (1.0 - R) + self.rho_cost[None, :]
 
     def optimal(self, truth: GroundTruth) -> np.ndarray:
-        """[2, S, K] True for the optimal arms of each state by each criterion (`CRITERIA`):
-        by "production", the arms whose derivation takes an optimal production at every
-        conflicting subset along the truth's optimal derivation and an optimal action for
-        every primitive task; by "task", the arms whose true J is within `TIE` of the least
-        whole-task J."""
-        lay = self.layout
-        S = lay.n_states
+        """[2, S, K] True for the optimal arms of each state by each criterion (`CRITERIA`),
+        as the HLSA's metrics judge a preference: by "production", the arms whose derivation
+        takes an optimal production at every conflicting subset along the truth's optimal
+        derivation, with an optimal action for every primitive task; by "task", the arms of
+        the truth's whole-task optimum, its derivation with its optimal actions (per position,
+        with dependent outcomes)."""
+        S = self.layout.n_states
         out = np.zeros((2, S, len(self)), dtype=bool)
-        J = self.true_J(truth.reliability)
         for s in range(S):
             best = truth.optimum(s, "production")
             if best is not None:
-                _, deriv, _ = best
                 for k in range(len(self)):
-                    out[0, s, k] = self._along(k, s, deriv, truth)
-            whole = truth.optimum(s, "task")
+                    out[0, s, k] = self._along(k, s, best[1], truth, None)
+            whole = truth.task_optimum[s] if truth.task_optimum else None
             if whole is not None:
-                out[1, s] = J[s] <= whole[2] + TIE
+                per_position = whole.actions or None
+                for k in range(len(self)):
+                    out[1, s, k] = self._along(k, s, whole.derivation, truth, per_position,
+                                               exact=True)
         return out
 
-    def _along(self, k: int, s: int, deriv: tuple[int, ...], truth: GroundTruth) -> bool:
+    def _along(self, k: int, s: int, deriv: tuple[int, ...], truth: GroundTruth,
+               per_position: tuple[tuple[int, ...], ...] | None, exact: bool = False) -> bool:
+        """Arm k takes derivation `deriv` (or, unless `exact`, optimal productions in its
+        place) and an optimal action at every position."""
         lay = self.layout
         mine = self.derivations[k]
         if len(mine) != len(deriv):
             return False
         for i, j in zip(mine, deriv, strict=True):
+            if i == j:
+                continue
             x = int(lay.production_nonterminal[j])
-            if int(lay.production_nonterminal[i]) != x:
+            if exact or int(lay.production_nonterminal[i]) != x or \
+                    i not in truth.optimal_productions[s].get(x, (j,)):
                 return False
-            if i != j and i not in truth.optimal_productions[s].get(x, (j,)):
-                return False
-        for e, a in zip(self.tasks[k], self.actions[k].tolist(), strict=False):
-            if a not in truth.optimal_actions[s].get(e, (a,)):
+        for pos, (e, a) in enumerate(zip(self.tasks[k], self.actions[k].tolist(),
+                                         strict=False)):
+            allowed = per_position[pos] if per_position is not None else \
+                truth.optimal_actions[s].get(e, (a,))
+            if a not in allowed:
                 return False
         return True
 

@@ -47,6 +47,7 @@ from ..learning.options import Options
 from ..model.layout import Layout
 from ..model.machine import Machine
 from ..results.run_result import Trajectories
+from ..simulation.dependence import Dependence
 from ..simulation.scenario import Scenario
 from ..simulation.simulator import BatchSimulator
 from ..simulation.truth import GroundTruth
@@ -172,8 +173,9 @@ def bandit(machine: Machine | Layout, scenario: Scenario | BatchSimulator,
     own_env = sim is None
     env = BatchSimulator(sc, N, np.random.Generator(np.random.PCG64(env_seq))) \
         if sim is None else sim
-    truth = GroundTruth.compute(lay, sc.reliability, c)
-    J = arms.true_J(sc.reliability)                       # [S, K]
+    dependence = Dependence(sc) if sc.dependent else None
+    truth = GroundTruth.compute(lay, sc.reliability, c, dependence)
+    J = arms.true_J(sc.reliability, dependence)           # [S, K]
     J_star = np.array([np.nan if (b := truth.optimum(s, "task")) is None else b[2]
                        for s in range(S)])
     optimal = arms.optimal(truth)                         # [2, S, K]
