@@ -124,6 +124,16 @@ class Outcome:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def ground_truth(bench: Bench) -> hlsa.GroundTruth:
+    """The machine's optimum, with its scenario's dependent outcomes if it has any."""
+    from hlsa.simulation.dependence import Dependence
+
+    assert bench.machine is not None and bench.scenario is not None
+    sc = bench.scenario
+    dep = Dependence(sc) if sc.dependent else None
+    return hlsa.GroundTruth.compute(hlsa.Layout.of(bench.machine), sc.reliability, 0, dep)
+
+
 def changed_subsets(bench: Bench) -> dict[str, tuple[int, tuple[int, ...]]]:
     """Conflicting subsets whose optimal production (per-production criterion) the first
     switch changes: name -> (nonterminal id, the new optimal productions)."""
@@ -131,7 +141,7 @@ def changed_subsets(bench: Bench) -> dict[str, tuple[int, tuple[int, ...]]]:
     if bench.switch is None or sc is None or m is None:
         return {}
     lay = hlsa.Layout.of(m)
-    truth = hlsa.GroundTruth.compute(lay, sc.reliability)
+    truth = ground_truth(bench)
     before = lay.state_index(sc.initial_state)
     after = lay.state_index(next(s.to for s in sc.switches if s.at == bench.switch))
     out = {}

@@ -38,9 +38,9 @@ class Sizes:
     paper_episodes: int = 5000
     switch_episodes: int = 1000
     large_episodes: int = 1000
-    large_bandit_episodes: int = 2000
-    nonstationary_episodes: int = 1500
-    nonstationary_switch: int = 500
+    large_bandit_episodes: int = 3000
+    nonstationary_episodes: int = 1200
+    nonstationary_switch: int = 400
     large_layers: int = LARGE["layers"]
     large_pool: int = LARGE["pool"]
     window: int = 100

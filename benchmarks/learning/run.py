@@ -25,7 +25,7 @@ import os
 import platform
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, fields
 from functools import lru_cache
 from pathlib import Path
@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import hlsa
 import numpy as np
-from contenders import Contender, Outcome, changed_subsets, contenders, run
+from contenders import Contender, Outcome, changed_subsets, contenders, ground_truth, run
 from goals import evaluate
 from machines import Bench, Sizes, benches
 from measures import AT, curves, measure
@@ -167,11 +167,14 @@ def table(bench: Bench, metrics: dict[str, dict[str, Any]]) -> str:
 def describe(bench: Bench) -> dict[str, Any]:
     """What the machine is: sizes and optimum by each criterion, per state."""
     assert bench.machine is not None and bench.scenario is not None
+    from hlsa.simulation.dependence import Dependence
+
     lay = hlsa.Layout.of(bench.machine)
-    truth = hlsa.GroundTruth.compute(lay, bench.scenario.reliability)
+    truth = ground_truth(bench)
     arms = hlsa.Arms.of(lay)
     tasks = len(set(arms.tasks))
-    J = np.sort(arms.true_J(bench.scenario.reliability), axis=1)
+    sc = bench.scenario
+    J = np.sort(arms.true_J(sc.reliability, Dependence(sc) if sc.dependent else None), axis=1)
     optimum = {}
     for s, name in enumerate(lay.states):
         optimum[name] = {}
@@ -181,6 +184,11 @@ def describe(bench: Bench) -> dict[str, Any]:
                 "task": " ".join(lay.primitives[e] for e in best[0]), "J": round(best[2], 6)}
         optimum[name]["runner_up_gap"] = round(float(J[s, 1] - J[s, 0]), 6) \
             if J.shape[1] > 1 else None
+        whole = truth.optimum(s, "task")
+        #: an arm (a task with any actions) better than the truth's optimum, which takes each
+        #: primitive task's own best action: the flat bandits may find it, the HLSA not
+        optimum[name]["best_arm_below_optimum"] = None if whole is None else \
+            round(max(0.0, whole[2] - float(J[s, 0])), 9)
     return {"title": bench.title, "source": bench.source, "episodes": bench.episodes,
             "switch": bench.switch, "primitives": len(lay.used_primitives(0)),
             "tasks": tasks, "arms": len(arms), "optimum": optimum,
@@ -211,15 +219,22 @@ def _main(args: argparse.Namespace, sizes: Sizes) -> int:
     # the longest runs first, so that parallel workers end together
     order = sorted(range(len(jobs)), key=lambda i: -_cost(*jobs[i]))
     outcomes: list[Outcome | None] = [None] * len(jobs)
+
+    def done(i: int, o: Outcome) -> None:
+        outcomes[i] = o
+        n = sum(x is not None for x in outcomes)
+        print(f"[{n}/{len(jobs)}] {jobs[i][0].key}: {jobs[i][1].name} ({o.seconds:.1f} s)",
+              file=sys.stderr, flush=True)
+
     if args.jobs > 1 and len(jobs) > 1:
         with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            futures = {i: pool.submit(_job, jobs[i][0].key, frozen, jobs[i][1], args.seed)
+            futures = {pool.submit(_job, jobs[i][0].key, frozen, jobs[i][1], args.seed): i
                        for i in order}
-            for i, f in futures.items():
-                outcomes[i] = f.result()
+            for f in as_completed(futures):
+                done(futures[f], f.result())
     else:
         for i in order:
-            outcomes[i] = run(jobs[i][0], jobs[i][1], sizes, args.seed)
+            done(i, run(jobs[i][0], jobs[i][1], sizes, args.seed))
     report: dict[str, Any] = {
         "seed": args.seed, "sizes": asdict(sizes),
         "environment": {"python": platform.python_version(), "numpy": np.__version__,
@@ -239,7 +254,10 @@ def _main(args: argparse.Namespace, sizes: Sizes) -> int:
                 print(f"   {s}: optimum by {crit}: "
                       + ("none (an endless derivation)" if o is None
                          else f"{o['task']} (true J {o['J']:.4f})"))
-            print(f"   {s}: the second-best arm's J is {opt['runner_up_gap']} above the optimum")
+            print(f"   {s}: the second-best arm's J is {opt['runner_up_gap']} above the best")
+            if opt["best_arm_below_optimum"]:
+                print(f"   {s}: an arm is {opt['best_arm_below_optimum']} below the optimum "
+                      f"(other actions than each primitive task's best)")
         print(f"   {info['primitives']} primitive tasks, {info['tasks']} tasks, "
               f"{info['arms']} arms; {sizes.replicas} replicas, horizon {b.episodes}"
               + ("" if b.switch is None else f", unannounced switch at {b.switch}"))

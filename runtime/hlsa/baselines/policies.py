@@ -235,6 +235,22 @@ class ThompsonSampling(Policy):
         #: learnable arms in the order of increasing cost, and their costs
         self.sweep = by_cost[~self.fixed_mask[by_cost]]
         self.sweep_rc = self.rc[self.sweep]
+        #: each arm's place in that order (-1: fixed), and the pulls and successes in it,
+        #: so that a block of the sweep is a contiguous slice of every replica's row
+        self.place = np.full(self.K, -1, dtype=np.int64)
+        self.place[self.sweep] = np.arange(self.sweep.size)
+        self.n_by_cost = np.zeros((self.S, self.N, self.sweep.size), dtype=np.int32)
+        self.s_by_cost = np.zeros((self.S, self.N, self.sweep.size), dtype=np.int32)
+
+    def update(self, belief: np.ndarray, arms: np.ndarray, success: np.ndarray) -> None:
+        super().update(belief, arms, success)
+        b = np.asarray(belief, dtype=np.int64)
+        a = np.asarray(arms, dtype=np.int64)
+        r = np.arange(self.N)
+        keep = self.place[a] >= 0
+        b, r, a = b[keep], r[keep], a[keep]
+        self.n_by_cost[b, r, self.place[a]] = self.n[b, r, a]
+        self.s_by_cost[b, r, self.place[a]] = self.s[b, r, a]
 
     def value(self, n: np.ndarray, s: np.ndarray, arms: np.ndarray | slice) -> np.ndarray:
         return (1.0 + s) / (2.0 + n) - self.rc[arms]
@@ -248,7 +264,7 @@ class ThompsonSampling(Policy):
             j = int(self.fixed_score[ids].argmax())
             best[:] = self.fixed_score[ids[j]]
             idx[:] = ids[j]
-        n_s, k_s = self.n[s], self.s[s]
+        n_s, k_s = self.n_by_cost[s], self.s_by_cost[s]
         active = np.arange(m)
         lo, size = 0, self.FIRST_BLOCK
         sweep, sweep_rc = self.sweep, self.sweep_rc
@@ -257,12 +273,12 @@ class ThompsonSampling(Policy):
             if not active.size:
                 break
             blk = sweep[lo:lo + size]
-            rr = rows[active][:, None]
-            n = n_s[rr, blk]
+            rr = rows[active]
+            n = n_s[rr, lo:lo + size]
             theta = self.rng.random(n.shape)               # Beta(1, 1): never pulled
             ri, ai = np.nonzero(n)
             if ri.size:
-                k = k_s[rr[ri, 0], blk[ai]]
+                k = k_s[rr[ri], lo + ai]
                 theta[ri, ai] = _beta(self.rng, 1 + k, 1 + n[ri, ai] - k, self.ORDER_STATISTICS)
             theta -= sweep_rc[lo:lo + size]
             j = theta.argmax(axis=1)

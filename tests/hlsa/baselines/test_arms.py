@@ -11,7 +11,7 @@ from hlsa import Arms, Layout, OptionsError
 from hlsa.learning.valuation import enumerate_tasks
 from hlsa.simulation.generate_language import chain_language
 
-from ..conftest import act, machine, prod
+from ..conftest import SPECS, act, machine, prod
 
 
 def test_the_paper_cell_has_30_arms_one_per_task_and_action_choice(paper: hlsa.Machine
@@ -129,3 +129,24 @@ def test_the_generated_switch_changes_the_optimum_by_both_criteria() -> None:
     with pytest.raises(OptionsError, match="pool must be"):
         chain_language(pool=1)
 
+
+
+def test_with_dependent_outcomes_an_arm_succeeds_with_the_rules_that_hold(
+        paper: hlsa.Machine) -> None:
+    from hlsa.simulation.dependence import Dependence
+
+    sc = hlsa.Scenario.load(SPECS / "grab_strut_refined_pose.toml", paper)
+    dep = Dependence(sc)
+    arms = Arms.of(paper)
+    J = arms.true_J(sc.reliability, dep)[0]
+    refined = arms.index(["a31", "a41", "a12", "a23"])
+    rough = arms.index(["a41", "a12", "a23"])
+    assert J[refined] == pytest.approx(1 - 0.82 * 0.99 * 0.95 * 0.99 + 0.95)   # grasp: 0.99
+    assert J[rough] == pytest.approx(1 - 0.99 * 0.95 * 0.35 + 0.60)            # grasp: 0.35
+    assert arms.true_J(sc.reliability)[0, refined] == pytest.approx(
+        1 - 0.82 * 0.99 * 0.95 * 0.35 + 0.95)                                   # rules ignored
+    truth = hlsa.GroundTruth.compute(Layout.of(paper), sc.reliability, 0, dep)
+    assert J.min() == pytest.approx(truth.optimum(0, "task")[2], abs=1e-12)
+    opt = arms.optimal(truth)
+    assert np.flatnonzero(opt[1, 0]).tolist() == [refined]
+    assert np.flatnonzero(opt[0, 0]).tolist() == [rough]      # S -> A by its own terminals

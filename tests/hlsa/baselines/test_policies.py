@@ -56,6 +56,9 @@ def test_the_preferred_arm_is_the_unique_least_estimated_J(name: str) -> None:
             want = _preferred(_values(pol, s))
             assert np.array_equal(pol.values(s), _values(pol, s))
             assert np.array_equal(pol.preferred(np.full(N, s)), want)
+            if isinstance(pol, ThompsonSampling):     # its copy in the order of the sweep
+                assert np.array_equal(pol.n_by_cost[s], pol.n[s][:, pol.sweep])
+                assert np.array_equal(pol.s_by_cost[s], pol.s[s][:, pol.sweep])
             seen_ties += int((want < 0).sum())
     assert seen_ties > 0                              # the test saw ties, and got them right
     assert pol.t.sum() == 120 * N
@@ -111,9 +114,11 @@ def _thompson_with_history(N: int, seed: int, first_block: int,
                            growth: int = 2) -> ThompsonSampling:
     pol = ThompsonSampling(TS_RC, N, np.random.default_rng(seed))
     pol.FIRST_BLOCK, pol.BLOCK_GROWTH = first_block, growth
+    z = np.zeros(N, dtype=np.int64)
     for arm in range(6):
-        pol.n[0, :, arm] = 40
-        pol.s[0, :, arm] = round((0.3 + 0.1 * arm) * 40)
+        wins = round((0.3 + 0.1 * arm) * 40)
+        for i in range(40):
+            pol.update(z, np.full(N, arm), np.full(N, i < wins))
     return pol
 
 
