@@ -215,14 +215,12 @@ class ThompsonSampling(Policy):
     sampled in the order of increasing cost, block by block, and a replica stops
     as soon as no arm left could beat its best (an arm never pulled has the
     uniform Beta(1, 1)). The choices have the distribution of sampling every arm,
-    at a cost that follows the arms that can win. A Beta sample of an arm pulled
-    at most `ORDER_STATISTICS` times is the (1 + s)-th smallest of n + 1
-    uniforms (exactly Beta(1 + s, 1 + n - s)), else numpy's.
+    at a cost that follows the arms that can win. An arm pulled once has its
+    Beta sample by the inverse distribution function, the others from two Gamma
+    samples (see `_beta`).
     """
 
     name = "thompson"
-    #: most pulls of an arm whose Beta sample is drawn as an order statistic of uniforms
-    ORDER_STATISTICS = 7
     #: no sample reaches this (the sweep's bound: an arm of cost c scores below it - c)
     SAMPLE_BOUND = 1.0
     #: arms in the sweep's first block, and how each next block grows (up to 4096 arms)
@@ -279,7 +277,7 @@ class ThompsonSampling(Policy):
             ri, ai = np.nonzero(n)
             if ri.size:
                 k = k_s[rr[ri], lo + ai]
-                theta[ri, ai] = _beta(self.rng, 1 + k, 1 + n[ri, ai] - k, self.ORDER_STATISTICS)
+                theta[ri, ai] = _beta(self.rng, 1 + k, 1 + n[ri, ai] - k)
             theta -= sweep_rc[lo:lo + size]
             j = theta.argmax(axis=1)
             v = theta[np.arange(active.size), j]
@@ -291,20 +289,26 @@ class ThompsonSampling(Policy):
         return idx
 
 
-def _beta(rng: np.random.Generator, a: np.ndarray, b: np.ndarray, small: int) -> np.ndarray:
-    """Beta(a, b) samples for whole a, b >= 1: the a-th smallest of a + b - 1 uniforms
-    when a + b - 2 <= small, numpy's sampler otherwise."""
+def _beta(rng: np.random.Generator, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Beta(a, b) samples for whole a, b >= 1: for an arm pulled once (a + b = 3) by the
+    inverse of the distribution function (`sqrt(v)` for Beta(2, 1), `1 - sqrt(1 - v)` for
+    Beta(1, 2), v uniform in [0, 1)), otherwise as X / (X + Y) with X, Y Gamma(a), Gamma(b)
+    (exactly Beta(a, b), and faster than numpy's Beta sampler)."""
+    once = (a + b) == 3
+    if once.all():
+        v = rng.random(a.size)
+        return np.where(a == 2, np.sqrt(v), 1.0 - np.sqrt(1.0 - v))
     out = np.empty(a.size)
-    m = a + b - 1
-    for size in range(1, small + 2):
-        sel = np.flatnonzero(m == size)
-        if sel.size:
-            u = rng.random((sel.size, size))
-            u.sort(axis=1)
-            out[sel] = u[np.arange(sel.size), a[sel] - 1]
-    big = np.flatnonzero(m > small + 1)
-    if big.size:
-        out[big] = rng.beta(a[big].astype(np.float64), b[big].astype(np.float64))
+    if once.any():
+        v = rng.random(int(once.sum()))
+        out[once] = np.where(a[once] == 2, np.sqrt(v), 1.0 - np.sqrt(1.0 - v))
+        rest = ~once
+        a, b = a[rest], b[rest]
+    else:
+        rest = slice(None)  # type: ignore[assignment]
+    x = rng.standard_gamma(a.astype(np.float64))
+    y = rng.standard_gamma(b.astype(np.float64))
+    out[rest] = x / (x + y)
     return out
 
 

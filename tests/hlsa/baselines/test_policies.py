@@ -143,19 +143,19 @@ def test_the_thompson_check_rejects_a_sweep_that_stops_too_early() -> None:
 
 
 @pytest.mark.parametrize("a, b", [(1, 1), (2, 1), (1, 2), (3, 5), (7, 2), (12, 9)])
-def test_beta_samples_by_order_statistics(a: int, b: int) -> None:
+def test_beta_samples_by_inverse_distribution_or_numpy(a: int, b: int) -> None:
     rng = np.random.default_rng(a * 10 + b)
     n = 40000
-    x = _beta(rng, np.full(n, a), np.full(n, b), 7)
+    x = _beta(rng, np.full(n, a), np.full(n, b))
     mean, var = a / (a + b), a * b / ((a + b) ** 2 * (a + b + 1))
     assert abs(x.mean() - mean) < 5 * np.sqrt(var / n)
     assert abs(x.var() - var) < 0.05 * var
     bins = np.linspace(0, 1, 11)
     ref = np.histogram(rng.beta(a, b, n), bins)[0]
     assert homogeneity_p(np.histogram(x, bins)[0], ref) > ALPHA
-    # the largest instead of the (a)-th smallest would be caught (when a != b)
+    # a and b swapped would be caught (when a != b)
     if a != b:
-        wrong = _beta(rng, np.full(n, b), np.full(n, a), 7)
+        wrong = _beta(rng, np.full(n, b), np.full(n, a))
         assert homogeneity_p(np.histogram(wrong, bins)[0], ref) < ALPHA
 
 
