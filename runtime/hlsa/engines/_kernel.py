@@ -718,8 +718,9 @@ def _pick(prob: np.ndarray, base: np.ndarray, u: np.ndarray, K: int, N: int) -> 
 
 
 def _pick_block(u: np.ndarray, block: np.ndarray) -> np.ndarray:
-    """`_pick_rows` on a [K-1, m] block (the cumulative sums in order, as rows add)."""
-    return (u >= np.cumsum(block, axis=0)).sum(axis=0)
+    """`_pick_rows` on a [K-1, m] block (row by row: numpy's cumsum along the first axis
+    gives the same sums, much more slowly)."""
+    return _pick_rows(u, list(block))
 
 
 def _pick_rows(u: np.ndarray, rows: list[np.ndarray]) -> np.ndarray:
