@@ -204,7 +204,7 @@ def _header(r: RunResult, what: str, source: str) -> list[str]:
     """The run's first lines: machine, command, size, seed, source; options; changes of state."""
     opt = r.options
     scheme = opt.scheme
-    if opt.scheme in ("lri", "pursuit", "thompson"):
+    if opt.scheme in ("lri", "pursuit"):
         scheme += f" step={opt.step:g}"
     if opt.scheme == "pursuit" and opt.resolution:
         scheme += f" resolution={opt.resolution}"
