@@ -20,7 +20,24 @@ from ._group import Group
 from ._hulls import GroupHulls
 from ._tables import Tables
 
-__all__ = ["Sample"]
+__all__ = ["Sample", "first_min"]
+
+
+def first_min(J: np.ndarray) -> np.ndarray:
+    """Row index of each column's least value in a [K, n] block, the first on a tie.
+
+    Same as ``np.argmin(J, axis=0)``, by K - 1 whole-row comparisons instead of
+    a strided walk down every column (several times faster for small K).
+    """
+    idx = np.zeros(J.shape[1], dtype=np.int64)
+    if J.shape[0] == 1:
+        return idx
+    low = J[0].copy()
+    for k in range(1, J.shape[0]):
+        better = J[k] < low
+        np.putmask(idx, better, k)
+        np.minimum(low, J[k], out=low)
+    return idx
 
 
 class Sample:
@@ -38,7 +55,7 @@ class Sample:
         self.best = np.empty((E, n), dtype=np.int64)
         for e in range(E):
             a0, K = int(tab.first_act[e]), int(tab.n_act[e])
-            self.best[e] = a0 + np.argmin(self.J_act[a0:a0 + K], axis=0)
+            self.best[e] = a0 + first_min(self.J_act[a0:a0 + K])
         cols = np.arange(n)
         self.R = np.ones((E + 1, n))                                       # row E: sentinel
         self.C = np.zeros((E + 1, n))
@@ -68,12 +85,12 @@ class Sample:
                 if not terms:
                     J[k] = null
                     continue
-                Rp, Cp = np.ones(pos.size), np.zeros(pos.size)
-                for e in terms:
-                    Rp = Rp * self.R[e, pos]
-                    Cp = Cp + self.C[e, pos]
+                Rp, Cp = self.R[terms[0], pos], self.C[terms[0], pos]
+                for e in terms[1:]:
+                    Rp *= self.R[e, pos]
+                    Cp += self.C[e, pos]
                 J[k] = (1.0 - Rp) + lay.rho * Cp
-        return np.argmin(J, axis=0)
+        return first_min(J)
 
     def advance(self, i: np.ndarray, pos: np.ndarray) -> None:
         """The replicas at pos took productions i: extend their prefixes (task valuation)."""
