@@ -17,7 +17,7 @@ from ..learning.valuation import Hulls
 from ..model.layout import Layout
 from ._tables import Tables
 
-__all__ = ["GroupHulls"]
+__all__ = ["GroupHulls", "HullOrder"]
 
 
 class GroupHulls:
@@ -30,25 +30,32 @@ class GroupHulls:
         self.n = R.shape[1]
         self.rho = lay.rho
         self.null = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
-        self.empty = _empty_derivations(lay, command)
-        nts = lay.reachable(command)
+        order = tab.hull_orders.get(command)
+        if order is None:
+            order = tab.hull_orders[command] = HullOrder(lay, command)
+        assert isinstance(order, HullOrder)
+        self.empty = order.empty
         n = self.n
-        self.hR: dict[int, np.ndarray] = {x: np.zeros((0, n)) for x in nts}
-        self.hC: dict[int, np.ndarray] = {x: np.zeros((0, n)) for x in nts}
-        self.size: dict[int, np.ndarray] = {x: np.zeros(n, dtype=np.int64) for x in nts}
-        order = _reverse_topological(lay, nts)
-        for _ in range(len(nts) + 2):
-            changed = False
-            for x in order:
-                hR, hC, size = self._hull(x)
-                if (size.shape != self.size[x].shape or hR.shape != self.hR[x].shape
-                        or not (np.array_equal(size, self.size[x])
-                                and np.array_equal(hR, self.hR[x])
-                                and np.array_equal(hC, self.hC[x]))):
-                    changed = True
-                self.hR[x], self.hC[x], self.size[x] = hR, hC, size
-            if not changed:
-                break
+        self.hR: dict[int, np.ndarray] = {}
+        self.hC: dict[int, np.ndarray] = {}
+        self.size: dict[int, np.ndarray] = {}
+        for comp, cyclic in order.components:
+            for x in comp:
+                self.hR[x], self.hC[x] = np.zeros((0, n)), np.zeros((0, n))
+                self.size[x] = np.zeros(n, dtype=np.int64)
+            for _ in range(len(comp) + 2 if cyclic else 1):
+                changed = False
+                for x in comp:
+                    hR, hC, size = self._hull(x)
+                    if cyclic and (size.shape != self.size[x].shape
+                                   or hR.shape != self.hR[x].shape
+                                   or not (np.array_equal(size, self.size[x])
+                                           and np.array_equal(hR, self.hR[x])
+                                           and np.array_equal(hC, self.hC[x]))):
+                        changed = True
+                    self.hR[x], self.hC[x], self.size[x] = hR, hC, size
+                if not changed:
+                    break
 
     def _own(self, i: int, pos: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:
         """R (product in order) and C (sum) of production i's own terminals."""
@@ -100,7 +107,9 @@ class GroupHulls:
         M = R.shape[0]
         SR, SC = np.zeros((M, n)), np.zeros((M, n))
         top = np.zeros(n, dtype=np.int64)
-        cols = np.arange(n)
+        # the chain's last two points per column (a below b), kept beside SR/SC so that a
+        # test gathers nothing; undefined where the chain is shorter (masked by top)
+        aR, aC, bR, bC = (np.zeros(n) for _ in range(4))
         for j in range(M):                              # the upper concave chain over C
             k = keep[j]
             if not k.any():
@@ -110,19 +119,21 @@ class GroupHulls:
                 ok = k & (top >= 2)
                 if not ok.any():
                     break
-                a_i = np.maximum(top - 2, 0)
-                b_i = np.maximum(top - 1, 0)
-                aR, aC = SR[a_i, cols], SC[a_i, cols]
-                bR, bC = SR[b_i, cols], SC[b_i, cols]
                 with np.errstate(invalid="ignore"):    # columns without a point: masked
                     pop = ok & ((bR - aR) * (pC - aC) <= (pR - aR) * (bC - aC))
-                if not pop.any():
+                w = np.flatnonzero(pop)
+                if not w.size:
                     break
-                top -= pop
+                top[w] -= 1                             # b goes: a becomes the last point
+                bR[w], bC[w] = aR[w], aC[w]
+                below = np.maximum(top[w] - 2, 0)
+                aR[w], aC[w] = SR[below, w], SC[below, w]
             w = np.flatnonzero(k)
             SR[top[w], w] = pR[w]
             SC[top[w], w] = pC[w]
-            top += k
+            aR[w], aC[w] = bR[w], bC[w]
+            bR[w], bC[w] = pR[w], pC[w]
+            top[w] += 1
         H = int(top.max(initial=0))
         return SR[:H].copy(), SC[:H].copy(), top
 
@@ -152,31 +163,55 @@ class GroupHulls:
         return out
 
 
-def _empty_derivations(lay: Layout, command: int) -> dict[int, tuple[int, ...]]:
-    return Hulls(lay, command, {e: (1.0, 0.0) for e in range(lay.n_primitives)}).empty
+class HullOrder:
+    """How a command's hulls are computed: its reachable nonterminals as strongly connected
+    components, those they lead to first, each marked cyclic (iterated to a fixed point)
+    or not (one pass suffices); and the shortest empty derivation of each nonterminal."""
+
+    def __init__(self, lay: Layout, command: int) -> None:
+        self.empty = Hulls(lay, command, {e: (1.0, 0.0) for e in range(lay.n_primitives)}).empty
+        nts = lay.reachable(command)
+        succ = {x: sorted({int(lay.production_next[i]) for i in lay.nonterminal_productions[x]
+                           if lay.production_next[i] >= 0}) for x in nts}
+        self.components: list[tuple[list[int], bool]] = [
+            (comp, len(comp) > 1 or comp[0] in succ[comp[0]]) for comp in _components(succ)]
 
 
-def _reverse_topological(lay: Layout, nts: tuple[int, ...]) -> list[int]:
-    """Nonterminals with those they lead to first (any order within cycles)."""
-    seen: set[int] = set()
-    out: list[int] = []
-
-    def visit(x: int) -> None:
-        stack = [(x, iter(lay.nonterminal_productions[x]))]
-        seen.add(x)
-        while stack:
-            y, it = stack[-1]
-            for i in it:
-                z = int(lay.production_next[i])
-                if z >= 0 and z not in seen:
-                    seen.add(z)
-                    stack.append((z, iter(lay.nonterminal_productions[z])))
-                    break
-            else:
-                stack.pop()
-                out.append(y)
-
-    for x in nts:
-        if x not in seen:
-            visit(x)
+def _components(succ: dict[int, list[int]]) -> list[list[int]]:
+    """Tarjan's strongly connected components, each after every component it leads to."""
+    index: dict[int, int] = {}
+    low: dict[int, int] = {}
+    on: set[int] = set()
+    stack: list[int] = []
+    out: list[list[int]] = []
+    for root in succ:
+        if root in index:
+            continue
+        work = [(root, 0)]
+        while work:
+            x, k = work.pop()
+            if k == 0:
+                index[x] = low[x] = len(index)
+                stack.append(x)
+                on.add(x)
+            if k < len(succ[x]):
+                work.append((x, k + 1))
+                y = succ[x][k]
+                if y not in index:
+                    work.append((y, 0))
+                elif y in on:
+                    low[x] = min(low[x], index[y])
+                continue
+            if low[x] == index[x]:
+                comp = []
+                while True:
+                    y = stack.pop()
+                    on.discard(y)
+                    comp.append(y)
+                    if y == x:
+                        break
+                out.append(sorted(comp))
+            if work:
+                parent = work[-1][0]
+                low[parent] = min(low[parent], low[x])
     return out

@@ -66,6 +66,8 @@ class Tables:
         self.multi_pos = pad[self.terms] > 1
         self._single: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._plans: dict[int, Plan] = {}
+        #: per command, the order in which its hulls are computed (filled by `_hulls`)
+        self.hull_orders: dict[int, object] = {}
 
     def plan(self, present: np.ndarray, single: bool) -> Plan:
         """The draw plan of a step with these nonterminals present (cached for one)."""
