@@ -64,7 +64,9 @@ class LearningState:
         P, X = layout.n_productions, layout.n_nonterminals
 
         def rep(a: np.ndarray) -> np.ndarray:
-            return np.repeat(np.asarray(a, dtype=np.float64)[..., None], n, axis=-1)
+            a = np.asarray(a, dtype=np.float64)
+            # a broadcast copy: several times faster than np.repeat along the last axis
+            return np.broadcast_to(a[..., None], (*a.shape, n)).copy()
 
         return cls(
             R=rep(layout.prior),
