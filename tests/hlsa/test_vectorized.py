@@ -224,3 +224,56 @@ def test_bad_arguments(paper, lights_on) -> None:
         simulate(paper, lights_on, command="fly")
     with pytest.raises(OptionsError, match=r"options must be hlsa\.Options"):
         simulate(paper, lights_on, options={"f_R": 0.5})  # type: ignore[arg-type]
+
+
+class _ByReplica:
+    """A batch environment where every replica reports its own state, changing at random,
+    and the actions of odd replicas always fail (so results show whose they are)."""
+
+    def __init__(self, n: int, seed: int) -> None:
+        self.n = n
+        self.rng = np.random.default_rng(seed)
+        self.state = np.zeros(n, dtype=np.int64)
+        self.asked: list[np.ndarray] = []
+
+    @property
+    def replicas(self) -> int:
+        return self.n
+
+    def observe(self) -> np.ndarray:
+        flip = self.rng.random(self.n) < 0.3
+        self.state[flip] = 1 - self.state[flip]
+        return self.state.copy()
+
+    def execute(self, actions: np.ndarray, replicas: np.ndarray | None = None) -> np.ndarray:
+        assert replicas is not None
+        self.asked.append(replicas.copy())
+        return (replicas % 2 == 0) & (self.rng.random(actions.size) < 0.9)
+
+    def close(self) -> None:
+        pass
+
+
+def test_replicas_keep_their_identity_when_beliefs_differ(paper) -> None:
+    """The engine moves replicas' columns to keep each believed state's replicas together;
+    environments, results, snapshots and traces still name every replica by its number."""
+    N, T = 60, 80
+    env = _ByReplica(N, 3)
+    out = io.StringIO()
+    run = simulate(paper, env, episodes=T, seed=1, snapshots=[40], trace=out,
+                   trace_replicas=[1, 2, 59])
+    st = run.state
+    assert (st.belief == env.state).all()
+    odd = np.arange(N) % 2 == 1
+    assert st.executions[..., odd].sum() > 0 and st.successes[..., odd].sum() == 0
+    assert st.successes[..., ~odd].sum() > 0.8 * st.executions[..., ~odd].sum()
+    assert (st.episodes.sum(axis=0) == T).all()
+    rows = [json.loads(line) for line in out.getvalue().splitlines()]
+    assert [r["replica"] for r in rows[:3]] == [1, 2, 59]
+    assert {r["believed"] for r in rows} == set(Layout.of(paper).states)
+    for r in rows:
+        assert r["outcomes"] and (not any(r["outcomes"]) if r["replica"] % 2 else True)
+    assert any(any(r["outcomes"]) for r in rows if r["replica"] == 2)
+    # the snapshot is the state a run of 40 episodes ends with
+    again = simulate(paper, _ByReplica(N, 3), episodes=40, seed=1)
+    assert run.snapshots[40].to_bytes() == again.state.to_bytes()

@@ -14,7 +14,8 @@ replicas do there (their alternatives, their executions), never the size of
 the machine.
 
 Random numbers (what makes a seed reproduce a run): the replicas of one
-believed state run together, states in order. At each step the engine draws,
+believed state run together, states in order, in column order (`_regroup`:
+replica order until some replica changes state). At each step the engine draws,
 from the learners' stream, one uniform per active replica for the choice of
 production (when some nonterminal present has several), then one per active
 replica for each (alternative index, position) of the present nonterminals'
@@ -146,7 +147,13 @@ class Engine:
         self.trace: dict[int, TraceRow] = {}
         self.t = 0
         self.N = st.n_replicas
-        self.all = np.arange(self.N, dtype=np.int64)
+        #: the engine's column order: column j holds replica perm[j]; inv[i] is replica i's
+        #: column. Replicas believing the same state are kept in contiguous columns
+        #: (`_regroup`); outside the engine every array is in replica order (`finish`,
+        #: `snapshot`, `beliefs`).
+        self.perm = np.arange(self.N, dtype=np.int64)
+        self.inv = np.arange(self.N, dtype=np.int64)
+        self.identity = True
         self.learn = _learn.Learning(lay, opt, st, self.tab, recorder, command)
         self.since = [0] * lay.n_states    # episodes in each state since its renormalisation
         self.last: list[Episode] = []
@@ -172,9 +179,61 @@ class Engine:
         return total
 
     def finish(self) -> None:
-        """Renormalise what is pending (the state is then complete)."""
+        """Renormalise what is pending and put every replica back in its own column (the
+        state is then complete)."""
         for s in range(self.lay.n_states):
             self.learn.renormalise(s)
+        if not self.identity:
+            for a in self._replica_arrays():
+                a[...] = a[..., self.inv]
+            self.perm = np.arange(self.N, dtype=np.int64)
+            self.inv = self.perm.copy()
+            self.identity = True
+
+    def snapshot(self) -> LearningState:
+        """What the state would be if the run ended now (replica order), leaving the run
+        as it is."""
+        st = self.learn.renormalised_copy()
+        if self.identity:
+            return st
+        return LearningState(**{k: a[..., self.inv] for k, a in st.arrays().items()})
+
+    def beliefs(self) -> np.ndarray:
+        """[N] every replica's believed state, in replica order."""
+        b = self.st.belief
+        return b if self.identity else b[self.inv]
+
+    def columns(self, values: np.ndarray) -> np.ndarray:
+        """[N] values in replica order (an environment's), in the engine's column order."""
+        return values if self.identity else values[self.perm]
+
+    def _replica_arrays(self) -> list[np.ndarray]:
+        """Every array whose last axis is the replicas' columns: the learning state's, the
+        learning's caches and flags, the listeners'."""
+        out = list(self.st.arrays().values()) + self.learn.replica_arrays()
+        for x in _listeners(self.learn.listener):
+            out += x.replica_arrays()  # type: ignore[attr-defined]
+        return out
+
+    def _regroup(self, b: np.ndarray) -> list[tuple[int, int, int]]:
+        """Move the columns of replicas whose believed state changed so that each state's
+        replicas are contiguous, in state order; (state, start, stop) of each group.
+        Only misplaced columns move: a column of state s's range holding a replica of
+        another state takes a replica of state s from outside that range."""
+        S = self.lay.n_states
+        counts = np.bincount(b, minlength=S)
+        off = np.concatenate(([0], np.cumsum(counts)))
+        seg = np.repeat(np.arange(S, dtype=np.int64), counts)
+        mis = np.flatnonzero(b != seg)
+        if mis.size:
+            dst = mis[np.argsort(seg[mis], kind="stable")]   # by the range they are in
+            src = mis[np.argsort(b[mis], kind="stable")]     # by the state they believe
+            for a in self._replica_arrays():
+                a[..., dst] = a[..., src]
+            self.perm[dst] = self.perm[src]
+            self.inv[self.perm[dst]] = dst
+            self.identity = False
+        return [(s, int(off[s]), int(off[s + 1])) for s in range(S) if counts[s]]
 
     # -- one episode --------------------------------------------------------------
 
@@ -185,24 +244,22 @@ class Engine:
         reported = self.env.observe()
         if not self.simulated:
             reported = self._check_observed(reported)
+        reported = self.columns(np.asarray(reported))
         np.copyto(st.belief, reported, where=reported >= 0)
         b = st.belief
         s0 = int(b[0])
-        if (b == s0).all():
-            groups = [(s0, self.all)]
-        else:
-            groups = [(s, idx) for s in range(self.lay.n_states)
-                      if (idx := np.flatnonzero(b == s)).size]
+        groups = [(s0, 0, self.N)] if (b == s0).all() else self._regroup(b)
         episodes = []
-        for s, rid in groups:
-            ep = Episode(Group(s, rid, self.N))
+        for s, start, stop in groups:
+            g = Group(s, start, stop, self.N, self.perm[start:stop])
+            ep = Episode(g)
             if self.dep is not None:
-                ep.status = self.dep.fresh(rid.size)
-                ep.status_ok = self.dep.fresh(rid.size)
+                ep.status = self.dep.fresh(g.n)
+                ep.status_ok = self.dep.fresh(g.n)
             if self.measure is not None:
-                ep.true = self._true_states(rid)
-                ep.run_R, ep.run_C = np.ones(rid.size), np.zeros(rid.size)
-                ep.run_any = np.zeros(rid.size, dtype=bool)
+                ep.true = self._true_states(g.gid)
+                ep.run_R, ep.run_C = np.ones(g.n), np.zeros(g.n)
+                ep.run_any = np.zeros(g.n, dtype=bool)
             self._derive_and_apply(ep)
             self.learn.episode(ep)
             episodes.append(ep)
@@ -219,7 +276,7 @@ class Engine:
         tab, rng = self.tab, self.rng
         g = ep.group
         n = g.n
-        self._traced_now = self._traced(g.rid)
+        self._traced_now = self._traced(g)
         if not self.sampling:
             ep.sample = Sample(self.lay, tab, self.c, self.st, g, rng,
                                self.opt.valuation == "task")
@@ -231,7 +288,7 @@ class Engine:
         steps = 0
         while act.size:
             if steps >= self.limit:
-                self._limit_error(int(g.rid[act[0]]))
+                self._limit_error(int(g.gid[act[0]]))
             self._step_index = steps
             steps += 1
             m = act.size
@@ -286,7 +343,6 @@ class Engine:
             m = chosen[kk]
             uses = g.get(st.uses, i)
             uses += 1 if m is None else m
-            g.put(st.uses, i, uses)
             for pos, gg in self._traced_now:
                 if m is None or m[gg]:
                     self.trace[pos].derivation.append(i)
@@ -323,14 +379,14 @@ class Engine:
         if u_out is not None and ep.status is not None:
             assert self.dep is not None
             a_all = np.full(g.n, a0, dtype=np.int64) if c is None else a0 + c
-            o = u_out < self.dep.reliability(a_all, self._true_states(g.rid), ep.status)
+            o = u_out < self.dep.reliability(a_all, self._true_states(g.gid), ep.status)
         elif u_out is not None:
             shared = self.sim.shared_state  # type: ignore[union-attr]
             if shared is not None:
                 rel = self._rel[shared, a0:a0 + K]
                 r_true = rel[0] if c is None else rel.take(c)
             else:
-                true = self.sim.true_state[g.rid]  # type: ignore[union-attr]
+                true = self.sim.true_state[g.gid]  # type: ignore[union-attr]
                 r_true = self._rel.take(true * self.lay.n_actions + (a0 if c is None else a0 + c))
             o = u_out < r_true
         else:
@@ -338,7 +394,7 @@ class Engine:
             rows = np.arange(g.n) if m is None else np.flatnonzero(m)
             o = np.zeros(g.n, dtype=bool)
             if rows.size:
-                o[rows] = self._ask(chosen[rows], g.rid[rows])
+                o[rows] = self._ask(chosen[rows], g.gid[rows])
         if m is not None:
             o &= m
         if ep.status is not None:
@@ -402,7 +458,8 @@ class Engine:
         s, N = g.s, self.N
         P, A = lay.n_productions, lay.n_actions
         m = act.size
-        r = g.rid[act]
+        r = g.rid[act]                           # columns (for the arrays)
+        rg = g.gid[act]                          # replicas (for the environment)
         n_alt = tab.n_alt[x]
         k = np.zeros(m, dtype=np.int64)
         several = n_alt > 1
@@ -440,7 +497,7 @@ class Engine:
         for j in range(int(nt.max(initial=0))):
             if alive is None and nt.min() > j:
                 pp = None
-                rp, e = r, tab.terms[i, j]
+                rp, rpg, e = r, rg, tab.terms[i, j]
             else:
                 part = nt > j
                 if alive is not None:
@@ -448,7 +505,7 @@ class Engine:
                 pp = np.flatnonzero(part)
                 if pp.size == 0:
                     continue
-                rp, e = r[pp], tab.terms[i[pp], j]
+                rp, rpg, e = r[pp], rg[pp], tab.terms[i[pp], j]
             a = tab.first_act[e]
             na = tab.n_act[e]
             if na.max() > 1 and ep.sample is not None:
@@ -468,14 +525,14 @@ class Engine:
                 ap = act if pp is None else act[pp]
                 if ep.status is not None:
                     assert self.dep is not None
-                    o = u < self.dep.reliability(a, self._true_states(rp), ep.status, ap)
+                    o = u < self.dep.reliability(a, self._true_states(rpg), ep.status, ap)
                     self.dep.record(ep.status, e, o, ap)
                 elif shared is not None:
                     o = u < self._rel[shared].take(a)
                 else:
-                    o = u < self._rel.take(self.sim.true_state[rp] * A + a)
+                    o = u < self._rel.take(self.sim.true_state[rpg] * A + a)
             else:
-                o = self._ask(a, rp)
+                o = self._ask(a, rpg)
             if ep.run_R is not None:
                 self._measure_run(ep, act if pp is None else act[pp], a)
                 if alive is not None:
@@ -525,12 +582,13 @@ class Engine:
         if fired.any():
             ep.fired.append((a[fired], pos[fired]))
 
-    def _true_states(self, rid: np.ndarray) -> np.ndarray:
+    def _true_states(self, replicas: np.ndarray) -> np.ndarray:
+        """The true states of these replicas (global ids)."""
         env = self.env
         shared = getattr(env, "shared_state", None)
         if shared is not None:
-            return np.full(rid.size, shared, dtype=np.int64)
-        return np.asarray(env.true_state, dtype=np.int64)[rid]  # type: ignore[attr-defined]
+            return np.full(replicas.size, shared, dtype=np.int64)
+        return np.asarray(env.true_state, dtype=np.int64)[replicas]  # type: ignore[attr-defined]
 
     def _measure_run(self, ep: Episode, pos: np.ndarray, a: np.ndarray) -> None:
         """Actions a run by the replicas at positions pos: their true R and cost."""
@@ -570,7 +628,8 @@ class Engine:
         ep.run_any[pos] = True  # type: ignore[index]
 
     def run_costs(self) -> np.ndarray | None:
-        """[N] the true J of what every replica ran in the last episode (when measuring)."""
+        """[N] the true J of what every replica ran in the last episode (when measuring), in
+        the engine's column order."""
         if self.measure is None:
             return None
         out = np.empty(self.N)
@@ -623,9 +682,6 @@ class Engine:
             R += d
             ex += w
             ok += o & w
-        if not g.full:
-            for arr, row in ((st.R, R), (st.W_R, W), (st.executions, ex), (st.successes, ok)):
-                g.put(arr, a, row)
 
     def _apply_block(self, g: Group, a0: int, w: np.ndarray, o: np.ndarray) -> None:
         """Step a on the rows a0.. of K actions of a primitive, executed where w ([K, n])."""
@@ -646,19 +702,12 @@ class Engine:
         R += d
         ex += w
         ok += ow
-        if not g.full:
-            for arr, block in ((st.R, R), (st.W_R, W), (st.executions, ex),
-                               (st.successes, ok)):
-                g.put_block(arr, a0, block)
 
-    def _traced(self, rid: np.ndarray) -> list[tuple[int, int]]:
-        """(global id, position in the group) of the traced replicas in this group."""
-        out = []
-        for g in self.trace:
-            j = int(np.searchsorted(rid, g))
-            if j < rid.size and rid[j] == g:
-                out.append((g, j))
-        return out
+    def _traced(self, g: Group) -> list[tuple[int, int]]:
+        """(global id, position in the group) of the traced replicas in this group, by
+        position."""
+        out = [(r, j - g.start) for r in self.trace if g.start <= (j := int(self.inv[r])) < g.stop]
+        return sorted(out, key=lambda rj: rj[1])
 
     def _limit_error(self, replica: int) -> None:
         raise DerivationLimitError(

@@ -59,6 +59,10 @@ class Listener(Protocol):
         """The cached R and C of primitives e changed: for replicas r (pairs), or for the
         whole group g (then e lists primitives and r is None)."""
 
+    def replica_arrays(self) -> list[np.ndarray]:
+        """The listener's arrays whose last axis is the replicas' columns (the engine moves
+        their columns with the replicas')."""
+
 
 class Listeners:
     """Several listeners heard as one."""
@@ -185,11 +189,15 @@ class Learning:
         self.C3 = np.empty((S, E + 1, N))
         self.R3[:, E], self.C3[:, E] = 1.0, 0.0
         self.Rest, self.Cest = self.R3.reshape(-1), self.C3.reshape(-1)
-        everyone = np.arange(N, dtype=np.int64)
         for s in range(S):
-            g = Group(s, everyone, N)
+            g = Group(s, 0, N, N)
             for e in range(E):
                 self._estimate_row(g, e)
+
+    def replica_arrays(self) -> list[np.ndarray]:
+        """The caches and flags whose last axis is the replicas' columns (the counting
+        scratch arrays are all zero between uses)."""
+        return [self.R3, self.C3, self.pending_q, self.pending_p]
 
     def working_nbytes(self) -> int:
         """Bytes of the arrays kept beside the learning state."""
@@ -213,12 +221,8 @@ class Learning:
             w = tie_block((1.0 - R) + self.rho * cost) if self.greedy else g.block(st.q, a0, K)
             Re = (w * R).sum(axis=0)            # over K rows: in order, as the learner adds
             Ce = (w * cost).sum(axis=0)
-        if g.full:
-            self.R3[g.s, e] = Re
-            self.C3[g.s, e] = Ce
-        else:
-            self.R3[g.s, e, g.rid] = Re
-            self.C3[g.s, e, g.rid] = Ce
+        self.R3[g.s, e, g.sl] = Re
+        self.C3[g.s, e, g.sl] = Ce
 
     def _estimate_pairs(self, s: int, e: np.ndarray, r: np.ndarray) -> None:
         """R and C of primitive e[j] for replica r[j], into the cache."""
@@ -310,10 +314,7 @@ class Learning:
                 self._learn_p_pairs(g.s, x, r, k)
         else:
             self._sequential_c(ep)
-        if g.full:
-            self.st.episodes[g.s] += 1
-        else:
-            self.st.episodes[g.s, g.rid] += 1
+        self.st.episodes[g.s, g.sl] += 1
         for a, pos in ep.fired:
             self._restart(g, a, pos)
 
@@ -569,7 +570,7 @@ class Learning:
         a0, K = int(tab.first_act[e]), int(tab.n_act[e])
         R = g.block(st.R, a0, K)
         if K == 1:
-            Re, Ce = (R[0].copy() if g.full else R[0]), np.full(g.n, tab.cost[a0])
+            Re, Ce = R[0].copy(), np.full(g.n, tab.cost[a0])
         else:
             cost = tab.cost[a0:a0 + K, None]
             lam = tie_block((1.0 - R) + self.rho * cost)
@@ -581,12 +582,8 @@ class Learning:
             w = lam if self.greedy else q      # greedy: the lambda is the tie of J
             Re = (w * R).sum(axis=0)            # over K rows: in order, as the learner adds
             Ce = (w * cost).sum(axis=0)
-        if g.full:
-            self.R3[g.s, e] = Re
-            self.C3[g.s, e] = Ce
-        else:
-            self.R3[g.s, e, g.rid] = Re
-            self.C3[g.s, e, g.rid] = Ce
+        self.R3[g.s, e, g.sl] = Re
+        self.C3[g.s, e, g.sl] = Ce
 
     def _learn_p_row(self, g: Group, x: int, k: np.ndarray) -> None:
         tab = self.tab
@@ -601,34 +598,26 @@ class Learning:
                      lam: np.ndarray, k: np.ndarray, f: float, kind: Kind) -> np.ndarray:
         """k closed-form updates of one group of probabilities, for the whole group; the
         new values ([K, n])."""
-        w = g.get(W, row)
+        w = g.get(W, row)                       # views: the weights count in place
         block = g.block(prob, start, lam.shape[0])
-        if g.full and self.opt.scheme == "paper":   # a view: update in place
+        # a listener learns what changed: the whole rows, or the group's old and new values
+        old = None if self.listener is None or g.full else block.copy()
+        if self.opt.scheme == "paper":          # update in place
             step = self._step(w, k, f, kind)
             d = lam - block
             d *= step
             block += d
-            if self.listener is not None:
-                self.listener.changed_rows(g, kind, start, None, block)
-            return block
-        new = self._move(block, lam, w, k, f, kind)
-        g.put(W, row, w)
-        g.put_block(prob, start, new)
-        if g.full:
-            if self.listener is not None:
-                self.listener.changed_rows(g, kind, start, None, new)
-            return new
+            new = block
+        else:
+            new = self._move(block, lam, w, k, f, kind)
+            g.put_block(prob, start, new)
         if self.listener is not None:
-            self.listener.changed_rows(g, kind, start, block, new)
+            self.listener.changed_rows(g, kind, start, old, new)
         return new
 
     @staticmethod
     def _mark(pending: np.ndarray, g: Group, row: int, k: np.ndarray) -> None:
-        hit = k > 0
-        if g.full:
-            pending[g.s, row] |= hit
-        else:
-            pending[g.s, row, g.rid[hit]] = True
+        pending[g.s, row, g.sl] |= k > 0
 
     def _learn_q_pairs(self, s: int, e: np.ndarray, r: np.ndarray, k: np.ndarray,
                        learn: bool = True) -> None:

@@ -87,9 +87,8 @@ class Metrics:
                     self.opt[t, g] |= self._bit(i - start)
         self.amax = np.zeros((S, max(G, 1), N), dtype=self.dtype)
         self.bad = np.zeros((S, N), dtype=np.int64)
-        everyone = np.arange(N, dtype=np.int64)
         for s in range(S):
-            grp = Group(s, everyone, N)
+            grp = Group(s, 0, N, N)
             for g, (kind, _, start, k) in enumerate(self.groups):
                 block = grp.block(st.p if kind == "p" else st.q, start, k)
                 self.amax[s, g] = argmax_mask(block, self.dtype)
@@ -149,6 +148,10 @@ class Metrics:
         gs = np.array(sorted(need), dtype=np.int64)
         return gs, np.array([need[g] for g in gs.tolist()], dtype=self.dtype)
 
+    def replica_arrays(self) -> list[np.ndarray]:
+        """The per-replica masks, counts and cumulative regret."""
+        return [self.amax, self.bad, self.cumulative]
+
     # -- what changed (the engine's listener) -------------------------------------------
 
     def changed_rows(self, g: Group, kind: Kind, start: int, old: np.ndarray | None,
@@ -158,15 +161,10 @@ class Metrics:
             return
         s = g.s
         mask = argmax_mask(new, self.dtype)
-        was = self.amax[s, grp] if g.full else self.amax[s, grp, g.rid]
+        was = self.amax[s, grp, g.sl]
         off = self.opt[s, grp]
-        delta = ((mask & ~off) != 0).astype(np.int64) - ((was & ~off) != 0)
-        if g.full:
-            self.amax[s, grp] = mask
-            self.bad[s] += delta
-        else:
-            self.amax[s, grp, g.rid] = mask
-            self.bad[s, g.rid] += delta
+        self.bad[s, g.sl] += ((mask & ~off) != 0).astype(np.int64) - ((was & ~off) != 0)
+        was[...] = mask
 
     def changed_pairs(self, s: int, kind: Kind, rows: np.ndarray, r: np.ndarray,
                       old: np.ndarray, new: np.ndarray) -> None:
@@ -190,7 +188,8 @@ class Metrics:
     def record(self, t: int, true: np.ndarray | None, shared: int | None,
                J_run: np.ndarray | None) -> None:
         """Write episode t's row. `true`: [N] true states (or `shared` for all); `J_run`:
-        [N] true J of what each replica ran, when the engine measured it."""
+        [N] true J of what each replica ran, when the engine measured it (both in the
+        engine's column order, as the state it listens to)."""
         N, S = self.N, self.lay.n_states
         self.out_at[t] = np.count_nonzero(self.bad == 0, axis=1) / N
         belief = self.st.belief

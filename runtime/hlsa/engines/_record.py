@@ -141,6 +141,10 @@ class Recorder:
         if self.do_J:
             traj.J_mean[...] = learning.null_J
 
+    def replica_arrays(self) -> list[np.ndarray]:
+        """The estimated J of the productions, per replica (`seen_J` is scratch)."""
+        return [self.J]
+
     # -- the engine's learning, as it happens ---------------------------------------
 
     def changed_rows(self, g: Group, kind: Kind, start: int, old: np.ndarray | None,
@@ -188,7 +192,7 @@ class Recorder:
                     self.J_sums.set_row(s, c, new)
                 else:
                     old = g.copy(self.J, c)
-                    self.J[s, c, g.rid] = new
+                    self.J[s, c, g.sl] = new
                     self.J_sums.add_row(s, c, old, new)
             return
         assert r is not None

@@ -174,12 +174,13 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
             if stats is not None:
                 stats.record(t, touched, env)
             if metrics is not None:
-                metrics.record(t, _true(env), getattr(env, "shared_state", None),
-                               engine.run_costs())
+                true = _true(env)
+                metrics.record(t, None if true is None else engine.columns(true),
+                               getattr(env, "shared_state", None), engine.run_costs())
             if t + 1 in keep:
-                kept[t + 1] = engine.learn.renormalised_copy()
+                kept[t + 1] = engine.snapshot()
             if sink is not None:
-                _write_trace(sink[0], lay, t, engine.trace, state.belief,
+                _write_trace(sink[0], lay, t, engine.trace, engine.beliefs(),
                              getattr(env, "true_state", None))
             if progress is not None and ((t + 1) % stride == 0 or t + 1 == T):
                 progress(t + 1, T)
