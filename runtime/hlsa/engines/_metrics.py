@@ -186,38 +186,36 @@ class Metrics:
     # -- one row per episode -----------------------------------------------------------
 
     def record(self, t: int, true: np.ndarray | None, shared: int | None,
-               J_run: np.ndarray | None) -> None:
+               J_run: np.ndarray | None, groups: list[tuple[int, slice]]) -> None:
         """Write episode t's row. `true`: [N] true states (or `shared` for all); `J_run`:
         [N] true J of what each replica ran, when the engine measured it (both in the
-        engine's column order, as the state it listens to)."""
-        N, S = self.N, self.lay.n_states
+        engine's column order, as the state it listens to); `groups`: the columns of the
+        replicas believing each state (contiguous ranges, as the engine keeps them)."""
+        N = self.N
         self.out_at[t] = np.count_nonzero(self.bad == 0, axis=1) / N
-        belief = self.st.belief
         if shared is None and true is None:
             return
-        b0 = int(belief[0])
-        one_belief = bool((belief == b0).all())
-        if shared is not None and one_belief:
-            pairs = [(b0, shared, slice(None))]
-        else:
-            tr = np.full(N, shared, dtype=np.int64) if shared is not None else true
-            assert tr is not None
-            key = belief * S + tr
-            pairs = [(int(k) // S, int(k) % S, np.flatnonzero(key == k))
-                     for k in np.flatnonzero(np.bincount(key, minlength=S * S))]
         for c in range(len(CRITERIA)):
             n_ok = 0
-            for b, s_true, who in pairs:
-                path = self.paths[s_true][c]
-                if path is None:
-                    continue
-                gs, need = path
-                count = N if isinstance(who, slice) else who.size
-                if gs.size == 0:
-                    n_ok += count
-                    continue
-                masks = self.amax[b][gs] if isinstance(who, slice) else self.amax[b][gs][:, who]
-                n_ok += int(((masks & ~need[:, None]) == 0).all(axis=0).sum())
+            for b, cols in groups:
+                tr = None if shared is not None else true[cols]  # type: ignore[index]
+                if tr is not None and (tr == tr[0]).all():
+                    shared_here, tr = int(tr[0]), None
+                else:
+                    shared_here = shared
+                masks = self.amax[b, :, cols]
+                for s_true in ([shared_here] if tr is None
+                               else np.flatnonzero(np.bincount(tr)).tolist()):
+                    path = self.paths[s_true][c]
+                    if path is None:
+                        continue
+                    gs, need = path
+                    who = None if tr is None else tr == s_true
+                    if gs.size == 0:
+                        n_ok += masks.shape[1] if who is None else int(np.count_nonzero(who))
+                        continue
+                    ok = ((masks[gs] & ~need[:, None]) == 0).all(axis=0)
+                    n_ok += int(np.count_nonzero(ok if who is None else ok & who))
             self.out_pref[t, c] = n_ok / N
         if J_run is not None:
             tr_all = np.full(N, shared, dtype=np.int64) if shared is not None else true

@@ -176,7 +176,8 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
             if metrics is not None:
                 true = _true(env)
                 metrics.record(t, None if true is None else engine.columns(true),
-                               getattr(env, "shared_state", None), engine.run_costs())
+                               getattr(env, "shared_state", None), engine.run_costs(),
+                               [(ep.s, ep.group.sl) for ep in engine.last])
             if t + 1 in keep:
                 kept[t + 1] = engine.snapshot()
             if sink is not None:
