@@ -87,9 +87,8 @@ class Metrics:
                     self.opt[t, g] |= self._bit(i - start)
         self.amax = np.zeros((S, max(G, 1), N), dtype=self.dtype)
         self.bad = np.zeros((S, N), dtype=np.int64)
-        everyone = np.arange(N, dtype=np.int64)
         for s in range(S):
-            grp = Group(s, everyone, N)
+            grp = Group(s, 0, N, N)
             for g, (kind, _, start, k) in enumerate(self.groups):
                 block = grp.block(st.p if kind == "p" else st.q, start, k)
                 self.amax[s, g] = argmax_mask(block, self.dtype)
@@ -149,6 +148,10 @@ class Metrics:
         gs = np.array(sorted(need), dtype=np.int64)
         return gs, np.array([need[g] for g in gs.tolist()], dtype=self.dtype)
 
+    def replica_arrays(self) -> list[np.ndarray]:
+        """The per-replica masks, counts and cumulative regret."""
+        return [self.amax, self.bad, self.cumulative]
+
     # -- what changed (the engine's listener) -------------------------------------------
 
     def changed_rows(self, g: Group, kind: Kind, start: int, old: np.ndarray | None,
@@ -158,15 +161,10 @@ class Metrics:
             return
         s = g.s
         mask = argmax_mask(new, self.dtype)
-        was = self.amax[s, grp] if g.full else self.amax[s, grp, g.rid]
+        was = self.amax[s, grp, g.sl]
         off = self.opt[s, grp]
-        delta = ((mask & ~off) != 0).astype(np.int64) - ((was & ~off) != 0)
-        if g.full:
-            self.amax[s, grp] = mask
-            self.bad[s] += delta
-        else:
-            self.amax[s, grp, g.rid] = mask
-            self.bad[s, g.rid] += delta
+        self.bad[s, g.sl] += ((mask & ~off) != 0).astype(np.int64) - ((was & ~off) != 0)
+        was[...] = mask
 
     def changed_pairs(self, s: int, kind: Kind, rows: np.ndarray, r: np.ndarray,
                       old: np.ndarray, new: np.ndarray) -> None:
@@ -188,37 +186,36 @@ class Metrics:
     # -- one row per episode -----------------------------------------------------------
 
     def record(self, t: int, true: np.ndarray | None, shared: int | None,
-               J_run: np.ndarray | None) -> None:
+               J_run: np.ndarray | None, groups: list[tuple[int, slice]]) -> None:
         """Write episode t's row. `true`: [N] true states (or `shared` for all); `J_run`:
-        [N] true J of what each replica ran, when the engine measured it."""
-        N, S = self.N, self.lay.n_states
+        [N] true J of what each replica ran, when the engine measured it (both in the
+        engine's column order, as the state it listens to); `groups`: the columns of the
+        replicas believing each state (contiguous ranges, as the engine keeps them)."""
+        N = self.N
         self.out_at[t] = np.count_nonzero(self.bad == 0, axis=1) / N
-        belief = self.st.belief
         if shared is None and true is None:
             return
-        b0 = int(belief[0])
-        one_belief = bool((belief == b0).all())
-        if shared is not None and one_belief:
-            pairs = [(b0, shared, slice(None))]
-        else:
-            tr = np.full(N, shared, dtype=np.int64) if shared is not None else true
-            assert tr is not None
-            key = belief * S + tr
-            pairs = [(int(k) // S, int(k) % S, np.flatnonzero(key == k))
-                     for k in np.flatnonzero(np.bincount(key, minlength=S * S))]
         for c in range(len(CRITERIA)):
             n_ok = 0
-            for b, s_true, who in pairs:
-                path = self.paths[s_true][c]
-                if path is None:
-                    continue
-                gs, need = path
-                count = N if isinstance(who, slice) else who.size
-                if gs.size == 0:
-                    n_ok += count
-                    continue
-                masks = self.amax[b][gs] if isinstance(who, slice) else self.amax[b][gs][:, who]
-                n_ok += int(((masks & ~need[:, None]) == 0).all(axis=0).sum())
+            for b, cols in groups:
+                tr = None if shared is not None else true[cols]  # type: ignore[index]
+                if tr is not None and (tr == tr[0]).all():
+                    shared_here, tr = int(tr[0]), None
+                else:
+                    shared_here = shared
+                masks = self.amax[b, :, cols]
+                for s_true in ([shared_here] if tr is None
+                               else np.flatnonzero(np.bincount(tr)).tolist()):
+                    path = self.paths[s_true][c]
+                    if path is None:
+                        continue
+                    gs, need = path
+                    who = None if tr is None else tr == s_true
+                    if gs.size == 0:
+                        n_ok += masks.shape[1] if who is None else int(np.count_nonzero(who))
+                        continue
+                    ok = ((masks[gs] & ~need[:, None]) == 0).all(axis=0)
+                    n_ok += int(np.count_nonzero(ok if who is None else ok & who))
             self.out_pref[t, c] = n_ok / N
         if J_run is not None:
             tr_all = np.full(N, shared, dtype=np.int64) if shared is not None else true
