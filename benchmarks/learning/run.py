@@ -87,6 +87,8 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--figures", type=Path, default=DEFAULT_FIGURES,
                     help="folder of the figures learning_<machine>.png (default docs/images)")
     ap.add_argument("--no-figures", action="store_true", help="draw no figures")
+    ap.add_argument("--markdown", type=Path, default=None,
+                    help="also write the tables and the goals as Markdown to this file")
     ap.add_argument("--no-throughput", action="store_true",
                     help="do not measure episodes per second")
     size = ap.add_argument_group("sizes")
@@ -126,8 +128,8 @@ def _cell(v: Any, horizon: int | None = None) -> str:
     return str(v)
 
 
-def table(bench: Bench, metrics: dict[str, dict[str, Any]]) -> str:
-    """The machine's table: one row per contender."""
+def table(bench: Bench, metrics: dict[str, dict[str, Any]], markdown: bool = False) -> str:
+    """The machine's table: one row per contender (aligned text, or Markdown)."""
     sw = bench.switch
     head = ["contender", "95% prod", "95% task", f"wrong@{AT} prod", "task",
             f"regret@{AT}"]
@@ -157,6 +159,10 @@ def table(bench: Bench, metrics: dict[str, dict[str, Any]]) -> str:
             row.append("" if fa is None else f"{100 * fa:.1f} %")
         row.append(f"{m['seconds']:.1f}")
         rows.append(row)
+    if markdown:
+        out = ["| " + " | ".join(r) + " |" for r in rows]
+        out.insert(1, "|" + "|".join(" --- " for _ in head) + "|")
+        return "\n".join(out)
     widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
     lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in
                        enumerate(zip(r, widths, strict=True))) for r in rows]
@@ -241,6 +247,7 @@ def _main(args: argparse.Namespace, sizes: Sizes) -> int:
                         "machine": platform.machine(), "cpus": os.cpu_count()},
         "machines": {}}
     results: dict[str, dict[str, dict[str, Any]]] = {}
+    md: list[str] = []
     for b in all_benches:
         print(f"\n== {b.key}: {b.title}")
         if b.pending is not None:
@@ -271,6 +278,7 @@ def _main(args: argparse.Namespace, sizes: Sizes) -> int:
             metrics[c.name] = m
         results[b.key] = metrics
         print(table(b, metrics))
+        md += [f"### {b.key}: {b.title}", "", table(b, metrics, markdown=True), ""]
         report["machines"][b.key] = {**info, "contenders": metrics,
                                      "curves": {c.name: curves(o) for c, o in mine
                                                 if o is not None}}
@@ -303,6 +311,11 @@ def _main(args: argparse.Namespace, sizes: Sizes) -> int:
     for g in goals:
         verdict = {True: "MET", False: "NOT MET", None: "UNDECIDED"}[g["met"]]
         print(f"   [{verdict}] {g['goal']}\n      {g['detail']}")
+    if args.markdown is not None:
+        md += ["### goals", "", "| goal | met | measured |", "| --- | --- | --- |"]
+        md += [f"| {g['goal']} | {g['met']} | {g['detail']} |" for g in goals]
+        args.markdown.parent.mkdir(parents=True, exist_ok=True)
+        args.markdown.write_text("\n".join(md) + "\n", encoding="utf-8")
     report["seconds"] = round(time.perf_counter() - started, 1)
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps(report, indent=1) + "\n", encoding="utf-8")
