@@ -117,6 +117,8 @@ def _job(key: str, sizes: tuple[tuple[str, int], ...], c: Contender, seed: int) 
 def _cost(b: Bench, c: Contender) -> float:
     """A rough guess of a run's time, to start the longest ones first."""
     weight = 8.0 if c.valuation == "task" else 1.0
+    if c.kind == "bandit" and b.key == "large":
+        weight = 1000.0 if c.policy == "thompson" else 20.0   # tens of thousands of arms
     return (c.episodes or b.episodes) * weight * (6.0 if b.key == "large" else 1.0)
 
 
