@@ -14,12 +14,12 @@ import sys
 from collections.abc import Sequence
 
 from .. import __version__
-from . import check, export, log, run, tasks
+from . import check, export, log, run, sweep, tasks
 from . import compile as compile_cmd
 
 __all__ = ["main"]
 
-_SUBCOMMANDS = [check, compile_cmd, tasks, run, export, log]
+_SUBCOMMANDS = [check, compile_cmd, tasks, run, sweep, export, log]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -8,7 +8,9 @@ pydantic only: no compiler, no parser.
 Two ways to drive one semantics: `simulate` runs many replicas at once
 against a scenario's built-in simulator; `Learner` is the ask/tell API for a
 loop you own, and `run_session` its loop against any environment backend.
-`Store` keeps a learner and its episode log in a database, durably.
+`Store` keeps a learner and its episode log in a database, durably. `sweep`
+(or a `Study`) runs many configurations, scenarios and seeds on local cores or
+a Ray cluster and reduces each run to its metrics.
 """
 
 from . import _compat
@@ -27,6 +29,8 @@ from .errors import (
     ScenarioError,
     StoreError,
     StoreRefusedError,
+    StudyError,
+    StudyRefusedError,
 )
 from .learning.options import Options
 from .learning.state import LearningState
@@ -39,6 +43,7 @@ from .rng import seed_streams
 from .simulation.scenario import Scenario, Switch
 from .simulation.simulator import BatchSimulator, Simulator
 from .simulation.truth import GroundTruth
+from .studies import Study, StudyResult, sweep
 
 __all__ = [
     "BackendError",
@@ -69,6 +74,10 @@ __all__ = [
     "StoreError",
     "StoreInfo",
     "StoreRefusedError",
+    "Study",
+    "StudyError",
+    "StudyRefusedError",
+    "StudyResult",
     "Switch",
     "TaskSummary",
     "Trajectories",
@@ -78,6 +87,7 @@ __all__ = [
     "run_session",
     "seed_streams",
     "simulate",
+    "sweep",
 ]
 
 _compat.install()

@@ -15,6 +15,8 @@ __all__ = [
     "ScenarioError",
     "StoreError",
     "StoreRefusedError",
+    "StudyError",
+    "StudyRefusedError",
 ]
 
 
@@ -49,3 +51,12 @@ class StoreError(HlsaError):
 class StoreRefusedError(StoreError):
     """A learning database or saved learner that this run must not use (another run's, not
     one at all, corrupt, or of a newer format); it is left unchanged."""
+
+
+class StudyError(HlsaError):
+    """A study (a sweep of runs) that cannot be run as given: an unknown key, a bad value, a
+    malformed study file, an output that cannot be written."""
+
+
+class StudyRefusedError(StudyError):
+    """A results database of another study (or not one at all); it is left unchanged."""

@@ -17,7 +17,8 @@ import hlsa
 import pytest
 
 RUNTIME = Path(hlsa.__file__).parent
-SUBPACKAGES = {"model", "learning", "simulation", "engines", "durable", "results", "backends"}
+SUBPACKAGES = {"model", "learning", "simulation", "engines", "durable", "results", "backends",
+               "studies"}
 
 
 def _module_name(path: Path) -> str:
@@ -117,6 +118,13 @@ def test_no_import_circle_between_subpackages() -> None:
             _part(d) for d in deps if d != "hlsa" and _part(d) != src)
     cycle = _cycle(parts)
     assert cycle is None, "subpackages import each other: " + " -> ".join(cycle or [])
+
+
+def test_studies_sit_on_top_of_every_other_part() -> None:
+    users = sorted(mod for mod, deps in _graph().items()
+                   if mod != "hlsa" and _part(mod) != "studies"
+                   and any(_part(d) == "studies" for d in deps))
+    assert users == [], f"only the facade may import hlsa.studies: {users}"
 
 
 def test_the_cycle_finder_finds_cycles() -> None:
