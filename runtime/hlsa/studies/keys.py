@@ -134,8 +134,8 @@ def resolve(name: str, layout: Layout) -> Key:
         return Key(plain, "run", (plain,), type_hint=int)
     known = [*fields, *[a for a, fs in ALIASES.items() if all(f in fields for f in fs)],
              *RUN_KEYS, *MACHINE_FIELDS]
-    folded = [k for k in known if k.lower() == plain.lower()]
-    close = folded or difflib.get_close_matches(plain, known, n=1)
+    lower = {k.lower(): k for k in known}
+    close = [lower[c] for c in difflib.get_close_matches(plain.lower(), list(lower), n=1)]
     hint = f" (did you mean {close[0]}?)" if close else f" (known: {', '.join(known)})"
     raise StudyError(f"unknown key {text!r}{hint}")
 

@@ -1,0 +1,272 @@
+"""`grammarc sweep`: tables, CSV, JSON, plots, study files, resuming, and errors without tracebacks.
+
+Exit status: 0 every point done; 1 some points failed, or a machine or a
+scenario with errors, or a database of another study; 2 the sweep cannot run
+(unknown keys, bad values, bad metrics, a malformed study file, an output
+that cannot be written, Ray missing); 130/143 interrupted.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import hlsa
+import pytest
+
+from grammarc import compile_file
+from grammarc.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+SPEC = ROOT / "specs" / "grab_strut.hgd"
+ON = ROOT / "specs" / "grab_strut_lights_on.toml"
+OFF = ROOT / "specs" / "grab_strut_lights_off.toml"
+BASE = [str(SPEC), "--scenario", str(ON), "--replicas", "20", "--episodes", "30",
+        "--workers", "2"]
+
+
+def sweep(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    code = main(["sweep", *args])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    return code, out, err
+
+
+def numbers(data: dict[str, Any]) -> list[Any]:
+    """The rows of a JSON result without compute times."""
+    rows = data["rows"]
+    for row in rows:
+        for p in row["points"]:
+            p.pop("seconds")
+    return rows
+
+
+def test_a_table_best_first_with_csv_and_json(capsys: pytest.CaptureFixture[str],
+                                              tmp_path: Path) -> None:
+    code, out, err = sweep(capsys, *BASE, "--grid", "f_q=0.9,1", "--grid", "f_p=0.9,1",
+                           "--metric", "p(S -> e3 A, lights_on)", "--metric", "at_optimum",
+                           "--csv", str(tmp_path / "s.csv"), "--json", str(tmp_path / "s.json"))
+    assert code == 0, err
+    lines = out.splitlines()
+    assert lines[0].startswith("grab_strut: 4 points, 4 computed now")
+    assert lines[1].split()[:4] == ["#", "f_q", "f_p", "p(S"]
+    table = [line.split() for line in lines[3:]]
+    means = [float(row[3]) for row in table]
+    assert len(table) == 4 and means == sorted(means, reverse=True)
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "s.csv").read_text())))
+    assert [float(r["p(S -> e3 A, lights_on)"]) for r in rows] == pytest.approx(means, abs=5e-4)
+    data = json.loads((tmp_path / "s.json").read_text())
+    assert data["points"] == {"total": 4, "done": 4, "failed": 0, "missing": 0, "resumed": 0,
+                              "computed": 4}
+    assert data["swept"] == ["f_q", "f_p"]
+    m = compile_file(SPEC)
+    sc = hlsa.Scenario.load(ON, m)
+    for row in data["rows"]:
+        opts = hlsa.Options(f_q=row["config"]["f_q"], f_p=row["config"]["f_p"])
+        run = hlsa.simulate(m, sc, episodes=30, replicas=20, seed=0, options=opts)
+        assert row["metrics"]["at_optimum(lights_on)"]["mean"] == (run.at_optimum or {})[
+            "lights_on"]
+    assert "wrote" in err
+
+
+def test_a_study_file_is_the_same_study(capsys: pytest.CaptureFixture[str], tmp_path: Path,
+                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    study = tmp_path / "study.toml"
+    study.write_text(f"""
+[study]
+spec = "{SPEC}"
+scenarios = ["{ON}", "{OFF}"]
+replicas = 20
+episodes = 30
+seeds = "0..1"
+metrics = ["at_optimum", "p(S)@10"]
+
+[grid]
+forgetting = [0.95, 1]
+prior.e3 = [0.5]
+
+[output]
+csv = "out.csv"
+""", encoding="utf-8")
+    code, out, err = sweep(capsys, str(study), "--format", "json", "--workers", "2")
+    assert code == 0, err
+    from_file = json.loads(out)
+    assert (tmp_path / "study.db").exists() and (tmp_path / "out.csv").exists()
+    code, out, err = sweep(capsys, *BASE[:2], str(ON), str(OFF), *BASE[3:],
+                           "--seeds", "0,1", "--grid", "forgetting=0.95,1",
+                           "--grid", "prior.e3=0.5", "--metric", "at_optimum",
+                           "--metric", "p(S)@10", "--format", "json")
+    assert code == 0, err
+    assert numbers(from_file) == numbers(json.loads(out))
+    assert from_file["swept"] == ["forgetting", "scenario"]
+    monkeypatch.chdir(tmp_path)
+    code, out, err = sweep(capsys, "study.toml", "--workers", "1")
+    assert code == 0 and "8 points, 0 computed now, 8 from the database" in out
+
+
+def test_a_plot_of_each_metric_against_each_key(capsys: pytest.CaptureFixture[str],
+                                                tmp_path: Path) -> None:
+    png = tmp_path / "s.png"
+    code, _, err = sweep(capsys, *BASE, "--grid", "f_q=0.9,0.95,1", "--grid", "f_p=0.9,1",
+                         "--metric", "at_optimum(lights_on)", "--plot", str(png),
+                         "--plot-by", "f_q")
+    assert code == 0, err
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_failed_points_are_listed_and_exit_1(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = sweep(capsys, str(ROOT / "specs" / "inspection_retry.hgd"), "--scenario",
+                           str(ROOT / "specs" / "inspection_retry.toml"), "--replicas", "20",
+                           "--episodes", "5", "--grid", "max_derivation=1,10000",
+                           "--workers", "2")
+    assert code == 1
+    assert "1 of 2 points failed (twice each):" in err
+    assert "max_derivation=1, scenario" in err and "DerivationLimitError" in err
+    assert "1 " in out.splitlines()[3]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--grid", "f_rr=0.9"], "unknown key 'f_rr' (did you mean f_R?)"),
+    (["--grid", "f_R=0.9,abc"], "f_R=abc: not a number"),
+    (["--grid", "f_R=0.9,1.5"], "f_R=1.5: forgetting factor f_R must lie in (0, 1]"),
+    (["--grid", "prior.a99=0.5"], "'a99' is no action, primitive or state"),
+    (["--grid", "confidence=-2"], "confidence=-2: a confidence is a number of observations"),
+    (["--grid", "f_R=0.5..1"], "a range is sampled: give --samples N"),
+    (["--grid", "f_R"], "expected KEY=V1,V2"),
+    (["--grid", "f_R=0.9", "--grid", "f_R=1"], "--grid f_R is given twice in one grid"),
+    (["--metric", "p(S -> e9 A)"], "has no production 'S -> e9 A'"),
+    (["--metric", "at_optimum@31"], "after episode 31, but some points run only 30"),
+    (["--sort", "regrets"], "is not a metric of this study"),
+    (["--sort", "at_optimum"], "stands for several columns"),
+    (["--engine", "local", "--address", "127.0.0.1:1"], "--address joins a Ray cluster"),
+    (["--plot-by", "f_R"], "--plot-by goes with --plot"),
+    (["--command", "fly"], "has no command 'fly'"),
+    (["--csv", "/"], "cannot write /: it is a directory"),
+    (["--json", "/no/such/folder/x.json"], "cannot write /no/such/folder/x.json"),
+    (["--db", "/no/such/folder/x.db"], "folder /no/such/folder does not exist"),
+])
+def test_bad_input_is_exit_2_with_a_clear_message(capsys: pytest.CaptureFixture[str],
+                                                  args: list[str], message: str) -> None:
+    code, _, err = sweep(capsys, *BASE, *args)
+    assert code == 2
+    assert message in err
+
+
+def test_argument_errors_are_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    for args, message in (([*BASE, "--seeds", "x"], "give whole numbers"),
+                          ([*BASE, "--or"], "--or goes between --grid options")):
+        with pytest.raises(SystemExit) as exc:
+            main(["sweep", *args])
+        assert exc.value.code == 2 and message in capsys.readouterr().err
+    code, _, err = sweep(capsys, str(SPEC))
+    assert code == 2 and "give --scenario FILE" in err
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[study\n", "TOML syntax error"),
+    ("[study]\nspec = 'x.hgd'\nscenarios = ['a.toml']\n[grdi]\n", "unknown table [grdi]"),
+    ("[study]\nscenarios = ['a.toml']\n", "missing key spec"),
+    ("[study]\nspec = 'x.hgd'\nscenarios = ['a.toml']\nreplicas = 'many'\n",
+     "study.replicas: must be a whole number, not str 'many'"),
+    ("[study]\nspec = 'x.hgd'\nscenarios = ['a.toml']\nseedz = [1]\n",
+     "study.seedz: unknown key"),
+    ("[study]\nspec = 'x.hgd'\nscenarios = ['a.toml']\n[grid]\nf_R = { range = [1] }\n",
+     "a range is { range = [LO, HI] }"),
+    ("[study]\nspec = 'x.hgd'\nscenarios = ['a.toml']\n[output]\ntop = 0\n",
+     "output.top: must be at least 1"),
+])
+def test_malformed_study_files_are_exit_2(capsys: pytest.CaptureFixture[str], tmp_path: Path,
+                                          text: str, message: str) -> None:
+    study = tmp_path / "study.toml"
+    study.write_text(text, encoding="utf-8")
+    code, _, err = sweep(capsys, str(study))
+    assert code == 2 and message in err and str(study) in err
+
+
+def test_a_study_file_problem_names_its_line(capsys: pytest.CaptureFixture[str],
+                                             tmp_path: Path) -> None:
+    study = tmp_path / "study.toml"
+    study.write_text(f'[study]\nspec = "{SPEC}"\nscenarios = ["{ON}"]\n\n[grid]\n'
+                     f'f_R = [0.9]\nconfidense = [1, 2]\n', encoding="utf-8")
+    code, _, err = sweep(capsys, str(study))
+    assert code == 2
+    assert f"{study}:7: grid: unknown key 'confidense' (did you mean confidence?)" in err
+    code, _, err = sweep(capsys, str(study), "--grid", "f_R=1")
+    assert code == 2 and "--grid: a study file holds the whole study" in err
+    code, _, err = sweep(capsys, str(tmp_path / "none.toml"))
+    assert code == 2 and "cannot read" in err
+
+
+def test_ray_missing_says_how_to_install(capsys: pytest.CaptureFixture[str],
+                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "ray", None)    # import ray raises ImportError
+    code, _, err = sweep(capsys, *BASE, "--engine", "ray")
+    assert code == 2 and "pip install 'grammarc[ray]'" in err
+    from hlsa.studies.ray_engine import import_ray
+
+    with pytest.raises(hlsa.StudyError, match=r"pip install 'grammarc\[ray\]'"):
+        import_ray()
+
+
+def test_a_database_of_another_study_is_refused(capsys: pytest.CaptureFixture[str],
+                                                tmp_path: Path) -> None:
+    db = str(tmp_path / "s.db")
+    assert sweep(capsys, *BASE, "--grid", "f_q=0.9,1", "--db", db)[0] == 0
+    code, _, err = sweep(capsys, *BASE, "--grid", "f_q=0.9,0.95,1", "--db", db)
+    assert code == 1
+    assert "holds another study and was not changed" in err and "space: the database" in err
+
+
+def _done(db: Path) -> int:
+    if not db.exists():
+        return 0
+    conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5.0)
+    try:
+        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master")}
+        if "points" not in tables:
+            return 0
+        return int(conn.execute("SELECT count(*) FROM points WHERE status = 'done'")
+                   .fetchone()[0])
+    except sqlite3.OperationalError:
+        return 0
+    finally:
+        conn.close()
+
+
+@pytest.mark.slow
+def test_killed_mid_study_a_rerun_computes_exactly_the_missing_points(
+        capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    db = tmp_path / "s.db"
+    args = [str(SPEC), "--scenario", str(ON), "--replicas", "400", "--episodes", "300",
+            "--grid", "f_q=0.9,0.95,0.99,1", "--grid", "f_p=0.95,1", "--seeds", "0,1",
+            "--metric", "at_optimum", "--metric", "p(S -> e3 A)@150", "--workers", "1"]
+    proc = subprocess.Popen([sys.executable, "-m", "grammarc", "sweep", *args, "--db", str(db)],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while _done(db) < 3 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert proc.poll() is None, "the study ended before it could be killed"
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)    # the study and its worker, like a power cut
+        proc.wait()
+    before = _done(db)
+    assert 3 <= before < 16
+    code, out, err = sweep(capsys, *args, "--db", str(db), "--format", "json")
+    assert code == 0, err
+    resumed = json.loads(out)
+    assert resumed["points"]["resumed"] == before
+    assert resumed["points"]["computed"] == 16 - before
+    assert f"holds {before} of the 16 points: computing the other {16 - before}" in err
+    code, out, _ = sweep(capsys, *args, "--format", "json")
+    assert numbers(resumed) == numbers(json.loads(out))
