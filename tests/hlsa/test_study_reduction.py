@@ -119,7 +119,7 @@ def test_metrics_of_what_the_runtime_is_about_to_record(run: hlsa.RunResult) -> 
     fake.trajectories = SimpleNamespace(**vars(traj), at_optimum=at_opt,
                                         prefers_optimum=prefers, regret=regret)
     fake.cumulative_regret = cumulative      # type: ignore[attr-defined]
-    fake.snapshots = {30: snap}              # type: ignore[attr-defined]
+    fake.snapshots = {30: snap}              # type: ignore[attr-defined]  (as simulate will)
     got = values(fake, "at_optimum(lights_on)@30", "prefers_optimum@30", "regret", "regret@30",
                  "reach(at_optimum(lights_off), 0.25)", "reach(prefers_optimum(task), 0.5)",
                  "most_probable(S -> e3 A, lights_on)@30", "R(a31, lights_on)@30")
@@ -137,8 +137,11 @@ def test_metrics_of_what_the_runtime_is_about_to_record(run: hlsa.RunResult) -> 
     assert got["R(a31, lights_on)@30"]["value"] == pytest.approx((np.arange(N) / N).mean())
     without = values(run, "most_probable(S -> e3 A, lights_on)@60")    # 60 = the end
     assert without["most_probable(S -> e3 A, lights_on)@60"]["value"] is not None
-    with pytest.raises(StudyError, match="learning state after episode 30 is not kept"):
+    with pytest.raises(StudyError, match="learning state after episode 30 was not kept"):
         values(run, "most_probable(S -> e3 A, lights_on)@30")
+    metrics = parse_metrics(["most_probable(S -> e3 A, lights_on)@30"], lay, 0)
+    given = point_values(metrics, [reduce_run(run, metrics, {30: snap})])
+    assert given["most_probable(S -> e3 A, lights_on)@30"]["value"] == 10 / 40
 
 
 def test_needs_asks_only_for_what_the_metrics_use(monkeypatch: pytest.MonkeyPatch,
@@ -159,11 +162,9 @@ def test_needs_asks_only_for_what_the_metrics_use(monkeypatch: pytest.MonkeyPatc
     monkeypatch.setattr(features, "has_snapshots", lambda: False)
     monkeypatch.setattr(features, "has_trajectory", lambda name: False)
     monkeypatch.setattr(features, "has_cumulative_regret", lambda: False)
-    _, _, missing = plan("most_probable(S -> A, lights_on)@50", "at_optimum(lights_on)@10",
-                         "regret", "reach(at_optimum(lights_on), 0.9)")
-    assert missing == [
-        "most_probable(S -> A, lights_on)@50: needs the learning state after episode 50",
-        "at_optimum(lights_on)@10: needs per-episode at_optimum or the learning state after "
-        "episode 10",
-        "regret: needs the per-episode regret",
-        "reach(at_optimum(lights_on), 0.9): needs per-episode at_optimum"]
+    _, states, missing = plan("most_probable(S -> A, lights_on)@50",
+                              "at_optimum(lights_on)@10", "regret",
+                              "reach(at_optimum(lights_on), 0.9)")
+    assert states == (10, 50)    # kept from shorter runs of the same seed, then
+    assert missing == ["regret: needs the per-episode regret",
+                       "reach(at_optimum(lights_on), 0.9): needs per-episode at_optimum"]

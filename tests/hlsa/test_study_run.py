@@ -10,7 +10,7 @@ from typing import Any
 import hlsa
 import numpy as np
 import pytest
-from hlsa import Study, StudyError, StudyRefusedError
+from hlsa import Layout, Study, StudyError, StudyRefusedError
 from hlsa.model.machine import EXAMPLE
 from hlsa.studies import LocalEngine
 from hlsa.studies.metrics import parse_metrics
@@ -194,3 +194,30 @@ def test_a_point_without_changes_is_simulate_itself(paper: hlsa.Machine,
     assert rec.values == {f"at_optimum({s})": {"value": f, "sd": Moments.fraction(24, f).sd}
                           for s, f in (ok or {}).items()}
     assert parse_metrics(["at_optimum"], st.layout, 0)[0].column in rec.values
+
+
+def test_states_after_an_earlier_episode(paper: hlsa.Machine, lights_on: hlsa.Scenario) -> None:
+    """Where the runtime keeps no snapshots, the state after episode k is the final state of
+    the same seed's run of k episodes: its first k episodes are those of the longer run."""
+    st = study(paper, lights_on, grid={}, seeds=[8], task_replicas=10,
+               metrics=["most_probable(S -> e3 A, lights_on)@12", "R(a31, lights_on)@12",
+                        "at_optimum(lights_on)@12"])
+    [rec] = st.run(workers=1).records
+    lay = Layout.of(paper)
+    s, a = lay.state_index("lights_on"), lay.actions.index("a31")
+    i, j = (lay.production_text.index(t) for t in ("S -> e3 A", "S -> A"))
+    short, long = [], []
+    for t in st.points[0].tasks(10):
+        short.append(hlsa.simulate(paper, lights_on, episodes=12, replicas=t.replicas,
+                                   seed=t.seed))
+        long.append(hlsa.simulate(paper, lights_on, episodes=30, replicas=t.replicas,
+                                  seed=t.seed))
+        assert np.array_equal(long[-1].trajectories.p_mean[:12], short[-1].trajectories.p_mean)
+    p = np.concatenate([r.state.p[s] for r in short], axis=1)
+    R = np.concatenate([r.state.R[s, a] for r in short])
+    ok = np.concatenate([r.optimal_in(s, s) for r in short])
+    assert rec.values["most_probable(S -> e3 A, lights_on)@12"]["value"] == pytest.approx(
+        (p[i] > p[j]).mean(), rel=1e-14)
+    assert rec.values["R(a31, lights_on)@12"]["value"] == pytest.approx(R.mean(), rel=1e-13)
+    assert rec.values["at_optimum(lights_on)@12"]["value"] == pytest.approx(ok.mean(),
+                                                                             rel=1e-14)

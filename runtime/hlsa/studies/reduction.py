@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -147,8 +147,8 @@ def point_values(metrics: Sequence[Metric],
 
 def needs(metrics: Sequence[Metric], episodes: int) -> tuple[bool, tuple[int, ...], list[str]]:
     """For runs of `episodes` episodes: whether the metrics need the trajectories, the
-    episodes after which they need per-replica learning states, and what they need that
-    this runtime does not record (one line per metric)."""
+    episodes (before the last) after which they need the per-replica learning states, and
+    what they need that this runtime does not record (one line per metric)."""
     record = False
     states: set[int] = set()
     missing: list[str] = []
@@ -165,16 +165,10 @@ def needs(metrics: Sequence[Metric], episodes: int) -> tuple[bool, tuple[int, ..
         elif m.name == "at_optimum" and early:
             if features.has_trajectory("at_optimum"):
                 record = True
-            elif features.has_snapshots():
-                states.add(m.at or episodes)
             else:
-                missing.append(f"{m.column}: needs per-episode at_optimum or the learning "
-                               f"state after episode {m.at}")
+                states.add(m.at or episodes)
         elif m.name in ("R", "most_probable") and early:
-            if features.has_snapshots():
-                states.add(m.at or episodes)
-            else:
-                missing.append(f"{m.column}: needs the learning state after episode {m.at}")
+            states.add(m.at or episodes)
         elif m.name == "regret":
             if not early and features.has_cumulative_regret():
                 continue
@@ -188,15 +182,19 @@ def needs(metrics: Sequence[Metric], episodes: int) -> tuple[bool, tuple[int, ..
     return record, tuple(sorted(states)), missing
 
 
-def reduce_run(result: RunResult, metrics: Sequence[Metric]) -> list[Partial]:
-    """One partial per metric column of a finished run."""
-    view = _View(result)
+def reduce_run(result: RunResult, metrics: Sequence[Metric],
+               states: Mapping[int, LearningState] | None = None) -> list[Partial]:
+    """One partial per metric column of a finished run; `states`: the per-replica learning
+    states after earlier episodes (default: the run's own `snapshots`, if it keeps them)."""
+    view = _View(result, states)
     return [view.partial(m) for m in metrics]
 
 
 class _View:
-    def __init__(self, result: RunResult) -> None:
+    def __init__(self, result: RunResult, states: Mapping[int, LearningState] | None) -> None:
         self.r = result
+        self.states = states if states is not None else (
+            getattr(result, "snapshots", None) or {})
         self.lay = result.layout
         self.n = result.replicas
         self.T = result.episodes
@@ -219,12 +217,10 @@ class _View:
             return self.r
         assert k is not None
         if k not in self._at:
-            snaps = getattr(self.r, "snapshots", None) or {}
-            if k not in snaps:
-                raise StudyError(f"the per-replica learning state after episode {k} is not "
-                                 f"kept by this runtime (simulate(snapshots=...)); measure "
-                                 f"at the end of the run instead")
-            state: LearningState = snaps[k]
+            if k not in self.states:
+                raise StudyError(f"the per-replica learning state after episode {k} was not "
+                                 f"kept")
+            state: LearningState = self.states[k]
             self._at[k] = dataclasses.replace(self.r, state=state)
         return self._at[k]
 

@@ -21,7 +21,9 @@ from typing import Any
 
 from ..engines.vectorized import simulate
 from ..errors import HlsaError
+from ..learning.state import LearningState
 from ..model.machine import Machine
+from ..results.run_result import RunResult
 from ..simulation.scenario import Scenario
 from . import features
 from .keys import MachineChange, Setup, machine_variant
@@ -80,13 +82,21 @@ def run_task(ctx: Context, task: Task) -> TaskOutcome:
     record, states, missing = needs(ctx.metrics, point.episodes)
     if missing:
         raise HlsaError("; ".join(missing))
-    extra: dict[str, Any] = {}
+    machine, scenario = ctx.machine_for(setup.changes), ctx.scenarios[point.scenario]
+
+    def run(episodes: int, **extra: Any) -> RunResult:
+        return simulate(machine, scenario, ctx.command, episodes=episodes,
+                        replicas=task.replicas, seed=task.seed, options=setup.options,
+                        **extra)
+
+    kept: dict[int, LearningState] | None = None
     if states and features.has_snapshots():
-        extra["snapshots"] = states
-    result = simulate(ctx.machine_for(setup.changes), ctx.scenarios[point.scenario],
-                      ctx.command, episodes=point.episodes, replicas=task.replicas,
-                      seed=task.seed, options=setup.options, record=record, **extra)
-    partials = reduce_run(result, ctx.metrics)
+        result = run(point.episodes, record=record, snapshots=states)
+    else:
+        result = run(point.episodes, record=record)
+        if states:  # a run of k episodes is the first k episodes of a longer one, same seed
+            kept = {k: run(k, record=False).state for k in states}
+    partials = reduce_run(result, ctx.metrics, kept)
     return TaskOutcome(partials, time.perf_counter() - start,
                        f"{socket.gethostname()}:{os.getpid()}")
 
