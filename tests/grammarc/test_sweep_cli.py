@@ -148,6 +148,8 @@ def test_failed_points_are_listed_and_exit_1(capsys: pytest.CaptureFixture[str])
     (["--sort", "regrets"], "is not a metric of this study"),
     (["--sort", "at_optimum"], "stands for several columns"),
     (["--engine", "local", "--address", "127.0.0.1:1"], "--address joins a Ray cluster"),
+    (["--engine", "ray", "--address", "127.0.0.1:1", "--workers", "1"],
+     "--workers sets the CPUs of a local Ray instance"),
     (["--plot-by", "f_R"], "--plot-by goes with --plot"),
     (["--command", "fly"], "has no command 'fly'"),
     (["--csv", "/"], "cannot write /: it is a directory"),
@@ -215,6 +217,12 @@ def test_ray_missing_says_how_to_install(capsys: pytest.CaptureFixture[str],
 
     with pytest.raises(hlsa.StudyError, match=r"pip install 'grammarc\[ray\]'"):
         import_ray()
+
+
+def test_an_unreachable_cluster_is_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("ray", reason="the ray extra is not installed")
+    code, _, err = sweep(capsys, *BASE[:-2], "--engine", "ray", "--address", "127.0.0.1:1")
+    assert code == 2 and "cannot reach the Ray cluster at 127.0.0.1:1" in err
 
 
 def test_a_database_of_another_study_is_refused(capsys: pytest.CaptureFixture[str],

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import socket
 from typing import Any
 
 from ..errors import StudyError
@@ -42,6 +43,21 @@ def _remote_task(ctx: Context, task: Task) -> tuple[str, Any]:
         return "done", run_task(ctx, task)
     except Exception as exc:
         return "error", describe(exc)
+
+
+def _reachable(address: str, timeout: float = 10.0) -> None:
+    """StudyError unless a `HOST:PORT` address accepts connections (Ray itself would wait
+    for minutes); other forms ("auto", "ray://...") are Ray's to resolve."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or "/" in address:
+        return
+    try:
+        socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)),
+                                 timeout=timeout).close()
+    except OSError as exc:
+        raise StudyError(f"cannot reach the Ray cluster at {address}: "
+                         f"{exc.strerror or exc}; is its head node running (ray start "
+                         f"--head) and this machine allowed to reach it?") from None
 
 
 class RayEngine:
@@ -72,6 +88,7 @@ class RayEngine:
             else:
                 kwargs.pop("include_dashboard")
                 kwargs["address"] = self.address
+                _reachable(self.address)
             try:
                 ray.init(**kwargs)
             except (ConnectionError, ValueError, RuntimeError) as exc:

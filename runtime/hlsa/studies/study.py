@@ -266,6 +266,9 @@ def make_engine(engine: str | Engine, workers: int | None = None,
         return RayEngine(address, workers)
     if isinstance(engine, str):
         raise StudyError(f"unknown engine {engine!r} (known: local, ray)")
+    if workers is not None or address is not None:
+        raise StudyError("workers and address go with an engine name; an engine object has "
+                         "its own")
     for method in ("start", "submit", "next", "close"):
         if not callable(getattr(engine, method, None)):
             raise StudyError(f"an engine needs a {method}() method; "
