@@ -1,23 +1,22 @@
 """Metrics reduced from a run, and the exact combination of a point's tasks.
 
-The metrics that need what the runtime is about to record (per-episode
-fractions at the optimum, preferences and regret, per-replica cumulative
-regret, learning states after chosen episodes) are checked on synthetic
-arrays attached to a real run, as the runtime will attach them.
+Each metric is checked against the run's own arrays (and against
+independent computations where the runtime has none), and on synthetic
+arrays put in every slot of a run, so that each reads its own.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from types import SimpleNamespace
 
 import hlsa
 import numpy as np
 import pytest
 from hlsa import Layout, LearningState, StudyError
-from hlsa.studies import features
 from hlsa.studies.metrics import parse_metrics
-from hlsa.studies.reduction import Curve, Moments, needs, point_values, reduce_run
+from hlsa.studies.reduction import Curve, Moments, point_values, reduce_run
+from hlsa.studies.reduction import plan as red_plan
 
 
 def test_moments_combine_exactly_in_any_split() -> None:
@@ -100,13 +99,43 @@ def test_metrics_of_the_trajectories(run: hlsa.RunResult) -> None:
     assert got["reach(q(a12, lights_on), 0.5)"]["value"] == 0    # q starts at 0.5
 
 
-def test_metrics_of_what_the_runtime_is_about_to_record(run: hlsa.RunResult) -> None:
-    """at_optimum, prefers_optimum and regret per episode, cumulative regret, snapshots."""
-    T, S, N = run.episodes, len(run.states), run.replicas
+def test_metrics_of_the_runtimes_metrics_and_snapshots(paper: hlsa.Machine,
+                                                        lights_on: hlsa.Scenario) -> None:
+    """at_optimum, prefers_optimum and regret per episode, cumulative regret, snapshots: the
+    study's values are the runtime's arrays, and the snapshots agree with the per-episode
+    fraction at the optimum the runtime computes on its own."""
+    run = hlsa.simulate(paper, lights_on, episodes=60, replicas=40, seed=5, snapshots=(30,))
     traj = run.trajectories
-    assert traj is not None
+    assert traj is not None and traj.at_optimum is not None and traj.regret is not None
+    assert traj.prefers_optimum is not None and run.cumulative_regret is not None
+    got = values(run, "at_optimum(lights_on)@30", "prefers_optimum@30", "regret", "regret@30",
+                 "reach(at_optimum(lights_on), 0.25)", "reach(prefers_optimum(task), 0.5)",
+                 "most_probable(S -> e3 A, lights_on)@30", "R(a31, lights_on)@30")
+    assert got["at_optimum(lights_on)@30"]["value"] == traj.at_optimum[29, 0]
+    assert got["prefers_optimum(production)@30"]["value"] == traj.prefers_optimum[29, 0]
+    assert got["prefers_optimum(task)@30"]["value"] == traj.prefers_optimum[29, 1]
+    assert got["regret"]["value"] == pytest.approx(run.cumulative_regret.mean())
+    assert got["regret"]["sd"] == pytest.approx(run.cumulative_regret.std())
+    assert got["regret@30"]["value"] == pytest.approx(traj.regret[:30].sum())
+    assert got["regret@30"]["sd"] is None
+    hits = np.flatnonzero(traj.at_optimum[:, 0] >= 0.25)
+    assert got["reach(at_optimum(lights_on), 0.25)"]["value"] == (
+        int(hits[0]) + 1 if hits.size else None)
+    lay = run.layout
+    snap = run.snapshots[30]
+    i, j = (lay.production_text.index(t) for t in ("S -> e3 A", "S -> A"))
+    assert got["most_probable(S -> e3 A, lights_on)@30"]["value"] == (
+        snap.p[0, i] > snap.p[0, j]).mean()
+    assert got["R(a31, lights_on)@30"]["value"] == pytest.approx(
+        snap.R[0, lay.actions.index("a31")].mean())
+
+
+def test_synthetic_arrays_go_where_they_belong(run: hlsa.RunResult) -> None:
+    """Each metric reads its own array: distinct synthetic series in every slot."""
+    T, N = run.episodes, run.replicas
+    assert run.trajectories is not None
     rng = np.random.default_rng(2)
-    at_opt = np.linspace(0.0, 1.0, T)[:, None] * np.array([[1.0, 0.5]])[:, :S]
+    at_opt = np.linspace(0.0, 1.0, T)[:, None] * np.array([[1.0, 0.5]])
     prefers = np.stack([np.linspace(0, 1, T), np.linspace(0, 0.5, T)], axis=1)
     regret = rng.random(T)
     cumulative = rng.random(N) * 10
@@ -115,56 +144,35 @@ def test_metrics_of_what_the_runtime_is_about_to_record(run: hlsa.RunResult) -> 
     i, j = (lay.production_text.index(t) for t in ("S -> e3 A", "S -> A"))
     snap.p[0, i, :10], snap.p[0, j, :10] = 0.9, 0.1    # 10 of 40 prefer S -> e3 A
     snap.R[0, lay.actions.index("a31")] = np.arange(N) / N
-    fake = hlsa.RunResult(**{k: getattr(run, k) for k in run.__dataclass_fields__})
-    fake.trajectories = SimpleNamespace(**vars(traj), at_optimum=at_opt,
-                                        prefers_optimum=prefers, regret=regret)
-    fake.cumulative_regret = cumulative      # type: ignore[attr-defined]
-    fake.snapshots = {30: snap}              # type: ignore[attr-defined]  (as simulate will)
-    got = values(fake, "at_optimum(lights_on)@30", "prefers_optimum@30", "regret", "regret@30",
+    fake = dataclasses.replace(
+        run, trajectories=dataclasses.replace(run.trajectories, at_optimum=at_opt,
+                                              prefers_optimum=prefers, regret=regret),
+        cumulative_regret=cumulative, snapshots={30: snap})
+    got = values(fake, "prefers_optimum@30", "regret", "regret@30",
                  "reach(at_optimum(lights_off), 0.25)", "reach(prefers_optimum(task), 0.5)",
                  "most_probable(S -> e3 A, lights_on)@30", "R(a31, lights_on)@30")
-    assert got["at_optimum(lights_on)@30"]["value"] == at_opt[29, 0]
     assert got["prefers_optimum(production)@30"]["value"] == prefers[29, 0]
     assert got["prefers_optimum(task)@30"]["value"] == prefers[29, 1]
     assert got["regret"]["value"] == pytest.approx(cumulative.mean())
-    assert got["regret"]["sd"] == pytest.approx(cumulative.std())
     assert got["regret@30"]["value"] == pytest.approx(regret[:30].sum())
-    assert got["regret@30"]["sd"] is None
     first = int(np.flatnonzero(at_opt[:, 1] >= 0.25)[0]) + 1
     assert got["reach(at_optimum(lights_off), 0.25)"]["value"] == first
     assert got["reach(prefers_optimum(task), 0.5)"]["value"] == T
     assert got["most_probable(S -> e3 A, lights_on)@30"]["value"] == 10 / 40
     assert got["R(a31, lights_on)@30"]["value"] == pytest.approx((np.arange(N) / N).mean())
-    without = values(run, "most_probable(S -> e3 A, lights_on)@60")    # 60 = the end
-    assert without["most_probable(S -> e3 A, lights_on)@60"]["value"] is not None
-    with pytest.raises(StudyError, match="learning state after episode 30 was not kept"):
-        values(run, "most_probable(S -> e3 A, lights_on)@30")
-    metrics = parse_metrics(["most_probable(S -> e3 A, lights_on)@30"], lay, 0)
-    given = point_values(metrics, [reduce_run(run, metrics, {30: snap})])
-    assert given["most_probable(S -> e3 A, lights_on)@30"]["value"] == 10 / 40
+    with pytest.raises(StudyError, match="kept no learning state after episode 20"):
+        values(fake, "most_probable(S -> e3 A, lights_on)@20")
 
 
-def test_needs_asks_only_for_what_the_metrics_use(monkeypatch: pytest.MonkeyPatch,
-                                                   paper: hlsa.Machine) -> None:
+def test_plan_asks_only_for_what_the_metrics_use(paper: hlsa.Machine) -> None:
     lay = Layout.of(paper)
 
-    def plan(*texts: str, T: int = 100) -> tuple[bool, tuple[int, ...], list[str]]:
-        return needs(parse_metrics(list(texts), lay, 0), T)
+    def plan(*texts: str, T: int = 100) -> tuple[tuple[str, ...], tuple[int, ...]]:
+        return red_plan(parse_metrics(list(texts), lay, 0), T)
 
-    assert plan("at_optimum", "p", "most_probable(S -> A)") == (False, (), [])
-    assert plan("p(S -> A)@50")[:2] == (True, ())
-    assert plan("most_probable(S -> A)@100") == (False, (), [])
-    monkeypatch.setattr(features, "has_snapshots", lambda: True)
-    monkeypatch.setattr(features, "has_trajectory", lambda name: True)
-    monkeypatch.setattr(features, "has_cumulative_regret", lambda: True)
-    assert plan("most_probable(S -> A)@50", "R@20", "at_optimum@10", "regret") == (
-        True, (20, 50), [])
-    monkeypatch.setattr(features, "has_snapshots", lambda: False)
-    monkeypatch.setattr(features, "has_trajectory", lambda name: False)
-    monkeypatch.setattr(features, "has_cumulative_regret", lambda: False)
-    _, states, missing = plan("most_probable(S -> A, lights_on)@50",
-                              "at_optimum(lights_on)@10", "regret",
-                              "reach(at_optimum(lights_on), 0.9)")
-    assert states == (10, 50)    # kept from shorter runs of the same seed, then
-    assert missing == ["regret: needs the per-episode regret",
-                       "reach(at_optimum(lights_on), 0.9): needs per-episode at_optimum"]
+    assert plan("at_optimum", "where_used", "p", "q", "most_probable(S -> A)") == ((), ())
+    assert plan("p(S -> A)@50", "q@3") == (("p", "q"), ())
+    assert plan("most_probable(S -> A)@100", "p@100") == ((), ())
+    assert plan("most_probable(S -> A)@50", "R@20", "at_optimum@10") == ((), (10, 20, 50))
+    assert plan("regret") == plan("prefers_optimum@5") == (("metrics",), ())
+    assert plan("reach(p(S), 0.9)", "reach(at_optimum, 0.9)") == (("metrics", "p"), ())

@@ -197,8 +197,8 @@ def test_a_point_without_changes_is_simulate_itself(paper: hlsa.Machine,
 
 
 def test_states_after_an_earlier_episode(paper: hlsa.Machine, lights_on: hlsa.Scenario) -> None:
-    """Where the runtime keeps no snapshots, the state after episode k is the final state of
-    the same seed's run of k episodes: its first k episodes are those of the longer run."""
+    """A metric after episode k is that of the same seed's run of k episodes (whose k
+    episodes are the first k of the longer run): the runtime's snapshot."""
     st = study(paper, lights_on, grid={}, seeds=[8], task_replicas=10,
                metrics=["most_probable(S -> e3 A, lights_on)@12", "R(a31, lights_on)@12",
                         "at_optimum(lights_on)@12"])

@@ -44,6 +44,7 @@ from ..model.layout import Layout
 from ..simulation.simulator import BatchSimulator
 from . import _learn
 from ._group import Group
+from ._learn import by_value
 from ._tables import Tables
 
 __all__ = ["Engine", "TraceRow"]
@@ -73,8 +74,17 @@ class Episode:
     """
 
     group: Group
+    #: with the engine measuring: per replica of the group, the true reliability and cost
+    #: of what it ran, and whether its task had any primitive
+    run_R: np.ndarray | None = None
+    run_C: np.ndarray | None = None
+    run_any: np.ndarray | None = None
     rows_e: dict[int, np.ndarray] = field(default_factory=dict)
     rows_x: dict[int, np.ndarray] = field(default_factory=dict)
+    #: flat indices of the gathered uses, executions and successes, for the counters
+    used: list[np.ndarray] = field(default_factory=list)
+    executed: list[np.ndarray] = field(default_factory=list)
+    succeeded: list[np.ndarray] = field(default_factory=list)
     #: executions in gathered steps: replica (global id), primitive
     ex_r: list[np.ndarray] = field(default_factory=list)
     ex_e: list[np.ndarray] = field(default_factory=list)
@@ -112,9 +122,13 @@ class Engine:
         self.all = np.arange(self.N, dtype=np.int64)
         self.learn = _learn.Learning(lay, opt, st, self.tab, recorder)
         self.since = [0] * lay.n_states    # episodes in each state since its renormalisation
+        self.last: list[Episode] = []
         self.start = lay.command_start[command]
         if self.sim is not None:
             self._rel = np.ascontiguousarray(self.sim.scenario.reliability, dtype=np.float64)
+        #: measure what each replica ran (its true J), for the regret: set by `simulate`
+        #: to the [S, A] true reliabilities when the environment tells them
+        self.measure: np.ndarray | None = None
 
     def finish(self) -> None:
         """Renormalise what is pending (the state is then complete)."""
@@ -141,10 +155,14 @@ class Engine:
         episodes = []
         for s, rid in groups:
             ep = Episode(Group(s, rid, self.N))
+            if self.measure is not None:
+                ep.run_R, ep.run_C = np.ones(rid.size), np.zeros(rid.size)
+                ep.run_any = np.zeros(rid.size, dtype=bool)
             self._derive_and_apply(ep)
             self.learn.episode(ep)
             episodes.append(ep)
         touched = [ep.s for ep in episodes]
+        self.last = episodes
         for s in touched:
             self.since[s] += 1
             if self.since[s] >= RENORMALISE_EVERY:
@@ -168,16 +186,15 @@ class Engine:
                 self._limit_error(int(g.rid[act[0]]))
             steps += 1
             m = act.size
-            present = x[:1] if same else np.flatnonzero(np.bincount(x))
-            plan = tab.plan(present, same)
-            choose, lrow, srow = plan.choose, plan.lrow, plan.srow
-            Dl = rng.random((plan.n_learn, m)) if plan.n_learn else None
-            Ds = (sim_rng.random((plan.n_sim, m))
-                  if sim_rng is not None and plan.n_sim else None)
             if same and m == n:
-                nxt = self._dense_step(ep, int(x[0]), choose, Dl, Ds, lrow, srow, alive)
+                plan = tab.plan(x[:1], True)
+                Dl = rng.random((plan.n_learn, m)) if plan.n_learn else None
+                Ds = (sim_rng.random((plan.n_sim, m))
+                      if sim_rng is not None and plan.n_sim else None)
+                nxt = self._dense_step(ep, int(x[0]), plan.choose, Dl, Ds, plan.lrow,
+                                       plan.srow, alive)
             else:
-                nxt = self._gathered_step(ep, act, x, same, choose, Dl, Ds, lrow, srow, alive)
+                nxt = self._gathered_step(ep, act, x, alive)
             keep = nxt >= 0
             if keep.all():
                 x = nxt
@@ -185,6 +202,7 @@ class Engine:
                 act, x = act[keep], nxt[keep]
             same = bool(x.size) and bool((x == x[0]).all())
         ep.steps = steps
+        self._count(ep)
 
     # -- a step where the whole group is at one nonterminal: whole rows ---------------
 
@@ -220,6 +238,11 @@ class Engine:
             for j in range(int(tab.n_terms[i])):
                 m = chosen[kk]
                 if alive is not None:
+                    if ep.run_R is not None:
+                        dead = ~alive if m is None else m & ~alive
+                        if dead.any():
+                            self._measure_expected(ep, int(tab.terms[i, j]),
+                                                   np.flatnonzero(dead))
                     m = alive.copy() if m is None else m & alive
                 self._dense_execute(ep, int(tab.terms[i, j]), m,
                                     None if lrow[kk, j] < 0 else Dl[lrow[kk, j]],  # type: ignore[index]
@@ -254,6 +277,10 @@ class Engine:
                 o[rows] = self._ask(chosen[rows], g.rid[rows])
         if m is not None:
             o &= m
+        if ep.run_R is not None:
+            pos = np.arange(g.n) if m is None else np.flatnonzero(m)
+            self._measure_run(ep, pos, (a0 if c is None else a0 + c[pos]) +
+                              np.zeros(pos.size, dtype=np.int64))
         if K == 1:
             self._apply_rows(g, a0, m, o)
         else:
@@ -262,8 +289,12 @@ class Engine:
             if 40 * count < 11 * K * g.n:        # few executions: update them only
                 pp = np.flatnonzero(m) if m is not None else None
                 cc = c if pp is None else c[pp]
-                self._apply(g.s, a0 + cc,
-                            g.rid if pp is None else g.rid[pp], o if pp is None else o[pp])
+                op = o if pp is None else o[pp]
+                flat = (g.s * self.lay.n_actions + a0 + cc) * self.N + \
+                    (g.rid if pp is None else g.rid[pp])
+                self._apply(flat, op)
+                ep.executed.append(flat)
+                ep.succeeded.append(flat[op])
             else:
                 w = c[None, :] == np.arange(K)[:, None]    # [K, n] one-hot of the choice
                 if m is not None:
@@ -284,38 +315,37 @@ class Engine:
 
     # -- a step where replicas are at different nonterminals: gathered pairs ----------
 
-    def _gathered_step(self, ep: Episode, act: np.ndarray, x: np.ndarray, same: bool,
-                       choose: bool, Dl: np.ndarray | None, Ds: np.ndarray | None,
-                       lrow: np.ndarray, srow: np.ndarray,
+    def _gathered_step(self, ep: Episode, act: np.ndarray, x: np.ndarray,
                        alive: np.ndarray | None) -> np.ndarray:
-        """The active replicas (positions `act`) at nonterminals x; their next nonterminals."""
-        lay, tab, st = self.lay, self.tab, self.st
+        """The active replicas (positions `act` in the group) at nonterminals x; their next
+        nonterminals. Draws, from the learners' stream, one uniform per active replica for
+        the choice (when some has several productions), then, at each position, one per
+        replica that executes there for the action (when some primitive there has several);
+        from the simulator's stream, one per replica that executes at each position."""
+        lay, tab, st, rng = self.lay, self.tab, self.st, self.rng
         g = ep.group
         s, N = g.s, self.N
         P, A = lay.n_productions, lay.n_actions
-        p, q = st.p.reshape(-1), st.q.reshape(-1)
-        uses = st.uses.reshape(-1)
         m = act.size
         r = g.rid[act]
         n_alt = tab.n_alt[x]
         k = np.zeros(m, dtype=np.int64)
-        if choose:
-            assert Dl is not None
-            u = Dl[0]
-            for c, sel in _by_value(n_alt):
+        several = n_alt > 1
+        if several.any():
+            u = rng.random(m)
+            for c, sel in by_value(n_alt):
                 if c < 2:
                     continue
                 if sel is None:
-                    k = _pick(p, (s * P + tab.first_prod[x]) * N + r, u, c, N)
+                    k = _pick(st.p, (s * P + tab.first_prod[x]) * N + r, u, c, N)
                 else:
-                    k[sel] = _pick(p, (s * P + tab.first_prod[x[sel]]) * N + r[sel], u[sel],
+                    k[sel] = _pick(st.p, (s * P + tab.first_prod[x[sel]]) * N + r[sel], u[sel],
                                    c, N)
-        i = tab.first_prod[x] + k
-        uses[(s * P + i) * N + r] += 1
-        if choose:
-            cs = np.flatnonzero(n_alt > 1)
+            cs = slice(None) if several.all() else np.flatnonzero(several)
             ep.use_r.append(r[cs])
             ep.use_x.append(x[cs])
+        i = tab.first_prod[x] + k
+        ep.used.append((s * P + i) * N + r)
         for pos, gg in self._traced_now:
             if (hit := np.searchsorted(act, gg)) < m and act[hit] == gg:
                 ip = int(i[hit])
@@ -324,50 +354,113 @@ class Engine:
         nt = tab.n_terms[i]
         shared = self.sim.shared_state if self.sim is not None else None
         for j in range(int(nt.max(initial=0))):
-            part = nt > j
-            if alive is not None:
-                part &= alive[act]
-            pp = np.flatnonzero(part)
-            if pp.size == 0:
-                continue
-            rp = r[pp]
-            e = tab.terms[i[pp], j]
+            if alive is None and nt.min() > j:
+                pp = None
+                rp, e = r, tab.terms[i, j]
+            else:
+                part = nt > j
+                if alive is not None:
+                    part &= alive[act]
+                pp = np.flatnonzero(part)
+                if pp.size == 0:
+                    continue
+                rp, e = r[pp], tab.terms[i[pp], j]
             a = tab.first_act[e]
             na = tab.n_act[e]
             if na.max() > 1:
-                assert Dl is not None
-                u = Dl[lrow[k[pp], j], pp]
+                u = rng.random(rp.size)
                 a = a.copy()
-                for K, sel in _by_value(na):
+                for K, sel in by_value(na):
                     if K < 2:
                         continue
                     if sel is None:
-                        a += _pick(q, (s * A + a) * N + rp, u, K, N)
+                        a += _pick(st.q, (s * A + a) * N + rp, u, K, N)
                     else:
-                        a[sel] += _pick(q, (s * A + a[sel]) * N + rp[sel], u[sel], K, N)
-            if Ds is not None:
-                u = Ds[srow[k[pp], j], pp]
+                        a[sel] += _pick(st.q, (s * A + a[sel]) * N + rp[sel], u[sel], K, N)
+            if self.sim is not None:
+                u = self.sim.rng.random(rp.size)
                 if shared is not None:
                     o = u < self._rel[shared].take(a)
                 else:
-                    o = u < self._rel.take(self.sim.true_state[rp] * A + a)  # type: ignore[union-attr]
+                    o = u < self._rel.take(self.sim.true_state[rp] * A + a)
             else:
                 o = self._ask(a, rp)
-            self._apply(s, a, rp, o)
+            if ep.run_R is not None:
+                self._measure_run(ep, act if pp is None else act[pp], a)
+                if alive is not None:
+                    dead = np.flatnonzero((nt > j) & ~alive[act])
+                    for ee in np.unique(tab.terms[i[dead], j]).tolist() if dead.size else []:
+                        sel = dead[tab.terms[i[dead], j] == ee]
+                        self._measure_expected(ep, int(ee), act[sel])
+            flat = (s * A + a) * N + rp
+            self._apply(flat, o)
+            ep.executed.append(flat)
+            ep.succeeded.append(flat[o])
             ep.ex_r.append(rp)
             ep.ex_e.append(e)
             if alive is not None:
-                alive[act[pp[~o]]] = False
+                died = act[~o] if pp is None else act[pp[~o]]
+                alive[died] = False
             for pos, gg in self._traced_now:
-                ap = act[pp]
-                if (hit := np.searchsorted(ap, gg)) < pp.size and ap[hit] == gg:
+                ap = act if pp is None else act[pp]
+                if (hit := np.searchsorted(ap, gg)) < ap.size and ap[hit] == gg:
                     self.trace[pos].executions.append((int(a[hit]), bool(o[hit])))
         return tab.next[i]
 
-    def _apply(self, s: int, a: np.ndarray, rp: np.ndarray, o: np.ndarray) -> None:
-        """Step a for the executions of actions a by replicas rp with outcomes o."""
-        st, N = self.st, self.N
-        flat = (s * self.lay.n_actions + a) * N + rp
+    def _count(self, ep: Episode) -> None:
+        """The counters of the gathered steps' uses, executions and successes."""
+        st = self.st
+        for arr, flats in ((st.uses, ep.used), (st.executions, ep.executed),
+                           (st.successes, ep.succeeded)):
+            if flats:
+                np.add.at(arr.reshape(-1), np.concatenate(flats), 1)
+
+    def _true_states(self, rid: np.ndarray) -> np.ndarray:
+        env = self.env
+        shared = getattr(env, "shared_state", None)
+        if shared is not None:
+            return np.full(rid.size, shared, dtype=np.int64)
+        return np.asarray(env.true_state, dtype=np.int64)[rid]  # type: ignore[attr-defined]
+
+    def _measure_run(self, ep: Episode, pos: np.ndarray, a: np.ndarray) -> None:
+        """Actions a run by the replicas at positions pos: their true R and cost."""
+        assert self.measure is not None and ep.run_R is not None and ep.run_C is not None
+        if pos.size == 0:
+            return
+        true = self._true_states(ep.rid[pos])
+        ep.run_R[pos] *= self.measure.reshape(-1)[true * self.lay.n_actions + a]
+        ep.run_C[pos] += self.tab.cost[a]
+        ep.run_any[pos] = True  # type: ignore[index]
+
+    def _measure_expected(self, ep: Episode, e: int, pos: np.ndarray) -> None:
+        """Primitive e not run (the task was aborted) by the replicas at pos: the true R and
+        cost its actions would have had on average, under the replicas' q."""
+        assert self.measure is not None and ep.run_R is not None and ep.run_C is not None
+        a0, K = int(self.tab.first_act[e]), int(self.tab.n_act[e])
+        true = self._true_states(ep.rid[pos])
+        q = self.st.q[ep.s, a0:a0 + K][:, ep.rid[pos]]
+        rel = self.measure[true][:, a0:a0 + K].T
+        ep.run_R[pos] *= (q * rel).sum(axis=0)
+        ep.run_C[pos] += (q * self.tab.cost[a0:a0 + K, None]).sum(axis=0)
+        ep.run_any[pos] = True  # type: ignore[index]
+
+    def run_costs(self) -> np.ndarray | None:
+        """[N] the true J of what every replica ran in the last episode (when measuring)."""
+        if self.measure is None:
+            return None
+        out = np.empty(self.N)
+        null = (1.0 - self.lay.null_reliability) + self.lay.rho * self.lay.null_cost
+        for ep in self.last:
+            assert ep.run_R is not None and ep.run_C is not None and ep.run_any is not None
+            J = (1.0 - ep.run_R) + self.lay.rho * ep.run_C
+            J[~ep.run_any] = null
+            out[ep.rid] = J
+        return out
+
+    def _apply(self, flat: np.ndarray, o: np.ndarray) -> None:
+        """Step a for executions at flat indices of R (action and replica) with outcomes o
+        (the counters are added after the derivation)."""
+        st = self.st
         W_R, R = st.W_R.reshape(-1), st.R.reshape(-1)
         w = W_R[flat]
         if self.opt.f_R != 1.0:
@@ -377,9 +470,6 @@ class Engine:
         rv = R[flat]
         rv += (o - rv) / w
         R[flat] = rv
-        ex, ok = st.executions.reshape(-1), st.successes.reshape(-1)
-        ex[flat] += 1
-        ok[flat] += o
 
     def _apply_rows(self, g: Group, a: int, w: np.ndarray | None, o: np.ndarray) -> None:
         """Step a on whole rows for action a, executed where w (None: by every replica)."""
@@ -480,15 +570,6 @@ class Engine:
         return arr.astype(np.int64, copy=False)
 
 
-def _by_value(v: np.ndarray) -> list[tuple[int, np.ndarray | None]]:
-    """The distinct values of a small-integer array with where each occurs (None: all)."""
-    lo, hi = int(v.min()), int(v.max())
-    if lo == hi:
-        return [(lo, None)]
-    counts = np.bincount(v - lo)
-    return [(lo + int(c), np.flatnonzero(v == lo + c)) for c in np.flatnonzero(counts)]
-
-
 def _factor(f: float, w: np.ndarray) -> np.ndarray:
     """f where w is 1, 1 where w is 0, exactly."""
     if (f - 1.0) + 1.0 == f:     # always so for f >= 0.5 (Sterbenz)
@@ -497,8 +578,16 @@ def _factor(f: float, w: np.ndarray) -> np.ndarray:
 
 
 def _pick(prob: np.ndarray, base: np.ndarray, u: np.ndarray, K: int, N: int) -> np.ndarray:
-    """`_pick_rows` for gathered groups: row k of each at flat index `base + k*N`."""
-    return _pick_rows(u, [prob[base + j * N] for j in range(K - 1)])
+    """`_pick_rows` for gathered groups: row k of each group at flat index `base + k*N`."""
+    flat = prob.reshape(-1)
+    if K == 2:
+        return _pick_rows(u, [flat[base]])
+    return _pick_block(u, flat[base + (np.arange(K - 1) * N)[:, None]])
+
+
+def _pick_block(u: np.ndarray, block: np.ndarray) -> np.ndarray:
+    """`_pick_rows` on a [K-1, m] block (the cumulative sums in order, as rows add)."""
+    return (u >= np.cumsum(block, axis=0)).sum(axis=0)
 
 
 def _pick_rows(u: np.ndarray, rows: list[np.ndarray]) -> np.ndarray:

@@ -61,9 +61,8 @@ NAMES = {
     "prefers_optimum": "prefers_optimum(production|task)",
     "reach": "reach(METRIC, THRESHOLD)",
 }
-#: What a study measures when it is not told (regret and reach only where the runtime
-#: records what they need; see `Study`).
-DEFAULT = ("at_optimum", "where_used", "p", "q")
+#: What a study measures when it is not told.
+DEFAULT = ("at_optimum", "where_used", "regret", "reach(at_optimum, 0.9)", "p", "q")
 CRITERIA = ("production", "task")
 _CURVES = ("p", "q", "at_optimum", "prefers_optimum")
 

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,10 +35,9 @@ import numpy as np
 from ..errors import StudyError
 from ..learning.state import LearningState
 from ..results.run_result import RunResult
-from . import features
 from .metrics import Metric
 
-__all__ = ["Curve", "Moments", "Partial", "needs", "point_values", "reduce_run"]
+__all__ = ["Curve", "Moments", "Partial", "plan", "point_values", "reduce_run"]
 
 
 @dataclass(frozen=True)
@@ -145,68 +144,47 @@ def point_values(metrics: Sequence[Metric],
 
 # -- from a run -------------------------------------------------------------------------
 
-def needs(metrics: Sequence[Metric], episodes: int) -> tuple[bool, tuple[int, ...], list[str]]:
-    """For runs of `episodes` episodes: whether the metrics need the trajectories, the
-    episodes (before the last) after which they need the per-replica learning states, and
-    what they need that this runtime does not record (one line per metric)."""
-    record = False
+def plan(metrics: Sequence[Metric], episodes: int) -> tuple[tuple[str, ...], tuple[int, ...]]:
+    """For runs of `episodes` episodes: the kinds of trajectories the metrics need
+    (`simulate(record=...)`) and the episodes (before the last) after which they need the
+    per-replica learning states (`simulate(snapshots=...)`)."""
+    kinds: set[str] = set()
     states: set[int] = set()
-    missing: list[str] = []
     for m in metrics:
         early = m.at is not None and m.at < episodes
         if m.name == "reach":
-            record = True
             assert m.inner is not None
-            if m.inner.name in ("at_optimum", "prefers_optimum") and \
-                    not features.has_trajectory(m.inner.name):
-                missing.append(f"{m.column}: needs per-episode {m.inner.name}")
+            kinds.add(m.inner.name if m.inner.name in ("p", "q") else "metrics")
         elif m.name in ("p", "q") and early:
-            record = True
-        elif m.name == "at_optimum" and early:
-            if features.has_trajectory("at_optimum"):
-                record = True
-            else:
-                states.add(m.at or episodes)
-        elif m.name in ("R", "most_probable") and early:
+            kinds.add(m.name)
+        elif m.name in ("at_optimum", "R", "most_probable") and early:
             states.add(m.at or episodes)
-        elif m.name == "regret":
-            if not early and features.has_cumulative_regret():
-                continue
-            record = True
-            if not features.has_trajectory("regret"):
-                missing.append(f"{m.column}: needs the per-episode regret")
-        elif m.name == "prefers_optimum":
-            record = True
-            if not features.has_trajectory("prefers_optimum"):
-                missing.append(f"{m.column}: needs per-episode prefers_optimum")
-    return record, tuple(sorted(states)), missing
+        elif m.name in ("regret", "prefers_optimum"):
+            kinds.add("metrics")
+    return tuple(sorted(kinds)), tuple(sorted(states))
 
 
-def reduce_run(result: RunResult, metrics: Sequence[Metric],
-               states: Mapping[int, LearningState] | None = None) -> list[Partial]:
-    """One partial per metric column of a finished run; `states`: the per-replica learning
-    states after earlier episodes (default: the run's own `snapshots`, if it keeps them)."""
-    view = _View(result, states)
+def reduce_run(result: RunResult, metrics: Sequence[Metric]) -> list[Partial]:
+    """One partial per metric column of a run that recorded what `plan` says."""
+    view = _View(result)
     return [view.partial(m) for m in metrics]
 
 
 class _View:
-    def __init__(self, result: RunResult, states: Mapping[int, LearningState] | None) -> None:
+    def __init__(self, result: RunResult) -> None:
         self.r = result
-        self.states = states if states is not None else (
-            getattr(result, "snapshots", None) or {})
         self.lay = result.layout
         self.n = result.replicas
         self.T = result.episodes
         self.traj = result.trajectories
         self._at: dict[int, RunResult] = {}
 
-    def need(self, what: str) -> Any:
+    def need(self, what: str) -> np.ndarray:
+        """A recorded trajectory (StudyError if the run did not record it)."""
         value = getattr(self.traj, what, None) if self.traj is not None else None
         if value is None:
-            raise StudyError(f"this runtime does not record the per-episode {what} a metric "
-                             f"needs")
-        return value
+            raise StudyError(f"the run did not record the per-episode {what} a metric needs")
+        return np.asarray(value)
 
     def final_or(self, at: int | None) -> bool:
         return at is None or at == self.T
@@ -217,10 +195,9 @@ class _View:
             return self.r
         assert k is not None
         if k not in self._at:
-            if k not in self.states:
-                raise StudyError(f"the per-replica learning state after episode {k} was not "
-                                 f"kept")
-            state: LearningState = self.states[k]
+            if k not in self.r.snapshots:
+                raise StudyError(f"the run kept no learning state after episode {k}")
+            state: LearningState = self.r.snapshots[k]
             self._at[k] = dataclasses.replace(self.r, state=state)
         return self._at[k]
 
@@ -235,8 +212,6 @@ class _View:
             assert s is not None
             if self.r.truth is None:
                 return Moments(self.n, math.nan, None)
-            if traj_row is not None and _has(self.traj, "at_optimum"):
-                return Moments.fraction(self.n, float(self.traj.at_optimum[traj_row, s]))
             ok = self.at(k).optimal_in(s, s)
             return Moments.fraction(self.n, int(ok.sum()) / self.n)
         if m.name == "where_used":
@@ -249,13 +224,14 @@ class _View:
             return Moments.fraction(believers, entry["at_optimum"])
         if m.name in ("p", "q"):
             assert s is not None and m.target is not None
-            if traj_row is not None and self.traj is not None:
+            if traj_row is not None:
                 if m.name == "p":
                     j = m.target - self.r.productions.start
-                    mean, sd = self.traj.p_mean[traj_row, s, j], self.traj.p_std[traj_row, s, j]
+                    mean = self.need("p_mean")[traj_row, s, j]
+                    sd = self.need("p_std")[traj_row, s, j]
                 else:
-                    mean = self.traj.q_mean[traj_row, s, m.target]
-                    sd = self.traj.q_std[traj_row, s, m.target]
+                    mean = self.need("q_mean")[traj_row, s, m.target]
+                    sd = self.need("q_std")[traj_row, s, m.target]
                 return Moments(self.n, float(mean), float(self.n * sd * sd))
             arr = self.at(k).state.p if m.name == "p" else self.at(k).state.q
             return Moments.of(arr[s, m.target])
@@ -266,13 +242,13 @@ class _View:
             assert s is not None and m.target is not None
             return Moments.fraction(self.n, _most_probable(self.at(k), s, m.target))
         if m.name == "regret":
-            cumulative = getattr(self.r, "cumulative_regret", None)
-            if self.final_or(k) and cumulative is not None:
-                return Moments.of(np.asarray(cumulative))
-            if self.final_or(k) and self.r.truth is None:
+            if self.r.truth is None:
                 return Moments(self.n, math.nan, None)
-            regret = self.need("regret")
-            return Moments(self.n, float(np.asarray(regret)[:k or self.T].sum()), None)
+            if self.final_or(k):
+                if self.r.cumulative_regret is None:
+                    raise StudyError("the run did not record the regret (record 'metrics')")
+                return Moments.of(np.asarray(self.r.cumulative_regret))
+            return Moments(self.n, float(self.need("regret")[:k].sum()), None)
         if m.name == "prefers_optimum":
             assert m.target is not None
             prefers = self.need("prefers_optimum")
@@ -287,10 +263,10 @@ class _View:
         if m.name == "p":
             assert s is not None and m.target is not None
             j = m.target - self.r.productions.start
-            return np.concatenate([[lay.p0[s, m.target]], self.traj.p_mean[:, s, j]])
+            return np.concatenate([[lay.p0[s, m.target]], self.need("p_mean")[:, s, j]])
         if m.name == "q":
             assert s is not None and m.target is not None
-            return np.concatenate([[lay.q0[s, m.target]], self.traj.q_mean[:, s, m.target]])
+            return np.concatenate([[lay.q0[s, m.target]], self.need("q_mean")[:, s, m.target]])
         if m.name == "at_optimum":
             assert s is not None
             series = self.need("at_optimum")[:, s]
@@ -300,10 +276,6 @@ class _View:
             return np.concatenate([[first], series])
         assert m.name == "prefers_optimum" and m.target is not None
         return np.concatenate([[math.nan], self.need("prefers_optimum")[:, m.target]])
-
-
-def _has(traj: Any, name: str) -> bool:
-    return traj is not None and getattr(traj, name, None) is not None
 
 
 def _most_probable(result: RunResult, s: int, i: int) -> float:

@@ -31,13 +31,11 @@ from ..model.layout import Layout
 from ..model.machine import Machine
 from ..simulation.scenario import Scenario
 from ..simulation.simulator import scenario_fingerprint
-from . import features
 from .keys import Setup, apply, machine_variant
 from .local_engine import LocalEngine
 from .metrics import DEFAULT, Metric, parse_metrics
 from .points import Point
 from .ray_engine import RayEngine
-from .reduction import needs
 from .result import StudyResult
 from .schedule import Engine, Execution, execute
 from .space import Range, Space, config_id
@@ -69,9 +67,9 @@ class Study:
     - `seeds`: every configuration runs on every scenario with every seed;
     - `replicas`, `episodes` (default: each scenario's), `command`;
     - `metrics`: metric expressions (`hlsa.studies.metrics`); default: the
-      fraction at the optimum (and where used), final probabilities of every
-      conflicting subset and learning primitive, and what this runtime
-      records of regret and of episodes until 90% are at the optimum;
+      fraction at the optimum (and where used), the cumulative regret, the
+      episodes until 90% are at the optimum, and the final probabilities of
+      every conflicting subset and learning primitive;
     - `task_replicas`: most replicas one task runs.
     """
 
@@ -157,12 +155,6 @@ class Study:
             if m.at is not None and m.at > shortest:
                 raise StudyError(f"metric {m.column} is after episode {m.at}, but some points "
                                  f"run only {shortest} episodes")
-        missing: list[str] = []
-        for T in sorted({p.episodes for p in self.points}):
-            missing += [line for line in needs(self.metrics, T)[2] if line not in missing]
-        if missing:
-            raise StudyError("this runtime does not record what some metrics need:\n  "
-                             + "\n  ".join(missing))
 
     # -- identity --------------------------------------------------------------------
 
@@ -246,13 +238,8 @@ class Study:
 
 
 def default_metrics() -> tuple[str, ...]:
-    """The metrics of a study that names none (regret and reach where recorded)."""
-    extra: list[str] = []
-    if features.has_cumulative_regret() or features.has_trajectory("regret"):
-        extra.append("regret")
-    if features.has_trajectory("at_optimum"):
-        extra.append("reach(at_optimum, 0.9)")
-    return (*DEFAULT, *extra)
+    """The metrics of a study that names none."""
+    return DEFAULT
 
 
 def make_engine(engine: str | Engine, workers: int | None = None,
