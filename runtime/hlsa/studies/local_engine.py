@@ -121,10 +121,11 @@ class LocalEngine:
         #: monitoring).
         self.on_start: Any = None
 
-    def start(self, ctx: Context) -> int:
+    def start(self, ctx: Context, tasks: int) -> int:
+        """Start the workers (no more than there are tasks)."""
         self._blob = pickle.dumps(("context", ctx), protocol=pickle.HIGHEST_PROTOCOL)
-        self._pool = [self._spawn() for _ in range(self.workers)]
-        return self.workers
+        self._pool = [self._spawn() for _ in range(max(1, min(self.workers, tasks)))]
+        return len(self._pool)
 
     def _spawn(self) -> _Worker:
         self._started += 1

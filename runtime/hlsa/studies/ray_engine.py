@@ -77,7 +77,8 @@ class RayEngine:
         self._remote: Any = None
         self._context: Any = None
 
-    def start(self, ctx: Context) -> int:
+    def start(self, ctx: Context, tasks: int) -> int:
+        """Start or join Ray; put the study's context in its object store."""
         ray = self._ray = import_ray()
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {"log_to_driver": False, "logging_level": logging.ERROR,

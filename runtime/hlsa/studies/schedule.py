@@ -34,8 +34,9 @@ class Engine(Protocol):
 
     name: str
 
-    def start(self, ctx: Context) -> int:
-        """Get ready to run tasks of this study; return how many to keep in flight."""
+    def start(self, ctx: Context, tasks: int) -> int:
+        """Get ready to run `tasks` tasks of this study; return how many to keep in
+        flight."""
 
     def submit(self, task: Task) -> None:
         """Start (or queue) a task."""
@@ -77,7 +78,7 @@ def execute(engine: Engine, ctx: Context, points: Sequence[Point], task_replicas
     given_up: set[int] = set()
     if not todo:
         return stats
-    capacity = engine.start(ctx)
+    capacity = engine.start(ctx, len(todo))
     try:
         in_flight = 0
         while todo or in_flight:
