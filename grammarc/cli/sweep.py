@@ -211,9 +211,8 @@ def _build(args: argparse.Namespace) -> tuple[Study, dict[str, Any]] | int:
         scenarios = _scenarios([str(s) for s in sf.scenarios], machine)
         if isinstance(scenarios, int):
             return scenarios
-        sf.scenarios = scenarios  # type: ignore[assignment]
         try:
-            return sf.build(machine), output
+            return sf.build(machine, scenarios), output
         except StudyError as exc:
             return _error(str(exc), 2)
         except HlsaError as exc:

@@ -278,3 +278,16 @@ def test_killed_mid_study_a_rerun_computes_exactly_the_missing_points(
     assert f"holds {before} of the 16 points: computing the other {16 - before}" in err
     code, out, _ = sweep(capsys, *args, "--format", "json")
     assert numbers(resumed) == numbers(json.loads(out))
+
+
+def test_random_samples_from_ranges(capsys: pytest.CaptureFixture[str]) -> None:
+    args = [*BASE, "--samples", "3", "--sample-seed", "4", "--grid", "f_R=0.8..1",
+            "--grid", "confidence=1..100:log", "--grid", "propagation=expected,greedy",
+            "--metric", "at_optimum(lights_on)", "--format", "json"]
+    code, out, err = sweep(capsys, *args)
+    assert code == 0, err
+    rows = json.loads(out)["rows"]
+    assert len(rows) == 3
+    assert all(0.8 <= r["config"]["f_R"] <= 1 and 1 <= r["config"]["confidence"] <= 100
+               for r in rows)
+    assert numbers(json.loads(sweep(capsys, *args)[1]))[0]["config"] == rows[0]["config"]

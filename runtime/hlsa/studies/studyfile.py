@@ -35,6 +35,7 @@ compiler.
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,6 +43,7 @@ from typing import Any
 from ..errors import StudyError
 from ..model.machine import Machine
 from ..simulation._tomlpos import KeyPath, key_lines, line_of
+from ..simulation.scenario import Scenario
 from .keys import resolve
 from .space import Range
 from .study import TASK_REPLICAS, Study
@@ -67,9 +69,10 @@ class StudyFile:
     options: dict[str, Any] = field(default_factory=dict)
     output: dict[str, Any] = field(default_factory=dict)
 
-    def build(self, machine: Machine) -> Study:
+    def build(self, machine: Machine, scenarios: Sequence[Scenario] | None = None) -> Study:
         """The study, its keys and values checked against `machine` (StudyError says where
-        a problem is)."""
+        a problem is); `scenarios`: the files' scenarios when already read (else they are
+        read here)."""
         from ..model.layout import Layout
 
         lay = Layout.of(machine)
@@ -87,7 +90,8 @@ class StudyFile:
                 out[name] = values
             grids.append(out)
         try:
-            return Study(machine, self.scenarios, grid=grids, **self.options)
+            return Study(machine, self.scenarios if scenarios is None else scenarios,
+                         grid=grids, **self.options)
         except StudyError as exc:
             raise StudyError(f"{self.path}: {exc}") from None
 
