@@ -15,7 +15,9 @@ fraction at the optimum (and where used) and final production probabilities.
 Per-task overhead of an engine: the cores' time not spent computing tasks,
 (wall x cores - sum of the tasks' compute times) / tasks, against the mean
 compute time of a task; and Ray's bare round trip, from 400 empty remote
-calls. Every engine's numbers are checked equal to the serial ones.
+calls. A task's CPU share (CPU time over wall time) says whether other work
+on the machine competed for the cores (then it is below 1, and the speedup
+says little). Every engine's numbers are checked equal to the serial ones.
 
     python benchmarks/sweep.py [--out FILE] [--replicas N] [--episodes N] [--no-ray]
 
@@ -54,19 +56,21 @@ def machine() -> hlsa.Machine:
     return grammarc.compile_file(SPEC)
 
 
-def serial(study: hlsa.Study) -> tuple[float, list[Any], float]:
-    """Every task in this process: wall time, the points' values, summed compute."""
+def serial(study: hlsa.Study) -> tuple[float, list[Any], float, float]:
+    """Every task in this process: wall time, the points' values, summed compute (wall and
+    CPU)."""
     from hlsa.studies.reduction import point_values
 
     ctx = Context(study.machine, study.command, tuple(study.scenarios), study.setups,
                   tuple(study.metrics))
     start = time.perf_counter()
-    values, compute = [], 0.0
+    values, compute, cpu = [], 0.0, 0.0
     for p in study.points:
         outcomes = [run_task(ctx, t) for t in p.tasks(study.task_replicas)]
         compute += sum(o.seconds for o in outcomes)
+        cpu += sum(o.cpu_seconds for o in outcomes)
         values.append(point_values(study.metrics, [o.partials for o in outcomes]))
-    return time.perf_counter() - start, values, compute
+    return time.perf_counter() - start, values, compute, cpu
 
 
 def engine_run(study: hlsa.Study, engine: str) -> dict[str, Any]:
@@ -77,6 +81,7 @@ def engine_run(study: hlsa.Study, engine: str) -> dict[str, Any]:
     per_task = ex.task_seconds / ex.tasks
     overhead = (wall * CORES - ex.task_seconds) / ex.tasks
     return {"wall_s": wall, "tasks": ex.tasks, "task_compute_s": per_task,
+            "task_cpu_share": ex.task_cpu_seconds / ex.task_seconds,
             "overhead_per_task_s": overhead, "overhead_pct_of_task": 100 * overhead / per_task,
             "values": [r.values for r in result.records]}
 
@@ -107,9 +112,11 @@ def main(argv: list[str] | None = None) -> int:
     n = len(study.points)
     print(f"{n} points of {args.replicas} replicas x {args.episodes} episodes "
           f"({study.task_replicas} replicas per task), {CORES} cores", file=sys.stderr)
-    wall, values, compute = serial(study)
+    load = os.getloadavg()[0]
+    wall, values, compute, cpu = serial(study)
     rows: list[dict[str, Any]] = [{"engine": "serial (one process)", "wall_s": wall,
                                    "speedup": 1.0, "task_compute_s": compute / n,
+                                   "task_cpu_share": cpu / compute,
                                    "overhead_per_task_s": None, "overhead_pct_of_task": None}]
     local = engine_run(study, "local")
     assert local.pop("values") == values, "the local engine's numbers differ from serial ones"
@@ -132,15 +139,17 @@ def main(argv: list[str] | None = None) -> int:
         rows.append({"engine": f"ray, {CORES} CPUs", **on_ray,
                      "speedup": wall / on_ray["wall_s"]})
         extra["ray_round_trip_pct_of_task"] = 100 * extra["ray_round_trip_s"] / (compute / n)
-    head = ["engine", "wall s", "speedup", "task compute s", "overhead/task ms",
-            "overhead % of task"]
+    head = ["engine", "wall s", "speedup", "task compute s", "CPU share of task",
+            "overhead/task ms", "overhead % of task"]
     print("  ".join(f"{h:>18}" if i else f"{h:<22}" for i, h in enumerate(head)))
     for r in rows:
         over, pct = r["overhead_per_task_s"], r["overhead_pct_of_task"]
         cells = [r["engine"], f"{r['wall_s']:.2f}", f"{r['speedup']:.2f}",
-                 f"{r['task_compute_s']:.3f}", "-" if over is None else f"{1e3 * over:.1f}",
-                 "-" if pct is None else f"{pct:.1f}"]
+                 f"{r['task_compute_s']:.3f}", f"{r['task_cpu_share']:.2f}",
+                 "-" if over is None else f"{1e3 * over:.1f}", "-" if pct is None else f"{pct:.1f}"]
         print("  ".join(f"{c:>18}" if i else f"{c:<22}" for i, c in enumerate(cells)))
+    print(f"load average before: {load:.2f} (other work on the machine slows the engines' "
+          f"tasks: their CPU share drops below 1)")
     if "ray_round_trip_s" in extra:
         print(f"ray: start {extra['ray_start_s']:.1f} s; an empty remote call costs "
               f"{1e3 * extra['ray_round_trip_s']:.2f} ms of a CPU "
@@ -148,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     data = {"benchmark": "sweep", "points": n, "replicas": args.replicas,
             "episodes": args.episodes, "task_replicas": study.task_replicas, "cores": CORES,
             "grid": GRID, "seeds": SEEDS, "metrics": METRICS, "rows": rows, **extra,
+            "load_average_before": load,
             "python": platform.python_version(), "numpy": np.__version__,
             "hlsa": hlsa.__version__, "machine": platform.machine()}
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -56,8 +56,9 @@ class Execution:
     failed: int = 0
     tasks: int = 0
     retries: int = 0
-    #: Compute time of the tasks, summed over workers (seconds).
+    #: Compute time of the tasks, summed over workers (wall and CPU seconds).
     task_seconds: float = 0.0
+    task_cpu_seconds: float = 0.0
     wall_seconds: float = 0.0
 
 
@@ -109,6 +110,7 @@ def execute(engine: Engine, ctx: Context, points: Sequence[Point], task_replicas
                 continue
             stats.tasks += 1
             stats.task_seconds += outcome.seconds
+            stats.task_cpu_seconds += outcome.cpu_seconds
             slots = parts[point.index]
             slots[task.part] = outcome
             if all(s is not None for s in slots):

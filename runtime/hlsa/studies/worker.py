@@ -64,16 +64,18 @@ class Context:
 
 @dataclass(frozen=True)
 class TaskOutcome:
-    """A task's partials (one per metric column), its compute time and where it ran."""
+    """A task's partials (one per metric column), its compute time (wall and CPU seconds)
+    and where it ran."""
 
     partials: list[Partial]
     seconds: float
     worker: str
+    cpu_seconds: float = 0.0
 
 
 def run_task(ctx: Context, task: Task) -> TaskOutcome:
     """Run one task and reduce it (exceptions are the caller's to report)."""
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     point = task.point
     setup = ctx.setups[point.config]
     kinds, states = plan(ctx.metrics, point.episodes)
@@ -83,7 +85,7 @@ def run_task(ctx: Context, task: Task) -> TaskOutcome:
                       snapshots=states)
     partials = reduce_run(result, ctx.metrics)
     return TaskOutcome(partials, time.perf_counter() - start,
-                       f"{socket.gethostname()}:{os.getpid()}")
+                       f"{socket.gethostname()}:{os.getpid()}", time.process_time() - cpu)
 
 
 def describe(exc: BaseException) -> str:
