@@ -46,21 +46,39 @@ def test_values_are_converted_to_the_field_type_and_options_checks_them(lay: Lay
     assert resolve("propagation", lay).convert("greedy") == "greedy"
 
 
+def test_the_learning_schemes_options_are_keys(lay: Layout) -> None:
+    keys = {k: resolve(k, lay) for k in ("scheme", "step", "resolution", "detect",
+                                           "ph_threshold", "valuation")}
+    config = {k: keys[k].convert(v) for k, v in (
+        ("scheme", "pursuit"), ("step", "0.05"), ("resolution", "10"),
+        ("detect", "page-hinkley"), ("ph_threshold", "3"), ("valuation", "task"))}
+    assert config["resolution"] == 10 and config["ph_threshold"] == 3.0
+    assert apply(config, keys).options == Options(scheme="pursuit", step=0.05, resolution=10,
+                                                  detect="page-hinkley", ph_threshold=3.0,
+                                                  valuation="task")
+    with pytest.raises(StudyError, match=r"^scheme=pursuits: scheme must be .*did you mean"):
+        apply({"scheme": "pursuits", "step": 0.1}, keys)
+    with pytest.raises(StudyError, match=r"^step=0.0: step must be a number in \(0, 1\]"):
+        apply({"scheme": "lri", "step": 0.0}, keys)
+    with pytest.raises(StudyError, match=r"resolution=2.5: not a whole number"):
+        keys["resolution"].convert("2.5")
+
+
 @dataclass(frozen=True)
 class FutureOptions(Options):
-    """Options as they may grow: a scheme and its step (validated like the others)."""
+    """Options as they may grow: a gain and its rate, valid only together."""
 
-    scheme: Literal["nikolic_fu", "constant"] = "nikolic_fu"
-    step: float | None = None
+    gain: Literal["flat", "tuned"] = "flat"
+    rate: float | None = None
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.scheme not in ("nikolic_fu", "constant"):
-            raise OptionsError(f"scheme must be 'nikolic_fu' or 'constant', not {self.scheme!r}")
-        if self.step is not None and not 0.0 < self.step <= 1.0:
-            raise OptionsError(f"step must lie in (0, 1], not {self.step!r}")
-        if self.step is not None and self.scheme != "constant":
-            raise OptionsError("step goes with scheme = 'constant'")
+        if self.gain not in ("flat", "tuned"):
+            raise OptionsError(f"gain must be 'flat' or 'tuned', not {self.gain!r}")
+        if self.rate is not None and not 0.0 < self.rate <= 1.0:
+            raise OptionsError(f"rate must lie in (0, 1], not {self.rate!r}")
+        if self.rate is not None and self.gain != "tuned":
+            raise OptionsError("rate goes with gain = 'tuned'")
 
     def replace(self, **changes: object) -> FutureOptions:
         return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
@@ -69,26 +87,26 @@ class FutureOptions(Options):
 def test_new_options_fields_need_no_change_here(monkeypatch: pytest.MonkeyPatch,
                                                 lay: Layout) -> None:
     """The keys come from the dataclass: a field added to Options is a key at once, its
-    values converted to its type and checked by Options itself."""
+    values converted to its type and checked by Options itself, together."""
     monkeypatch.setattr(keys_module, "Options", FutureOptions)
-    assert "step" in option_fields()
-    scheme, step = resolve("scheme", lay), resolve("step", lay)
-    assert scheme.convert("constant") == "constant"
-    assert step.numeric and step.convert("none") is None
-    assert step.convert("0.25") == 0.25     # valid with scheme = constant: checked together
-    with pytest.raises(StudyError, match=r"step=x: not a number"):
-        step.convert("x")
-    keys = {"scheme": scheme, "step": step, "f_R": resolve("f_R", lay)}
-    assert apply({"scheme": "constant", "step": 0.25}, keys).options == FutureOptions(
-        scheme="constant", step=0.25)
-    with pytest.raises(StudyError, match=r"^scheme=fast: scheme must be"):
-        apply({"scheme": "fast", "f_R": 0.9}, keys)
-    with pytest.raises(StudyError, match=r"^step=2.0: step must lie in \(0, 1\]"):
-        apply({"scheme": "constant", "step": 2.0, "f_R": 0.9}, keys)
-    with pytest.raises(StudyError, match=r"^step=0.25: step goes with"):
-        apply({"scheme": "nikolic_fu", "step": 0.25}, keys)
+    assert "rate" in option_fields()
+    gain, rate = resolve("gain", lay), resolve("rate", lay)
+    assert gain.convert("tuned") == "tuned"
+    assert rate.numeric and rate.convert("none") is None
+    assert rate.convert("0.25") == 0.25     # valid with gain = tuned: checked together
+    with pytest.raises(StudyError, match=r"rate=x: not a number"):
+        rate.convert("x")
+    keys = {"gain": gain, "rate": rate, "f_R": resolve("f_R", lay)}
+    assert apply({"gain": "tuned", "rate": 0.25}, keys).options == FutureOptions(
+        gain="tuned", rate=0.25)
+    with pytest.raises(StudyError, match=r"^gain=fast: gain must be"):
+        apply({"gain": "fast", "f_R": 0.9}, keys)
+    with pytest.raises(StudyError, match=r"^rate=2.0: rate must lie in \(0, 1\]"):
+        apply({"gain": "tuned", "rate": 2.0, "f_R": 0.9}, keys)
+    with pytest.raises(StudyError, match=r"^rate=0.25: rate goes with"):
+        apply({"gain": "flat", "rate": 0.25}, keys)
     with pytest.raises(StudyError, match=r"^f_R=1.5: forgetting factor f_R"):
-        apply({"scheme": "constant", "step": 0.25, "f_R": 1.5}, keys)
+        apply({"gain": "tuned", "rate": 0.25, "f_R": 1.5}, keys)
     both = {k: resolve(k, lay) for k in ("f_R", "f_q")}
     with pytest.raises(StudyError, match=r"^f_R=1.5, f_q=2.0: forgetting factor f_R"):
         apply({"f_R": 1.5, "f_q": 2.0}, both)
