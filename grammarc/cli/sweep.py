@@ -62,7 +62,7 @@ def add_parser(sub: Any) -> None:
                    help="scenario TOML files; every configuration runs on each")
     g.add_argument("--grid", action=_GridAction, dest="grids", metavar="KEY=V1,V2,...",
                    help="a key and its values (repeatable; the grid is every combination): an "
-                        "option (f_R, f_q, f_p, forgetting, propagation, on_failure, ...), "
+                        "option (scheme, step, f_R, f_q, f_p, forgetting, detect, ...), "
                         "prior[.NAME[.STATE]], confidence[.NAME[.STATE]], episodes, replicas; "
                         "with --samples also LO..HI or LO..HI:log")
     g.add_argument("--or", action=_GridAction, dest="grids", nargs=0,
