@@ -291,3 +291,32 @@ def test_random_samples_from_ranges(capsys: pytest.CaptureFixture[str]) -> None:
     assert all(0.8 <= r["config"]["f_R"] <= 1 and 1 <= r["config"]["confidence"] <= 100
                for r in rows)
     assert numbers(json.loads(sweep(capsys, *args)[1]))[0]["config"] == rows[0]["config"]
+
+
+@pytest.mark.slow
+def test_the_papers_confidence_sweep_in_docs_gives_the_pages_numbers(
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """The command of docs/sweep.md, run as written, prints the table written under it (the
+    numbers of docs/paper.md's confidence sweep)."""
+    import re
+    import shlex
+
+    page = (ROOT / "docs" / "sweep.md").read_text(encoding="utf-8")
+    section = page.split("## The paper's confidence sweep, as one command", 1)[1]
+    command = re.search(r"```sh\n(.*?)```", section, re.S)
+    assert command is not None
+    argv = shlex.split(command.group(1).replace("\\\n", " "))
+    assert argv[:2] == ["grammarc", "sweep"]
+    after = section[command.end():].lstrip("\n").splitlines()
+    lines = [line for line in after[:after.index("")] if line.startswith("| ")]
+    table = [line.strip("|").split("|") for line in lines[2:]]      # header and rule go
+    monkeypatch.chdir(ROOT)
+    code, out, err = sweep(capsys, *argv[2:], "--format", "json")
+    assert code == 0, err
+    rows = {int(r["config"]["confidence"]): r["metrics"] for r in json.loads(out)["rows"]}
+    assert len(table) == len(rows) == 7
+    for cells in table:
+        confidence = int(cells[0].split()[0])
+        got = [m["mean"] for m in rows[confidence].values()]
+        want = [c.strip() for c in cells[1:]]
+        assert [str(g) if isinstance(g, int) else f"{g:.3f}" for g in got] == want
