@@ -19,7 +19,7 @@ calls. A task's CPU share (CPU time over wall time) says whether other work
 on the machine competed for the cores (then it is below 1, and the speedup
 says little). Every engine's numbers are checked equal to the serial ones.
 
-    python benchmarks/sweep.py [--out FILE] [--replicas N] [--episodes N] [--no-ray]
+    python benchmarks/sweep.py [--out FILE] [--replicas N] [--episodes N] [--no-ray] [--rounds K]
 
 Prints a table and writes JSON (default benchmarks/results/sweep.json).
 """
@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import sys
@@ -104,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--replicas", type=int, default=1000)
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--no-ray", action="store_true", help="skip the Ray engine")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="run every engine this many times, interleaved, and keep each one's "
+                         "fastest (other work on the machine only slows runs down)")
     args = ap.parse_args(argv)
     m = machine()
     sc = hlsa.Scenario.load(SCENARIO, m)
@@ -113,32 +117,48 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{n} points of {args.replicas} replicas x {args.episodes} episodes "
           f"({study.task_replicas} replicas per task), {CORES} cores", file=sys.stderr)
     load = os.getloadavg()[0]
-    wall, values, compute, cpu = serial(study)
-    rows: list[dict[str, Any]] = [{"engine": "serial (one process)", "wall_s": wall,
-                                   "speedup": 1.0, "task_compute_s": compute / n,
-                                   "task_cpu_share": cpu / compute,
-                                   "overhead_per_task_s": None, "overhead_pct_of_task": None}]
-    local = engine_run(study, "local")
-    assert local.pop("values") == values, "the local engine's numbers differ from serial ones"
-    rows.append({"engine": f"local, {CORES} workers", **local, "speedup": wall / local["wall_s"]})
+    best: dict[str, dict[str, Any]] = {}
     extra: dict[str, Any] = {}
+
+    def keep(name: str, run: dict[str, Any]) -> None:
+        assert run.pop("values") == values, f"the {name} engine's numbers differ from serial ones"
+        if name not in best or run["wall_s"] < best[name]["wall_s"]:
+            best[name] = run
+
+    ray: Any = None
     if not args.no_ray:
         import ray
 
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
-        t0 = time.perf_counter()
-        ray.init(address="local", num_cpus=CORES, include_dashboard=False, log_to_driver=False,
-                 logging_level="ERROR")
-        extra["ray_start_s"] = time.perf_counter() - t0
-        try:
-            extra["ray_round_trip_s"] = ray_round_trip(ray)
-            on_ray = engine_run(study, "ray")
-        finally:
-            ray.shutdown()
-        assert on_ray.pop("values") == values, "the ray engine's numbers differ from serial ones"
-        rows.append({"engine": f"ray, {CORES} CPUs", **on_ray,
-                     "speedup": wall / on_ray["wall_s"]})
-        extra["ray_round_trip_pct_of_task"] = 100 * extra["ray_round_trip_s"] / (compute / n)
+    for _ in range(max(1, args.rounds)):
+        wall, values, compute, cpu = serial(study)
+        if "serial" not in best or wall < best["serial"]["wall_s"]:
+            best["serial"] = {"wall_s": wall, "task_compute_s": compute / n,
+                              "task_cpu_share": cpu / compute, "overhead_per_task_s": None,
+                              "overhead_pct_of_task": None}
+        keep("local", engine_run(study, "local"))
+        if ray is not None:
+            t0 = time.perf_counter()
+            ray.init(address="local", num_cpus=CORES, include_dashboard=False,
+                     log_to_driver=False, logging_level="ERROR")
+            extra["ray_start_s"] = min(extra.get("ray_start_s", math.inf),
+                                       time.perf_counter() - t0)
+            try:
+                trip = ray_round_trip(ray)
+                extra["ray_round_trip_s"] = min(extra.get("ray_round_trip_s", math.inf), trip)
+                keep("ray", engine_run(study, "ray"))
+            finally:
+                ray.shutdown()
+    serial_wall = best["serial"]["wall_s"]
+    rows: list[dict[str, Any]] = [{"engine": "serial (one process)", **best["serial"],
+                                   "speedup": 1.0}]
+    rows.append({"engine": f"local, {CORES} workers", **best["local"],
+                 "speedup": serial_wall / best["local"]["wall_s"]})
+    if "ray" in best:
+        rows.append({"engine": f"ray, {CORES} CPUs", **best["ray"],
+                     "speedup": serial_wall / best["ray"]["wall_s"]})
+        extra["ray_round_trip_pct_of_task"] = (100 * extra["ray_round_trip_s"]
+                                               / best["serial"]["task_compute_s"])
     head = ["engine", "wall s", "speedup", "task compute s", "CPU share of task",
             "overhead/task ms", "overhead % of task"]
     print("  ".join(f"{h:>18}" if i else f"{h:<22}" for i, h in enumerate(head)))
@@ -157,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
     data = {"benchmark": "sweep", "points": n, "replicas": args.replicas,
             "episodes": args.episodes, "task_replicas": study.task_replicas, "cores": CORES,
             "grid": GRID, "seeds": SEEDS, "metrics": METRICS, "rows": rows, **extra,
-            "load_average_before": load,
+            "load_average_before": load, "rounds": max(1, args.rounds),
             "python": platform.python_version(), "numpy": np.__version__,
             "hlsa": hlsa.__version__, "machine": platform.machine()}
     args.out.parent.mkdir(parents=True, exist_ok=True)
