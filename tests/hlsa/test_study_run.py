@@ -221,3 +221,19 @@ def test_states_after_an_earlier_episode(paper: hlsa.Machine, lights_on: hlsa.Sc
     assert rec.values["R(a31, lights_on)@12"]["value"] == pytest.approx(R.mean(), rel=1e-13)
     assert rec.values["at_optimum(lights_on)@12"]["value"] == pytest.approx(ok.mean(),
                                                                              rel=1e-14)
+
+
+def test_ray_is_imported_only_by_the_ray_engine() -> None:
+    import subprocess
+    import sys
+
+    code = ("import sys, hlsa, hlsa.studies\n"
+            "m = hlsa.Machine.model_validate(__import__('hlsa.model.machine').model.machine"
+            ".EXAMPLE)\n"
+            "sc = hlsa.Scenario.parse('[scenario]\\nepisodes = 3\\n[reliability]\\na1 = 0.2\\n"
+            "a2 = 0.5\\na3 = 0.9\\n', m)\n"
+            "hlsa.sweep(m, sc, replicas=5, workers=1)\n"
+            "print('ray' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
