@@ -18,7 +18,7 @@ import pytest
 
 RUNTIME = Path(hlsa.__file__).parent
 SUBPACKAGES = {"model", "learning", "simulation", "engines", "durable", "results", "backends",
-               "baselines"}
+               "baselines", "studies"}
 
 
 def _module_name(path: Path) -> str:
@@ -118,6 +118,25 @@ def test_no_import_circle_between_subpackages() -> None:
             _part(d) for d in deps if d != "hlsa" and _part(d) != src)
     cycle = _cycle(parts)
     assert cycle is None, "subpackages import each other: " + " -> ".join(cycle or [])
+
+
+def test_studies_sit_on_top_of_every_other_part() -> None:
+    users = sorted(mod for mod, deps in _graph().items()
+                   if mod != "hlsa" and _part(mod) != "studies"
+                   and any(_part(d) == "studies" for d in deps))
+    assert users == [], f"only the facade may import hlsa.studies: {users}"
+
+
+def test_baselines_are_imported_by_the_facade_only() -> None:
+    graph = _graph()
+    users = sorted(mod for mod, deps in graph.items()
+                   if mod != "hlsa" and _part(mod) != "baselines"
+                   and any(_part(d) == "baselines" for d in deps))
+    assert users == [], f"only the facade may import hlsa.baselines: {users}"
+    allowed = {"baselines", "model", "simulation", "results", "learning", "errors", "rng"}
+    reach = sorted({_part(d) for mod, deps in graph.items() if _part(mod) == "baselines"
+                    for d in deps} - allowed)
+    assert reach == [], f"hlsa.baselines imports {reach}"
 
 
 def test_the_cycle_finder_finds_cycles() -> None:
