@@ -209,10 +209,16 @@ def main(argv: list[str] | None = None) -> int:
     if sizes.nonstationary_switch >= sizes.nonstationary_episodes:
         parser().error(f"--nonstationary-switch ({sizes.nonstationary_switch}) must come "
                        f"before --nonstationary-episodes ({sizes.nonstationary_episodes})")
+    for path in (args.json, args.markdown):
+        if path is not None and path.exists() and path.is_dir():
+            parser().error(f"{path} is a folder, not a file")
     try:
         return _main(args, sizes)
     except hlsa.HlsaError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"error: {exc.filename or ''}: {exc.strerror}", file=sys.stderr)
         return 2
 
 

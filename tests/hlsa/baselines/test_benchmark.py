@@ -87,6 +87,7 @@ def test_the_same_seed_gives_the_same_numbers(tmp_path: Path) -> None:
     (["--machines", "cell,moon"], "unknown machine moon"),
     (["--seed", "x"], "not a whole number"),
     (["--nonstationary-switch", "40", "--nonstationary-episodes", "30"], "must come before"),
+    (["--json", "docs"], "is a folder, not a file"),
 ])
 def test_bad_arguments_are_clear_errors(args: list[str], message: str) -> None:
     out = _run(*args)
