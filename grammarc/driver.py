@@ -13,10 +13,10 @@ from .checks import DEFAULT_AMBIGUITY_BUDGET, PASSES, Context
 from .diagnostics import CODES, Sink
 from .errors import CompileError
 from .ir import IrMachine
-from .parser import decode, parse
+from .parser import check_unicode, decode, parse
 from .report import Report
 from .resolve import resolve
-from .source import Source
+from .source import Source, normalise_newlines
 
 if TYPE_CHECKING:
     from hlsa import Machine
@@ -40,8 +40,16 @@ def _no_gc() -> Iterator[None]:
 
 def check_text(text: str, name: str = "<text>", *,
                ambiguity_budget: int = DEFAULT_AMBIGUITY_BUDGET) -> Report:
-    """Check HGD source text; `name` is used in diagnostics and for the default machine name."""
-    return _check(Source(name, text), Sink(), ambiguity_budget)
+    """Check HGD source text; `name` is used in diagnostics and for the default machine name.
+
+    Lone CRs end lines as LFs do (`report.source.text` has them as LFs); a text holding a
+    lone surrogate is not Unicode text (E000).
+    """
+    sink = Sink()
+    source = Source(name, normalise_newlines(text))
+    if not check_unicode(source, sink):
+        return Report(source, sink.items)
+    return _check(source, sink, ambiguity_budget)
 
 
 def check_bytes(data: bytes, name: str = "<bytes>", *,
@@ -49,9 +57,8 @@ def check_bytes(data: bytes, name: str = "<bytes>", *,
     """Check raw file contents (reports E000 for binary, non-UTF-8 or oversized input)."""
     sink = Sink()
     source = decode(data, name, sink)
-    if source is None:
-        text = data[:1 << 20].decode("utf-8", "replace") if data else ""
-        return Report(Source(name, text), sink.items)
+    if sink.items:
+        return Report(source, sink.items)
     return _check(source, sink, ambiguity_budget)
 
 

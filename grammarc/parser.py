@@ -23,9 +23,9 @@ from . import ast
 from .diagnostics import Sink
 from .lexer import KEYWORDS, SKIP, HgdLexer, LexFailure
 from .numbers import NumberRangeError, read_number
-from .source import MAX_BYTES, Source, Span
+from .source import MAX_BYTES, Source, Span, normalise_newlines
 
-__all__ = ["decode", "parse"]
+__all__ = ["check_unicode", "decode", "parse"]
 
 _ITEM_KEYWORDS = ("MACHINE", "SETTINGS", "STATES", "PRIMITIVE", "COMMAND")
 
@@ -60,29 +60,49 @@ def _cache_path() -> str | bool:
 # ---------------------------------------------------------------- decoding
 
 
-def decode(data: bytes, name: str, sink: Sink) -> Source | None:
-    """UTF-8 text of a file, or None after reporting E000 (binary, not UTF-8, too large)."""
+def decode(data: bytes, name: str, sink: Sink) -> Source:
+    """UTF-8 text of a file; after E000 (binary, not UTF-8, too large) the text before the
+    problem, so that the diagnostic points at the right line. A leading byte-order mark is
+    dropped; lone CRs end lines (see `normalise_newlines`)."""
     if len(data) > MAX_BYTES:
         sink.add("E000", f"the file is too large to be an HGD machine ({len(data) / 2**20:.0f} "
                  f"MiB; the limit is {MAX_BYTES // 2**20} MiB)", Span(0, 0))
-        return None
+        return Source(name, "")
     nul = data.find(b"\x00")
     if nul >= 0:
-        src = Source(name, data[:nul].decode("utf-8", "replace"))
+        src = Source(name, _text(data[:nul].decode("utf-8", "replace")))
         sink.add("E000", f"the file looks binary, not HGD text (a NUL byte at byte {nul})",
                  Span(len(src.text), len(src.text)))
-        return None
+        return src
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        src = Source(name, data[:exc.start].decode("utf-8"))
+        prefix = data[:exc.start].decode("utf-8")  # what follows is shown with U+FFFD
+        src = Source(name, _text(prefix + data[exc.start:].decode("utf-8", "replace")))
+        at = len(_text(prefix))
         sink.add("E000", f"the file is not UTF-8 text (byte 0x{data[exc.start]:02x} at byte "
-                 f"{exc.start} cannot be decoded)", Span(len(src.text), len(src.text) + 1),
+                 f"{exc.start} cannot be decoded)", Span(at, at + 1),
                  hint="save the file as UTF-8")
-        return None
-    if text.startswith("\ufeff"):
-        text = " " + text[1:]  # a BOM: keep offsets, drop the character
-    return Source(name, text)
+        return src
+    return Source(name, _text(text))
+
+
+def _text(text: str) -> str:
+    """Without a leading byte-order mark, lone CRs as LFs."""
+    return normalise_newlines(text[1:] if text.startswith("\ufeff") else text)
+
+
+_surrogate_rx = re.compile("[\ud800-\udfff]")
+
+
+def check_unicode(source: Source, sink: Sink) -> bool:
+    """False after E000 if the text holds a lone surrogate (no file can: only a Python str)."""
+    m = _surrogate_rx.search(source.text)
+    if m is None:
+        return True
+    sink.add("E000", f"the text holds a lone surrogate (U+{ord(m.group()):04X}), which is not "
+             "Unicode text and cannot be written as UTF-8", Span(m.start(), m.end()))
+    return False
 
 
 # ---------------------------------------------------------------- parsing

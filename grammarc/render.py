@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import re
+from collections import Counter
+from collections.abc import Sequence
 from typing import Any
 
 from .diagnostics import Diagnostic, Severity
 from .report import Report
 from .source import Source
 
-__all__ = ["Style", "render_diagnostic", "render_report", "render_summary"]
+__all__ = ["DEFAULT_MAX_DIAGNOSTICS", "Style", "render_diagnostic", "render_diagnostics",
+           "render_report", "render_summary"]
 
 _COLOURS = {
     Severity.ERROR: "\x1b[1;31m",
@@ -29,33 +33,71 @@ class Style:
         return f"{code}{text}{_RESET}" if self.colour else text
 
 
-def render_diagnostic(d: Diagnostic, source: Source, style: Style) -> str:
-    """`path:line:col: error[E401]: message`, the line, a caret under the span, the hint."""
+#: Source lines longer than this many characters are shown as a window around the span.
+LINE_WIDTH = 120
+#: Characters of context kept on each side of the span in a window.
+CONTEXT = 40
+#: Occurrences of one diagnostic (same code, message and hint) shown before the rest are
+#: folded into a count.
+REPEATS_SHOWN = 3
+#: `grammarc check` shows at most this many diagnostics per file by default.
+DEFAULT_MAX_DIAGNOSTICS = 100
+
+_surrogate_rx = re.compile("[\ud800-\udfff]")
+
+
+def render_diagnostic(d: Diagnostic, source: Source, style: Style, note: str | None = None) -> str:
+    """`path:line:col: error[E401]: message`, the line, a caret under the span, the hint
+    (and `note`, if given). A line longer than LINE_WIDTH is shown as a window around the
+    span, cut with `...`: the work is bounded by the window, not by the line."""
     line, col = source.position(d.span.start)
     end_line, end_col = source.position(d.span.end)
     sev = d.severity
     head = (f"{style.paint(_BOLD, f'{source.name}:{line}:{col}:')} "
             f"{style.paint(_COLOURS[sev], f'{sev.value}[{d.code}]')}: {d.message}")
     out = [head]
-    text = source.line_text(line)
-    if text.strip() or source.text:
+    extras = [("hint", d.hint), ("note", note)]
+    if source.text:
         gutter = len(str(line))
-        shown, start = _expand(text, col - 1)
-        if end_line == line:
-            _, stop = _expand(text, max(end_col - 1, col))
-        else:
-            _, stop = _expand(text, len(text))
+        begin, stop_at = source.line_bounds(line)
+        first = begin + col - 1
+        last = begin + max(end_col - 1, col) if end_line == line else stop_at
+        shown, start, stop = _window(source.text, begin, stop_at, first, min(last, stop_at))
         width = max(1, stop - start)
         bar = style.paint(_BLUE, "|")
         out.append(f"{style.paint(_BLUE, str(line).rjust(gutter))} {bar} {shown}")
         out.append(f"{' ' * gutter} {bar} {' ' * start}"
                    f"{style.paint(_COLOURS[sev], '^' * width)}")
-        if d.hint:
-            out.append(f"{' ' * gutter} {style.paint(_BLUE, '=')} "
-                       f"{style.paint(_GREEN, 'hint')}: {d.hint}")
-    elif d.hint:
-        out.append(f"  = hint: {d.hint}")
+        for word, text in extras:
+            if text:
+                out.append(f"{' ' * gutter} {style.paint(_BLUE, '=')} "
+                           f"{style.paint(_GREEN, word)}: {text}")
+    else:
+        out += [f"  = {word}: {text}" for word, text in extras if text]
     return "\n".join(out)
+
+
+def _window(text: str, begin: int, end: int, first: int, last: int) -> tuple[str, int, int]:
+    """The line `text[begin:end]` to show (tabs expanded), and the display columns of the
+    characters `first` and `last` (the caret's extent)."""
+    if end - begin <= LINE_WIDTH:
+        line = text[begin:end]
+        shown, start = _expand(line, first - begin)
+        _, stop = _expand(line, last - begin)
+        return _printable(shown), start, stop
+    lo = max(begin, first - CONTEXT)
+    hi = min(end, max(last, first + 1) + CONTEXT, lo + LINE_WIDTH)
+    left = "..." if lo > begin else ""
+    right = "..." if hi < end else ""
+    part = text[lo:hi]
+    shown, start = _expand(part, first - lo)
+    _, stop = _expand(part, min(last, hi) - lo)
+    return _printable(left + shown + right), start + len(left), stop + len(left)
+
+
+def _printable(text: str) -> str:
+    """A lone surrogate (only from Python text) cannot be written: shown as U+FFFD."""
+    return _surrogate_rx.sub("\ufffd", text) if not text.isascii() else text
 
 
 def _expand(text: str, upto: int) -> tuple[str, int]:
@@ -63,6 +105,42 @@ def _expand(text: str, upto: int) -> tuple[str, int]:
     expanded = text.expandtabs(4)
     column = len(text[:upto].expandtabs(4))
     return expanded, column
+
+
+def render_diagnostics(diagnostics: Sequence[Diagnostic], source: Source, style: Style,
+                       limit: int | None = None) -> list[str]:
+    """The blocks of `diagnostics`, in their order: each diagnostic repeated more than
+    REPEATS_SHOWN times (same code, message and hint) shows its first occurrences and a
+    count of the others; at most `limit` blocks (None or 0: all), then a line saying how
+    many were not shown."""
+    total: Counter[tuple[str, str, str | None]] = Counter(
+        (d.code, d.message, d.hint) for d in diagnostics)
+    seen: Counter[tuple[str, str, str | None]] = Counter()
+    last_line: dict[tuple[str, str, str | None], int] = {}
+    for d in diagnostics:
+        key = (d.code, d.message, d.hint)
+        if total[key] > REPEATS_SHOWN:
+            last_line[key] = d.span.start
+    blocks: list[str] = []
+    covered = 0  # diagnostics shown, or counted in a shown note
+    for d in diagnostics:
+        key = (d.code, d.message, d.hint)
+        seen[key] += 1
+        if seen[key] > REPEATS_SHOWN or (limit and len(blocks) >= limit):
+            continue
+        note = None
+        covered += 1
+        if seen[key] == REPEATS_SHOWN and total[key] > REPEATS_SHOWN:
+            more = total[key] - REPEATS_SHOWN
+            covered += more
+            where = source.position(last_line[key])[0]
+            note = f"and {more:,} more like this (not shown; the last at line {where:,})"
+        blocks.append(render_diagnostic(d, source, style, note))
+    hidden = len(diagnostics) - covered
+    if hidden:
+        blocks.append(f"... {hidden:,} more diagnostic{'s' if hidden > 1 else ''} not shown "
+                      f"(--max-diagnostics {limit}; 0 shows every one)")
+    return blocks
 
 
 def render_summary(summary: dict[str, Any]) -> list[str]:
@@ -95,9 +173,11 @@ def _n(count: int, word: str, plural: str | None = None) -> str:
     return f"{count:,} {word if count == 1 else (plural or word + 's')}"
 
 
-def render_report(report: Report, style: Style, strict: bool = False) -> str:
-    """Every diagnostic of the report, then a closing line (and the summary when sound)."""
-    parts = [render_diagnostic(d, report.source, style) for d in report.diagnostics]
+def render_report(report: Report, style: Style, strict: bool = False,
+                  max_diagnostics: int | None = None) -> str:
+    """The diagnostics of the report (see `render_diagnostics`), then a closing line (and
+    the summary when sound)."""
+    parts = render_diagnostics(report.diagnostics, report.source, style, max_diagnostics)
     errors, warnings = len(report.errors), len(report.warnings)
     counts = []
     if errors:
