@@ -80,21 +80,23 @@ class Diagnostic:
 class Sink:
     """Collects the diagnostics of one check run, in the order they were found."""
 
-    __slots__ = ("items",)
+    __slots__ = ("_counts", "items")
 
     def __init__(self) -> None:
         self.items: list[Diagnostic] = []
+        self._counts = dict.fromkeys(Severity, 0)
 
     def add(self, code: str, message: str, span: Span, hint: str | None = None) -> None:
         """Report a finding (the code must be one of CODES)."""
         if code not in CODES:
             raise ValueError(f"unknown diagnostic code {code}")
         self.items.append(Diagnostic(code, message, span, hint))
+        self._counts[CODES[code][0]] += 1
 
     def errors(self) -> int:
-        """How many errors so far."""
-        return sum(1 for d in self.items if d.severity is Severity.ERROR)
+        """How many errors so far (counted as they come: asking costs nothing)."""
+        return self._counts[Severity.ERROR]
 
     def count(self, severity: Severity) -> int:
         """How many diagnostics of this severity so far."""
-        return sum(1 for d in self.items if d.severity is severity)
+        return self._counts[severity]

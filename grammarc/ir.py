@@ -6,8 +6,11 @@ Every element keeps the AST node it came from, so checks can point at it.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
+from itertools import repeat
+from typing import Any, overload
 
 from . import ast
 from .source import Span
@@ -21,10 +24,63 @@ __all__ = [
     "IrProduction",
     "IrSettings",
     "PerState",
+    "Same",
+    "distinct",
 ]
 
-#: One exact value per state, in the order of `IrMachine.states`.
-PerState = tuple[Fraction, ...]
+
+class Same(Sequence[Fraction]):
+    """One value in each of `n` states, held once (a machine may have thousands of states).
+
+    >>> v = Same(Fraction(1, 2), 3)
+    >>> len(v), v[2], list(v) == [Fraction(1, 2)] * 3, v == (Fraction(1, 2),) * 3
+    (3, Fraction(1, 2), True, True)
+    """
+
+    __slots__ = ("n", "value")
+
+    def __init__(self, value: Fraction, n: int) -> None:
+        self.value, self.n = value, n
+
+    def __len__(self) -> int:
+        return self.n
+
+    @overload
+    def __getitem__(self, i: int) -> Fraction: ...
+    @overload
+    def __getitem__(self, i: slice) -> tuple[Fraction, ...]: ...
+
+    def __getitem__(self, i: int | slice) -> Fraction | tuple[Fraction, ...]:
+        if isinstance(i, slice):
+            return (self.value,) * len(range(*i.indices(self.n)))
+        if -self.n <= i < self.n:
+            return self.value
+        raise IndexError(i)
+
+    def __iter__(self) -> Iterator[Fraction]:
+        return repeat(self.value, self.n)
+
+    def __eq__(self, other: Any) -> bool:
+        if isinstance(other, Same):
+            return self.n == other.n and (self.n == 0 or self.value == other.value)
+        if isinstance(other, tuple | list):
+            return len(other) == self.n and all(v == self.value for v in other)
+        return NotImplemented
+
+    def __hash__(self) -> int:
+        return hash(tuple(self))
+
+    def __repr__(self) -> str:
+        return f"Same({self.value!r}, {self.n})"
+
+
+#: One exact value per state, in the order of `IrMachine.states`: a tuple, or `Same`.
+PerState = tuple[Fraction, ...] | Same
+
+
+def distinct(values: PerState) -> Sequence[Fraction]:
+    """The values to look at to know them all: one for `Same`, else every one."""
+    return (values.value,) if isinstance(values, Same) and values.n else values
 
 
 @dataclass(slots=True)

@@ -17,7 +17,6 @@ from typing import Any
 
 from lark import Lark, Token, Transformer
 from lark.exceptions import UnexpectedToken, VisitError
-from lark.utils import TextSlice
 
 from . import ast
 from .diagnostics import Sink
@@ -118,7 +117,7 @@ def parse(source: Source, sink: Sink) -> ast.HgdFile:
     while True:
         builder.begin(text, sink, items)
         try:
-            parser.parse(TextSlice(text, pos, len(text)))
+            parser.parse(_Slice(text, pos, len(text)))
             break
         except LexFailure as exc:
             sink.add("E001", *_explain_characters(text, exc.offset))
@@ -136,6 +135,17 @@ def parse(source: Source, sink: Sink) -> ast.HgdFile:
         if pos >= len(text):
             break
     return ast.HgdFile(items)
+
+
+class _Slice:
+    """`text[start:end]` for the lexer. Not a lark TextSlice on purpose: lark counts the
+    lines before a TextSlice's start at every parse, which made resuming after each of n
+    syntax errors cost time in the whole text (quadratic); HgdLexer needs no line count."""
+
+    __slots__ = ("end", "start", "text")
+
+    def __init__(self, text: str, start: int, end: int) -> None:
+        self.text, self.start, self.end = text, start, end
 
 
 _item_rx = re.compile(

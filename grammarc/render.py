@@ -108,11 +108,12 @@ def _expand(text: str, upto: int) -> tuple[str, int]:
 
 
 def render_diagnostics(diagnostics: Sequence[Diagnostic], source: Source, style: Style,
-                       limit: int | None = None) -> list[str]:
+                       limit: int | None = None,
+                       how_to_see_all: str = "--max-diagnostics 0 shows every one") -> list[str]:
     """The blocks of `diagnostics`, in their order: each diagnostic repeated more than
     REPEATS_SHOWN times (same code, message and hint) shows its first occurrences and a
     count of the others; at most `limit` blocks (None or 0: all), then a line saying how
-    many were not shown."""
+    many were not shown (and `how_to_see_all`)."""
     total: Counter[tuple[str, str, str | None]] = Counter(
         (d.code, d.message, d.hint) for d in diagnostics)
     seen: Counter[tuple[str, str, str | None]] = Counter()
@@ -139,7 +140,7 @@ def render_diagnostics(diagnostics: Sequence[Diagnostic], source: Source, style:
     hidden = len(diagnostics) - covered
     if hidden:
         blocks.append(f"... {hidden:,} more diagnostic{'s' if hidden > 1 else ''} not shown "
-                      f"(--max-diagnostics {limit}; 0 shows every one)")
+                      f"(at most {limit} are; {how_to_see_all})")
     return blocks
 
 

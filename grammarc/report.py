@@ -44,11 +44,19 @@ class Report:
         """No error, and with `strict` no warning either."""
         return self.ok and not (strict and self.warnings)
 
-    def to_json(self, strict: bool = False) -> dict[str, Any]:
-        """The object `grammarc check --format json` prints for this file."""
+    def to_json(self, strict: bool = False, limit: int | None = None) -> dict[str, Any]:
+        """The object `grammarc check --format json` prints for this file: at most `limit`
+        diagnostics (None or 0: all), `counts` of all of them by severity and how many
+        were `omitted`."""
+        shown = self.diagnostics[:limit] if limit else self.diagnostics
+        counts = dict.fromkeys((s.value for s in Severity), 0)
+        for d in self.diagnostics:
+            counts[d.severity.value] += 1
         return {
             "file": self.source.name,
             "ok": self.passed(strict),
-            "diagnostics": [d.to_json(self.source) for d in self.diagnostics],
+            "diagnostics": [d.to_json(self.source) for d in shown],
+            "counts": counts,
+            "omitted": len(self.diagnostics) - len(shown),
             "summary": self.summary,
         }

@@ -21,10 +21,11 @@ from .ir import (
     IrProduction,
     IrSettings,
     PerState,
+    Same,
 )
 from .numbers import format_exact
 from .source import Source, Span
-from .suggest import did_you_mean
+from .suggest import Names, did_you_mean
 
 __all__ = ["DEFAULT_STATE", "SETTINGS", "resolve"]
 
@@ -36,6 +37,8 @@ SETTINGS: dict[str, tuple[Fraction, Fraction, Fraction | None]] = {
     "null_cost": (Fraction(0), Fraction(0), None),
 }
 _ZERO, _ONE, _HALF = Fraction(0), Fraction(1), Fraction(1, 2)
+#: States named at most in one message (a machine may have thousands).
+LISTED = 5
 
 
 def resolve(file: ast.HgdFile, source: Source, sink: Sink) -> IrMachine:
@@ -60,6 +63,10 @@ class _Resolver:
         self.state_set: dict[str, int] = {DEFAULT_STATE: 0}
         self.actions: dict[str, str] = {}  # action -> its primitive
         self.commands_named: set[str] = set()
+        #: Whether the machine has the implicit state `nominal` (no `states` item).
+        self.implicit_state = True
+        self._state_names: Names | None = None
+        self._symbol_names: Names | None = None
 
     # -- helpers ----------------------------------------------------------------
 
@@ -69,12 +76,18 @@ class _Resolver:
 
     def declare(self, name: ast.Name, kind: str) -> bool:
         prev = self.names.get(name.text)
+        if prev is None and self.implicit_state and name.text == DEFAULT_STATE:
+            self.sink.add("E101", f"`{name.text}` is declared as {_a(kind)}, but it is already the "
+                          f"machine's state: without a `states` item the machine has the one "
+                          f"state `{DEFAULT_STATE}`", name.span,
+                          "rename it, or declare the states: states s1, s2")
+            return False
         if prev is not None:
             pkind, pspan = prev
             if pkind == kind:
                 msg = f"{kind} `{name.text}` is declared twice"
             else:
-                msg = f"`{name.text}` is declared as a {kind}, but it is already a {pkind}"
+                msg = f"`{name.text}` is declared as {_a(kind)}, but it is already {_a(pkind)}"
             self.sink.add("E101", msg, name.span,
                           f"first declared at {self.where(pspan)}; names of primitives, "
                           "actions, commands and states are unique in the machine")
@@ -82,21 +95,34 @@ class _Resolver:
         self.names[name.text] = (kind, name.span)
         return True
 
+    def state_names(self) -> Names:
+        """The states to suggest from, built once."""
+        if self._state_names is None:
+            self._state_names = Names(self.states)
+        return self._state_names
+
+    def listed(self, names: list[str], total: int) -> str:
+        """`` `a`, `b` `` and, when `total` is larger, `and N more`."""
+        text = ", ".join(f"`{s}`" for s in names)
+        return text + (f" and {total - len(names):,} more" if total > len(names) else "")
+
     def per_state(self, value: ast.Values | ast.Number, what: str) -> PerState | None:
-        """One exact value per state, or None after reporting E104."""
+        """One exact value per state, or None after reporting E104 (in time linear in
+        what is written, however many states the machine has)."""
         n = len(self.states)
         if isinstance(value, ast.Number):
-            return (value.value,) * n
+            return Same(value.value, n)
         if value.single is not None:
-            return (value.single.value,) * n
+            return Same(value.single.value, n)
         got: dict[int, Fraction] = {}
         ok = True
         for state, num in value.per_state:
             idx = self.state_set.get(state.text)
             if idx is None:
+                listed = self.listed(self.states[:LISTED], n)
                 self.sink.add("E104", f"unknown state `{state.text}` in the {what}", state.span,
-                              did_you_mean(state.text, self.states,
-                                           f"the states are: {', '.join(self.states)}"))
+                              self.state_names().did_you_mean(state.text,
+                                                              f"the states are: {listed}"))
                 ok = False
             elif idx in got:
                 self.sink.add("E104", f"state `{state.text}` is given twice in the {what}",
@@ -104,13 +130,20 @@ class _Resolver:
                 ok = False
             else:
                 got[idx] = num.value
-        missing = [s for i, s in enumerate(self.states) if i not in got]
-        if ok and missing:
-            listed = ", ".join(f"`{s}`" for s in missing)
-            self.sink.add("E104", f"the {what} misses state{'s' if len(missing) > 1 else ''} "
-                          f"{listed}", value.span,
-                          "a per-state value names every state exactly once: "
-                          f"[{', '.join(f'{s}=...' for s in self.states)}]")
+        n_missing = n - len(got)
+        if ok and n_missing:
+            missing: list[str] = []
+            for i, s in enumerate(self.states):  # passes at most len(got) present states
+                if i not in got:
+                    missing.append(s)
+                    if len(missing) == LISTED:
+                        break
+            form = ", ".join(f"{s}=..." for s in self.states[:LISTED])
+            form += ", ..." if n > LISTED else ""
+            self.sink.add("E104", f"the {what} misses state{'s' if n_missing > 1 else ''} "
+                          f"{self.listed(missing, n_missing)}", value.span,
+                          f"a per-state value names every state exactly once: [{form}]"
+                          + (f" ({n:,} states)" if n > LISTED else ""))
             ok = False
         return tuple(got[i] for i in range(n)) if ok else None
 
@@ -139,6 +172,7 @@ class _Resolver:
         name = machine[0].name.text if machine else machine_name_from(self.source.name)
         ir_settings = self.settings(settings[0] if settings else None)
         if states:
+            self.implicit_state = False
             self.states, self.state_set = [], {}
             for s in states[0].names:
                 if self.declare(s, "state"):
@@ -232,13 +266,14 @@ class _Resolver:
                 self.sink.add("E202", f"rho*C of action `{decl.name.text}` is {_fmt(rc)}, "
                               "outside [0, 1]", decl.cost.span, hint)
                 valid = False
-        prior: PerState | None = (_HALF,) * len(self.states)
+        n = len(self.states)
+        prior: PerState | None = Same(_HALF, n)
         if decl.prior is not None:
             prior = self.per_state(decl.prior, f"prior of action `{decl.name.text}`")
             nums = _numbers(decl.prior)
             if not self.in_unit(nums, "prior", f" of action `{decl.name.text}`"):
                 prior = None
-        confidence: PerState | None = (_ZERO,) * len(self.states)
+        confidence: PerState | None = Same(_ZERO, n)
         if decl.confidence is not None:
             confidence = self.per_state(decl.confidence,
                                         f"confidence of action `{decl.name.text}`")
@@ -259,13 +294,14 @@ class _Resolver:
                 probability = None
         if prior is None:
             valid = False
-        return IrAction(decl.name.text, decl, cost, prior or (_HALF,) * len(self.states),
-                        confidence or (_ZERO,) * len(self.states), probability, valid)
+        return IrAction(decl.name.text, decl, cost, prior or Same(_HALF, n),
+                        confidence or Same(_ZERO, n), probability, valid)
 
     # -- commands ---------------------------------------------------------------
 
     def command(self, decl: ast.CommandDecl, primitive_ids: dict[str, int]) -> IrCommand:
         self.declare(decl.name, "command")
+        self._symbol_names = None
         errors_before = self.sink.errors()
         nts: list[IrNonterminal] = []
         nt_ids: dict[str, int] = {}
@@ -305,17 +341,20 @@ class _Resolver:
         nxt = -1
         words = alt.words
         last = len(words) - 1
+        symbols: list[ast.Name] | None = None  # their spans, found once, only when needed
         for i, word in enumerate(words):
             t = primitive_ids.get(word)
             if t is not None:
                 terminals.append(t)
                 continue
             x = nt_ids.get(word)
+            if (x is None or i != last) and symbols is None:
+                symbols = alt.symbols
             if x is None:
-                self.unknown_symbol(alt.symbols[i], primitive_ids, nt_ids, decl)
+                self.unknown_symbol(symbols[i], primitive_ids, nt_ids, decl)  # type: ignore[index]
                 continue
             if i != last:
-                sym = alt.symbols[i]
+                sym = symbols[i]  # type: ignore[index]
                 self.sink.add("E301", f"nonterminal `{sym.text}` is not the last symbol of its "
                               "alternative, so the grammar is not regular", sym.span,
                               "productions must be right-linear: `A -> e1 e2 B`, with at most "
@@ -334,9 +373,11 @@ class _Resolver:
         elif kind in ("state", "command"):
             hint = f"`{name}` is a {kind}, not a primitive task or a nonterminal"
         else:
-            hint = did_you_mean(name, [*primitive_ids, *nt_ids],
-                                "declare it as a primitive task, or give it productions in "
-                                f"command `{decl.name.text}`")
+            if self._symbol_names is None:  # once per command
+                self._symbol_names = Names([*primitive_ids, *nt_ids])
+            hint = self._symbol_names.did_you_mean(
+                name, "declare it as a primitive task, or give it productions in command "
+                      f"`{decl.name.text}`")
         self.sink.add("E102", f"unknown symbol `{name}`: it is neither a primitive task nor a "
                       f"nonterminal of command `{decl.name.text}`", sym.span, hint)
 
@@ -347,7 +388,7 @@ class _Resolver:
         if not given:
             u = Fraction(1, len(prods))
             for p in prods:
-                p.probability = (u,) * n
+                p.probability = Same(u, n)
             return True
         if len(given) != len(prods):
             missing = [p for p in prods if p.alt.probability is None]
@@ -358,7 +399,7 @@ class _Resolver:
                           f"{len(missing)} of {len(prods)} alternatives {have} no probability; "
                           "give one to every alternative of the subset, or to none (uniform)")
             for p in prods:
-                p.probability = (_ZERO,) * n
+                p.probability = Same(_ZERO, n)
             return False
         ok = True
         for p in prods:
@@ -370,7 +411,7 @@ class _Resolver:
                 values = None
             if values is None:
                 ok = False
-                values = (_ZERO,) * n
+                values = Same(_ZERO, n)
             p.probability = values
         return ok
 
@@ -397,6 +438,11 @@ class _Resolver:
             return -1, decl.name.span
         first = decl.productions[0].premise
         return nt_ids.get(first.text, -1), first.span
+
+
+def _a(kind: str) -> str:
+    """`a primitive`, `an action`."""
+    return f"{'an' if kind[0] in 'aeiou' else 'a'} {kind}"
 
 
 def _numbers(value: ast.Values | ast.Number) -> list[ast.Number]:

@@ -15,6 +15,10 @@ check was not done.
 
 from __future__ import annotations
 
+import heapq
+from bisect import bisect_right
+from collections.abc import Callable, Iterable, Iterator
+
 from ..ir import IrCommand, IrProduction
 from .context import Context
 
@@ -91,6 +95,20 @@ def find_ambiguity(cmd: IrCommand, productive: bytearray,
                 owner.append(p.id)
         size += max(k, 1)
     first = n + 1  # chain states are numbered from here
+    # Identical productions of a subset (same terminals, same next) lead to identical
+    # searches: only the first of each is expanded, and paired once with its first copy.
+    reps: list[list[int]] = [[] for _ in range(n)]
+    copy_of: dict[int, int] = {}  # representative chain state -> its first identical copy
+    for x in range(n):
+        seen: dict[tuple[tuple[int, ...], int], int] = {}
+        for m in branch[x]:
+            p = prods[owner[m - first]]
+            key = (p.terminals, p.next)
+            if key in seen:
+                copy_of.setdefault(seen[key], m)
+            else:
+                seen[key] = m
+                reps[x].append(m)
 
     def lab_of(q: int) -> int:
         return lab[q - first]
@@ -115,6 +133,8 @@ def find_ambiguity(cmd: IrCommand, productive: bytearray,
         nd = d + cost
         old = dist.get(key)
         if old is None or nd < old:
+            if old is None and len(dist) >= budget:
+                raise _OverBudget  # checked per state made, not per state expanded
             dist[key] = nd
             parent[key] = frm
             while len(buckets) <= nd:
@@ -122,6 +142,52 @@ def find_ambiguity(cmd: IrCommand, productive: bytearray,
             buckets[nd].append(key)
             return True
         return False
+
+    try:
+        return _search(buckets, dist, parent, via, relax, goal_key, size, final, first, n,
+                       reps, copy_of, lab, to, owner, prods)
+    except _OverBudget:
+        return None
+
+
+class _OverBudget(Exception):
+    """The search made more states than its budget."""
+
+
+def _partners(outs: list[int], copy_of: dict[int, int],
+              lab_of: Callable[[int], int]) -> Iterator[tuple[int, int]]:
+    """The pairs of a nonterminal's branches (representatives, in order) whose searches can
+    meet: the same first terminal, or either an ε-move; and each with its first copy."""
+    by_label: dict[int, list[int]] = {}
+    for m in outs:
+        by_label.setdefault(lab_of(m), []).append(m)
+    eps = by_label.get(-1, [])
+    for m in outs:
+        label = lab_of(m)
+        if label < 0:
+            later: Iterable[int] = outs[bisect_right(outs, m):]
+        else:
+            same = by_label[label]
+            later = heapq.merge(same[bisect_right(same, m):], eps[bisect_right(eps, m):])
+        copy = copy_of.get(m)
+        if copy is not None:
+            later = heapq.merge(later, [copy])
+        for m2 in later:
+            yield m, m2
+
+
+def _search(buckets: list[list[int]], dist: dict[int, int], parent: dict[int, int],
+            via: dict[int, int], relax: Callable[[int, int, int, int], bool], goal_key: int,
+            size: int, final: int, first: int, n: int, reps: list[list[int]],
+            copy_of: dict[int, int], lab: list[int], to: list[int], owner: list[int],
+            prods: list[IrProduction]) -> Ambiguity | bool:
+    """Dijkstra (by buckets) over the product automaton from the start."""
+
+    def lab_of(q: int) -> int:
+        return lab[q - first]
+
+    def to_of(q: int) -> int:
+        return to[q - first]
 
     d = 0
     while d < len(buckets):
@@ -133,26 +199,24 @@ def find_ambiguity(cmd: IrCommand, productive: bytearray,
             continue  # a stale entry: the key was reached more cheaply
         if key == goal_key:
             return _witness(key, parent, via, size, final, first, lab, owner, prods)
-        if len(dist) > budget:
-            return None
         if key & 1 == 0:
             q = key >> 1
             if q < n:
-                outs = branch[q]
-                for i, m in enumerate(outs):
+                outs = reps[q]
+                for m in outs:
                     p = prods[owner[m - first]]
                     target = 2 * (p.next if p.next >= 0 else final)
                     if relax(target, d, len(p.terminals), key):
                         via[target] = p.id
-                    for m2 in outs[i + 1:]:
-                        relax(2 * (m * size + m2) + 1, d, 0, key)
+                for m, m2 in _partners(outs, copy_of, lab_of):
+                    relax(2 * (m * size + m2) + 1, d, 0, key)
             continue
         a, b = divmod(key >> 1, size)
         # ε-moves of either side alone
         for side in (0, 1):
             x = a if side == 0 else b
             if x < n:
-                nexts = branch[x]
+                nexts = reps[x]
             elif x != final and lab_of(x) < 0:
                 nexts = [to_of(x)]
             else:

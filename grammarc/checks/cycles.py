@@ -36,7 +36,8 @@ def check_cycles(ctx: Context) -> None:
             else:
                 msg = (f"derivations of command `{cmd.name}` can cycle through `{name}` without "
                        f"producing a primitive task ({shown})")
-            ctx.sink.add("W503", msg, cmd.nonterminals[first].decl.span,
+            at = cmd.productions[path[0]].alt.span if path else cmd.nonterminals[first].decl.span
+            ctx.sink.add("W503", msg, at,  # the alternative that starts the loop
                          "learning values a production by its own terminals only, so the loop "
                          "can look better than ending and be pushed towards derivations that "
                          "never end; the runtime stops one after 10,000 productions "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..ir import distinct
 from .context import Context
 from .graph import positive
 
@@ -15,8 +16,8 @@ def check_reachability(ctx: Context) -> None:
         g = ctx.graph(cmd)
         prods = cmd.productions
         reach_any = bytearray(g.n)
-        for s in range(n_states):
-            r = g.reachable(positive(prods, s))
+        for states in ctx.classes(cmd):  # alike states reach alike
+            r = g.reachable(positive(prods, states[0]))
             reach_any = bytearray(a | b for a, b in zip(reach_any, r, strict=True))
         structural = g.reachable()
         start = cmd.nonterminals[cmd.start].name
@@ -32,7 +33,7 @@ def check_reachability(ctx: Context) -> None:
             ctx.sink.add("W501", f"nonterminal `{nt.name}` is not reachable from the start symbol "
                          f"`{start}`: {why}", nt.decl.span, hint)
         for p in prods:
-            if all(v == 0 for v in p.probability):
+            if all(v == 0 for v in distinct(p.probability)):
                 where = "in every state" if n_states > 1 else ""
                 ctx.sink.add("W502", f"production `{cmd.text(p, ctx.machine.primitives)}` has "
                              f"probability 0{' ' + where if where else ''}: it is never chosen at "

@@ -5,18 +5,27 @@ walk of an absorbing Markov chain over the nonterminals (a production without
 a nonterminal absorbs). Whether it terminates with probability 1 is decided
 exactly on the graph: it does iff no nonterminal reachable from the start is
 unproductive. The probability itself is computed per strongly connected
-component, sinks first, so no matrix over the whole grammar is ever formed.
+component, sinks first, so no matrix over the whole grammar is ever formed,
+by sparse elimination that keeps every quantity a sum of positive terms (as
+Grassmann, Taksar and Heyman do for Markov chains): a component that leaks
+1e-12 per step is solved as accurately, and as fast, as one that leaks half. States whose production
+probabilities are all equal are analysed once.
 """
 
 from __future__ import annotations
 
+import heapq
+
 from ..ir import IrCommand
-from .context import Context
+from .context import LISTED, Context
 from .graph import positive, strongly_connected
 
 __all__ = ["check_termination", "termination_probabilities"]
 
-_DENSE_LIMIT = 60  # solve an SCC of up to this many nonterminals exactly by elimination
+#: Work a sparse elimination may do, per edge of its component and at least, before it
+#: gives up (the probability is then only said to be below 1).
+_FILL_PER_EDGE = 50
+_FILL_MIN = 200_000
 
 
 def check_termination(ctx: Context) -> None:
@@ -24,23 +33,24 @@ def check_termination(ctx: Context) -> None:
     n_states = len(ctx.machine.states)
     for cmd in ctx.sound_commands():
         g = ctx.graph(cmd)
-        bad_states: dict[int, list[int]] = {}  # nonterminal -> states where it traps
-        traps_by_state: dict[int, list[int]] = {}
-        for s in range(n_states):
-            usable = positive(cmd.productions, s)
+        bad: dict[int, list[list[int]]] = {}  # nonterminal -> classes of states where it traps
+        traps_by_class: list[tuple[list[int], list[int]]] = []
+        for states in ctx.classes(cmd):
+            usable = positive(cmd.productions, states[0])
             reach, good = g.reachable(usable), g.productive(usable)
             traps = [x for x in range(g.n) if reach[x] and not good[x]]
             for x in traps:
-                bad_states.setdefault(x, []).append(s)
+                bad.setdefault(x, []).append(states)
             if traps:
-                traps_by_state[s] = traps
-        for x, states in bad_states.items():
+                traps_by_class.append((states, traps))
+        for x, classes in bad.items():
             nt = cmd.nonterminals[x]
-            where = "" if len(states) == n_states else f" in {ctx.state_list(states)}"
+            count = sum(len(c) for c in classes)
+            where = "" if count == n_states else f" in {ctx.state_list(classes)}"
             zero = [cmd.text(cmd.productions[p], ctx.machine.primitives)
                     for p in nt.productions
                     if cmd.productions[p].next < 0 and any(
-                        cmd.productions[p].probability[s] == 0 for s in states)]
+                        cmd.productions[p].probability[c[0]] == 0 for c in classes)]
             if zero:
                 hint = f"its production `{zero[0]}` would end derivations, but has probability 0"
             else:
@@ -48,28 +58,33 @@ def check_termination(ctx: Context) -> None:
                         "or one that leads to a nonterminal whose derivations end")
             ctx.sink.add("E501", f"nonterminal `{nt.name}` cannot derive any terminal string"
                          f"{where}: every derivation from it goes on forever", nt.decl.span, hint)
-        groups: dict[tuple[str, tuple[int, ...]], list[int]] = {}
-        for s, traps in traps_by_state.items():
-            t = termination_probabilities(cmd, s)[cmd.start]
-            groups.setdefault((_show(t), tuple(traps)), []).append(s)
+        groups: dict[tuple[str, tuple[int, ...]], list[list[int]]] = {}
+        for states, traps in traps_by_class:
+            t = termination_probabilities(cmd, states[0])[cmd.start]
+            groups.setdefault((_show(t), tuple(traps)), []).append(states)
         start = cmd.nonterminals[cmd.start].name
-        for (shown, traps), states in groups.items():
-            where = f" in {ctx.state_list(states)}" if n_states > 1 else ""
-            names = ", ".join(f"`{cmd.nonterminals[x].name}`" for x in traps)
+        for (shown, traps), classes in groups.items():
+            where = f" in {ctx.state_list(classes)}" if n_states > 1 else ""
+            names = ", ".join(f"`{cmd.nonterminals[x].name}`" for x in traps[:LISTED])
+            if len(traps) > LISTED:
+                names += f" and {len(traps) - LISTED:,} more"
             ctx.sink.add("E502", f"command `{cmd.name}` is not consistent{where}: a derivation "
-                         f"from `{start}` terminates with probability {shown}, not 1",
+                         f"from `{start}` terminates with {shown}, not 1",
                          cmd.start_span, f"derivations are trapped in {names}, from where no "
                          "derivation ends")
 
 
-def _show(t: float) -> str:
+def _show(t: float | None) -> str:
+    if t is None:
+        return "a probability below 1"
     if t == 0:
-        return "0"
-    return f"{t:.6g}"
+        return "probability 0"
+    return f"probability {t:.6g}"
 
 
-def termination_probabilities(cmd: IrCommand, state: int) -> list[float]:
-    """t[X]: probability that a derivation from X ends, in `state` (floats)."""
+def termination_probabilities(cmd: IrCommand, state: int) -> list[float | None]:
+    """t[X]: probability that a derivation from X ends, in `state` (floats; None where the
+    elimination of a large, densely connected component went over its budget)."""
     n = len(cmd.nonterminals)
     prods = cmd.productions
     succ: list[list[int]] = [[] for _ in range(n)]
@@ -78,15 +93,14 @@ def termination_probabilities(cmd: IrCommand, state: int) -> list[float]:
             y = prods[p].next
             if y >= 0 and prods[p].probability[state] > 0:
                 succ[x].append(y)
-    t = [0.0] * n
-    comp_of = [-1] * n
-    for ci, comp in enumerate(strongly_connected(n, succ)):
-        for x in comp:
-            comp_of[x] = ci
+    t: list[float | None] = [0.0] * n
+    for comp in strongly_connected(n, succ):
         inside = {x: i for i, x in enumerate(comp)}
-        # t[x] = b[x] + sum_{y in comp} a[x][y] t[y]
+        # t[x] = b[x] + sum_{y in comp} a[x][y] t[y]; out[x]: mass that leaves the component
         b = [0.0] * len(comp)
+        out = [0.0] * len(comp)
         a: list[dict[int, float]] = [{} for _ in comp]
+        unknown = False
         for i, x in enumerate(comp):
             for p in cmd.nonterminals[x].productions:
                 prob = float(prods[p].probability[state])
@@ -95,48 +109,79 @@ def termination_probabilities(cmd: IrCommand, state: int) -> list[float]:
                 y = prods[p].next
                 if y < 0:
                     b[i] += prob
+                    out[i] += prob
                 elif y in inside:
                     j = inside[y]
                     a[i][j] = a[i].get(j, 0.0) + prob
                 else:
-                    b[i] += prob * t[y]
-        for i, v in enumerate(_solve(a, b)):
-            t[comp[i]] = min(1.0, max(0.0, v))
-    return t
-
-
-def _solve(a: list[dict[int, float]], b: list[float]) -> list[float]:
-    """Least solution of t = b + A t with A substochastic (one SCC)."""
-    k = len(b)
-    if k == 1:
-        self_loop = a[0].get(0, 0.0)
-        return [b[0] / (1.0 - self_loop)] if self_loop < 1.0 else [0.0]
-    if k <= _DENSE_LIMIT:
-        # (I - A) t = b by Gaussian elimination with partial pivoting.
-        m = [[(1.0 if i == j else 0.0) - a[i].get(j, 0.0) for j in range(k)] + [b[i]]
-             for i in range(k)]
-        for col in range(k):
-            piv = max(range(col, k), key=lambda r: abs(m[r][col]))
-            if abs(m[piv][col]) < 1e-300:
-                break
-            m[col], m[piv] = m[piv], m[col]
-            for r in range(k):
-                if r != col and m[r][col] != 0.0:
-                    f = m[r][col] / m[col][col]
-                    row, prow = m[r], m[col]
-                    for c in range(col, k + 1):
-                        row[c] -= f * prow[c]
+                    ty = t[y]
+                    if ty is None:
+                        unknown = True
+                    else:
+                        b[i] += prob * ty
+                    out[i] += prob
+        if unknown:
+            solved: list[float] | None = None
+        elif not any(b):
+            solved = [0.0] * len(comp)  # nothing ends from here: the least solution is 0
         else:
-            return [m[i][k] / m[i][i] for i in range(k)]
-    # Large or singular: value iteration from 0 converges to the least solution.
-    t = [0.0] * k
-    for _ in range(100_000):
-        delta = 0.0
-        for i in range(k):
-            v = b[i] + sum(w * t[j] for j, w in a[i].items())
-            delta = max(delta, abs(v - t[i]))
-            t[i] = v
-        if delta < 1e-15:
-            break
+            solved = _solve(a, b, out)
+        for i, x in enumerate(comp):
+            t[x] = None if solved is None else min(1.0, max(0.0, solved[i]))
     return t
 
+
+def _solve(a: list[dict[int, float]], b: list[float],
+                  out: list[float]) -> list[float] | None:
+    """t = b + A t for one productive SCC by sparse elimination, fewest neighbours first.
+
+    Eliminating node k replaces every path i -> k -> j by an edge i -> j of weight
+    a_ik a_kj / d_k, where d_k = 1 - a_kk is computed as the mass that leaves k
+    (to other nodes and out of the component), never by a subtraction. None when
+    the fill-in goes over its budget (the component is densely connected).
+    """
+    k = len(b)
+    succ = [{j: w for j, w in row.items() if j != i} for i, row in enumerate(a)]
+    pred: list[set[int]] = [set() for _ in range(k)]
+    for i, row in enumerate(succ):
+        for j in row:
+            pred[j].add(i)
+    budget = _FILL_PER_EDGE * sum(len(r) for r in succ) + _FILL_MIN
+    alive = [True] * k
+    heap = [(len(pred[i]) * len(succ[i]), i) for i in range(k)]
+    heapq.heapify(heap)
+    order: list[tuple[int, dict[int, float], float, float]] = []  # (node, row, b, d)
+    while heap:
+        cost, v = heapq.heappop(heap)
+        if not alive[v]:
+            continue
+        if cost != len(pred[v]) * len(succ[v]):
+            heapq.heappush(heap, (len(pred[v]) * len(succ[v]), v))
+            continue
+        alive[v] = False
+        row = succ[v]
+        d = out[v] + sum(row.values())
+        if d <= 0.0:
+            return None  # cannot happen in a productive component; be safe
+        order.append((v, row, b[v], d))
+        budget -= len(pred[v]) * len(row)
+        if budget < 0:
+            return None
+        for i in pred[v]:
+            w = succ[i].pop(v) / d
+            b[i] += w * b[v]
+            out[i] += w * out[v]
+            irow = succ[i]
+            for j, wj in row.items():
+                if j == i:  # a path back to i: mass that i keeps, which d_i leaves out
+                    continue
+                if j not in irow:
+                    pred[j].add(i)
+                irow[j] = irow.get(j, 0.0) + w * wj
+            heapq.heappush(heap, (len(pred[i]) * len(succ[i]), i))
+        for j in row:
+            pred[j].discard(v)
+    t = [0.0] * k
+    for v, row, bv, d in reversed(order):
+        t[v] = (bv + sum(w * t[j] for j, w in row.items())) / d
+    return t

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from .. import __version__
 from . import check, export, log, run, tasks
 from . import compile as compile_cmd
+from .common import PipeGuard
 
 __all__ = ["main"]
 
@@ -36,7 +37,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status (whatever happens to standard output:
+    a reader that goes away, as `| head` does, does not change it)."""
+    out, err = sys.stdout, sys.stderr
+    sys.stdout, sys.stderr = PipeGuard(out), PipeGuard(err)  # type: ignore[assignment]
+    try:
+        return _main(argv)
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        sys.stdout, sys.stderr = out, err
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -44,10 +57,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("grammarc: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:
-        # The reader went away (e.g. `| head`): not an error of ours.
-        sys.stderr.close()
-        return 0
     except Exception as exc:
         from ..errors import GrammarcError
 

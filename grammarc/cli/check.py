@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-from .common import add_colour_option, positive, read_error, use_colour
+from .common import add_colour_option, natural, positive, read_error, use_colour
 
 __all__ = ["add_parser", "run"]
 
@@ -25,6 +25,9 @@ def add_parser(sub: Any) -> None:
                    help="text (default) or json: one object per file, a list for several files")
     p.add_argument("--ambiguity-budget", type=positive, default=None, metavar="N",
                    help="states the ambiguity search may visit (default 1,000,000)")
+    p.add_argument("--max-diagnostics", type=natural, default=None, metavar="N",
+                   help="show at most N diagnostics per file (default: 100 in text, all in "
+                        "JSON; 0: all); the counts always include every one")
     add_colour_option(p)
     p.set_defaults(handler=run)
 
@@ -33,9 +36,12 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Check every file; print text or JSON; return the exit status."""
     from ..driver import check_bytes
-    from ..render import Style, render_report
+    from ..render import DEFAULT_MAX_DIAGNOSTICS, Style, render_report
 
     style = Style(use_colour(args.color))
+    limit = args.max_diagnostics
+    if limit is None and args.format == "text":
+        limit = DEFAULT_MAX_DIAGNOSTICS
     kwargs = {} if args.ambiguity_budget is None else {"ambiguity_budget": args.ambiguity_budget}
     objects: list[dict[str, Any]] = []
     status = 0
@@ -54,13 +60,11 @@ def run(args: argparse.Namespace) -> int:
         if not report.passed(args.strict):
             status = max(status, 1)
         if args.format == "json":
-            objects.append(report.to_json(args.strict))
+            objects.append(report.to_json(args.strict, limit))
         else:
-            if i:
-                print()
-            print(render_report(report, style, args.strict))
+            sys.stdout.write(("\n" if i else "")
+                             + render_report(report, style, args.strict, limit) + "\n")
     if args.format == "json":
         out = objects[0] if len(args.files) == 1 else objects
-        json.dump(out, sys.stdout, indent=2, ensure_ascii=False)
-        sys.stdout.write("\n")
+        sys.stdout.write(json.dumps(out, indent=2, ensure_ascii=False) + "\n")  # one write
     return status

@@ -3,11 +3,54 @@
 from __future__ import annotations
 
 import argparse
+import io
 import os
 import sys
-from typing import TextIO
+from typing import Any, TextIO
 
-__all__ = ["add_colour_option", "natural", "positive", "read_error", "use_colour"]
+__all__ = ["PipeGuard", "add_colour_option", "natural", "positive", "read_error", "use_colour"]
+
+
+class PipeGuard:
+    """A text stream whose reader may go away (`grammarc check ... | head`): after that,
+    writes are dropped (the descriptor is pointed at the null device), so the command
+    still runs to its end and exits with its own status, not with a broken pipe."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+        self.broken = False
+
+    def write(self, text: str) -> int:
+        if not self.broken:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._went_away()
+        return len(text)
+
+    def writelines(self, lines: Any) -> None:
+        for line in lines:
+            self.write(line)
+
+    def flush(self) -> None:
+        if not self.broken:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._went_away()
+
+    def _went_away(self) -> None:
+        self.broken = True
+        try:  # what is still buffered then goes nowhere, also at exit
+            fd = self._stream.fileno()
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, fd)
+            os.close(devnull)
+        except (OSError, ValueError, AttributeError, io.UnsupportedOperation):
+            pass
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
 
 
 def add_colour_option(p: argparse.ArgumentParser) -> None:
@@ -48,7 +91,10 @@ def natural(text: str) -> int:
 
 def positive(text: str) -> int:
     """An argparse type: a whole number, 1 or more."""
-    value = natural(text)
-    if value == 0:
-        raise argparse.ArgumentTypeError("must be at least 1")
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number of at least 1, not {value}")
     return value

@@ -51,7 +51,7 @@ def run(args: Any) -> int:
     from .. import __version__
     from ..driver import check_text
     from ..export import DIGITS, export_hgd
-    from ..render import Style, render_diagnostic
+    from ..render import DEFAULT_MAX_DIAGNOSTICS, Style, render_diagnostics
 
     db = Path(args.db)
     try:
@@ -79,8 +79,10 @@ def run(args: Any) -> int:
     report = check_text(text, out_name)
     if not report.ok:
         style = Style(use_colour(args.color, sys.stderr))
-        for d in report.errors:
-            print(render_diagnostic(d, report.source, style), file=sys.stderr)
+        for block in render_diagnostics(report.errors, report.source, style,
+                                        DEFAULT_MAX_DIAGNOSTICS, "they are all in the learned "
+                                        "machine, which was not written"):
+            print(block, file=sys.stderr)
         print(f"grammarc: error: the machine learned in {db} does not pass the check "
               f"({len(report.errors)} error(s) above); nothing was written", file=sys.stderr)
         return 1

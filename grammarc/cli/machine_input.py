@@ -39,12 +39,14 @@ def checked_report(path: str, colour: str, failure: str, *, warnings: bool = Tru
     `warnings`); with errors print `failure` (formatted with `path` and `errors`) and
     raise InputError(1)."""
     from ..driver import check_bytes
-    from ..render import Style, render_diagnostic
+    from ..render import DEFAULT_MAX_DIAGNOSTICS, Style, render_diagnostics
 
     report = check_bytes(read_input(path) if data is None else data, path)
     style = Style(use_colour(colour, sys.stderr))
-    for d in report.diagnostics if warnings else report.errors:
-        print(render_diagnostic(d, report.source, style), file=sys.stderr)
+    shown = report.diagnostics if warnings else report.errors
+    for block in render_diagnostics(shown, report.source, style, DEFAULT_MAX_DIAGNOSTICS,
+                                    f"grammarc check --max-diagnostics 0 {path} shows all"):
+        print(block, file=sys.stderr)
     if not report.ok or report.machine is None:
         print(failure.format(path=path, errors=len(report.errors)), file=sys.stderr)
         raise InputError(1)
