@@ -55,7 +55,7 @@ def exact_sum(values: Iterable[Fraction]) -> tuple[int, int]:
     """The sum of `values` as a numerator and a positive denominator, not reduced.
 
     >>> exact_sum([Fraction(1, 3), Fraction(1, 3), Fraction(1, 6), Fraction(1, 6)])
-    (36, 36)
+    (18, 18)
     """
     by_den: dict[int, int] = {}
     for v in values:
