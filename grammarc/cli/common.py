@@ -6,9 +6,11 @@ import argparse
 import io
 import os
 import sys
+from pathlib import Path
 from typing import Any, TextIO
 
-__all__ = ["PipeGuard", "add_colour_option", "natural", "positive", "read_error", "use_colour"]
+__all__ = ["PipeGuard", "add_colour_option", "natural", "output_problem", "positive",
+           "read_error", "temporary_twin", "use_colour"]
 
 
 class PipeGuard:
@@ -98,3 +100,28 @@ def positive(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a whole number of at least 1, not {value}")
     return value
+
+
+def output_problem(path: str, what: str) -> str | None:
+    """Why `path` cannot be written as `what` (None when it can, as far as one can tell
+    without writing): asked before any work starts, so that a run does not fail at its end."""
+    p = Path(path)
+    if p.is_dir():
+        return f"cannot write {what} {path}: it is a directory"
+    parent = p.parent
+    if not parent.exists():
+        return f"cannot write {what} {path}: no directory {parent}"
+    if not parent.is_dir():
+        return f"cannot write {what} {path}: {parent} is not a directory"
+    if p.exists():
+        if not os.access(p, os.W_OK):
+            return f"cannot write {what} {path}: permission denied"
+    elif not os.access(parent, os.W_OK | os.X_OK):
+        return f"cannot write {what} {path}: the directory {parent} is not writable"
+    return None
+
+
+def temporary_twin(path: str, suffix: str = "") -> Path:
+    """A hidden file next to `path` to write first and rename onto it when all went well."""
+    p = Path(path)
+    return p.with_name(f".{p.name}.{os.getpid()}.tmp{suffix}")

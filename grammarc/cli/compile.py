@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .common import add_colour_option
+from .common import add_colour_option, output_problem
 
 __all__ = ["add_parser", "run"]
 
@@ -30,6 +30,14 @@ def run(args: argparse.Namespace) -> int:
     from ..lower import lower
     from .machine_input import InputError, checked_report
 
+    out = args.output or str(Path(args.file).with_suffix(".json"))
+    if out != "-":
+        why = output_problem(out, "the machine")
+        if why is None and Path(out).resolve() == Path(args.file).resolve():
+            why = f"cannot write the machine to {out}: it is the file being compiled"
+        if why is not None:
+            print(f"grammarc compile: error: {why}", file=sys.stderr)
+            return 2
     try:
         report = checked_report(args.file, args.color,
                                 "grammarc: {path}: not compiled: {errors} error(s)")
@@ -38,7 +46,6 @@ def run(args: argparse.Namespace) -> int:
     assert report.machine is not None
 
     machine = lower(report.machine, report.source)
-    out = args.output or str(Path(args.file).with_suffix(".json"))
     if out == "-":
         sys.stdout.write(machine.to_json())
         return 0

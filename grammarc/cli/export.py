@@ -8,7 +8,7 @@ from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
-from .common import add_colour_option, use_colour
+from .common import add_colour_option, output_problem, use_colour
 
 __all__ = ["add_parser", "run"]
 
@@ -54,6 +54,14 @@ def run(args: Any) -> int:
     from ..render import DEFAULT_MAX_DIAGNOSTICS, Style, render_diagnostics
 
     db = Path(args.db)
+    if args.output != "-":
+        why = output_problem(args.output, "the learned machine")
+        if why is None and _is_database_file(Path(args.output), db):
+            why = (f"{args.output} is the database (or one of its files): refusing to "
+                   f"overwrite it; give another -o")
+        if why is not None:
+            print(f"grammarc export: error: {why}", file=sys.stderr)
+            return 2
     try:
         with Store.read(db) as store:
             info, state, episodes = store.info, store.state(), store.episodes
@@ -90,10 +98,6 @@ def run(args: Any) -> int:
         sys.stdout.write(text)
         return 0
     out = Path(args.output)
-    if _is_database_file(out, db):
-        print(f"grammarc: error: {out} is the database (or one of its files): refusing to "
-              f"overwrite it; give another -o", file=sys.stderr)
-        return 2
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
     try:
         tmp.write_text(text, encoding="utf-8")

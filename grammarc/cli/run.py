@@ -10,11 +10,21 @@ database, and running the same command again resumes it.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import os
 import sys
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .common import add_colour_option, natural, positive, read_error
+from .common import (
+    add_colour_option,
+    natural,
+    output_problem,
+    positive,
+    read_error,
+    temporary_twin,
+)
 
 if TYPE_CHECKING:
     from hlsa import Machine, Options, RunResult, Scenario
@@ -74,7 +84,7 @@ def add_parser(sub: Any) -> None:
                    help="draw the production probabilities and J estimates against the episode")
     p.add_argument("--trace", metavar="FILE",
                    help="write a per-episode JSON-lines record of the traced replicas")
-    p.add_argument("--trace-replicas", type=_replica_list, default=[0], metavar="I,J,...",
+    p.add_argument("--trace-replicas", type=_replica_list, default=None, metavar="I,J,...",
                    help="replicas recorded by --trace (default 0)")
     add_colour_option(p)
     p.set_defaults(handler=run)
@@ -107,8 +117,25 @@ def _usage(message: str) -> int:
     return 2
 
 
+#: Image formats `--plot` can write (matplotlib's Agg canvas); a name without one gets .png.
+PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "eps", "ps", "jpg", "jpeg", "tif", "tiff",
+                "webp", "gif", "avif", "pgf", "raw", "rgba")
+
+
+def _plot_path(path: str) -> str | tuple[str]:
+    """The file --plot writes (FILE.png for a name without a suffix), or (why not,)."""
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if not suffix:
+        return path + ".png"
+    if suffix not in PLOT_FORMATS:
+        return (f"--plot {path}: cannot draw .{suffix} images (the formats are: "
+                f"{', '.join(PLOT_FORMATS[:9])}, ...; a name without a suffix gets .png)",)
+    return path
+
+
 def _problem(args: argparse.Namespace) -> str | None:
-    """What is wrong with the combination of options, if anything."""
+    """What is wrong with the options, alone or together, if anything: all of it is known
+    before the machine is read, so a run never fails at its end because of an option."""
     single = args.db is not None or args.backend is not None
     if args.scenario is None and args.backend is None:
         return "give --scenario FILE (the built-in simulator) or --backend NAME"
@@ -128,6 +155,25 @@ def _problem(args: argparse.Namespace) -> str | None:
                         f"a durable run keeps its episode log: see `grammarc log --db FILE`")
     elif args.retries:
         return "--retries applies to runs against a backend or with --db"
+    if args.trace_replicas is not None:
+        if not args.trace:
+            return "--trace-replicas goes with --trace FILE"
+        replicas = 50 if args.replicas is None else args.replicas
+        over = [r for r in args.trace_replicas if r >= replicas]
+        if over:
+            return (f"--trace-replicas {over[0]}: the run has {replicas} replicas "
+                    f"(0 to {replicas - 1}; --replicas R for more)")
+    bargs = _backend_args(args.backend_args)
+    if isinstance(bargs, str):
+        return bargs
+    if args.backend is not None and args.episodes is None:
+        return ("--episodes N is needed with --backend (how many episodes to run"
+                + (", or until the database holds N)" if args.db else ")"))
+    for flag, path in (("--trace", args.trace), ("--db", args.db)):
+        if path:
+            why = output_problem(path, "the trace" if flag == "--trace" else "the database")
+            if why is not None:
+                return f"{flag} {path}: {why}"
     return None
 
 
@@ -198,10 +244,23 @@ def run(args: argparse.Namespace) -> int:
             print("grammarc: error: --plot needs matplotlib: pip install 'grammarc[plot]'",
                   file=sys.stderr)
             return 2
+        plot = _plot_path(args.plot)
+        if isinstance(plot, tuple):
+            return _usage(plot[0])
+        why = output_problem(plot, "the plot")
+        if why is not None:
+            return _usage(f"--plot {args.plot}: {why}")
+        args.plot = plot
     try:
         machine = load_machine(args.spec, args.color)
     except InputError as exc:
         return exc.status
+    if args.command is not None and args.command not in {c.name for c in machine.commands}:
+        from ..suggest import did_you_mean
+
+        names = [c.name for c in machine.commands]
+        hint = did_you_mean(args.command, names, f"the commands are: {', '.join(names)}")
+        return _usage(f"--command {args.command}: no such command in {args.spec}; {hint}")
     scenario = None
     if args.scenario is not None:
         read = _read_scenario(args.scenario, machine)
@@ -215,47 +274,64 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_vectorised(args: argparse.Namespace, machine: Machine, scenario: Scenario) -> int:
-    """Many replicas at once against the built-in simulator (hlsa.simulate)."""
-    from hlsa import HlsaError, plot_run, simulate
+    """Many replicas at once against the built-in simulator (hlsa.simulate). The trace and
+    the plot are written next to their names and renamed when the run succeeded: a failed
+    run leaves no file behind, and never a half-written one."""
+    from hlsa import HlsaError, Layout, plot_run, simulate
 
     from .progress import ProgressBar
 
-    trace = None
+    command = machine.command(args.command).name
+    if args.plot:
+        lay = Layout.of(machine)
+        if not lay.learning_nonterminals(lay.command_index(command)):
+            return _usage(f"--plot: command {command} has no conflicting subset, so there is "
+                          f"nothing to draw")
+    made: dict[Path, str] = {}  # temporary file -> where it goes when all went well
     try:
-        command = machine.command(args.command).name
         options = _options(args)
+        trace = None
         if args.trace:
+            tmp = temporary_twin(args.trace)
             try:
-                trace = open(args.trace, "w", encoding="utf-8")  # noqa: SIM115 - closed below
+                trace = open(tmp, "w", encoding="utf-8")  # noqa: SIM115 - closed below
             except OSError as exc:
                 print(f"grammarc: error: cannot write {args.trace}: {exc.strerror}",
                       file=sys.stderr)
                 return 2
+            made[tmp] = args.trace
         replicas = 50 if args.replicas is None else args.replicas
         bar = ProgressBar(f"{command}: {replicas} replicas", stream=sys.stderr)
         try:
             result = simulate(machine, scenario, command=command, episodes=args.episodes,
                               replicas=replicas, seed=args.seed, options=options,
-                              trace=trace, trace_replicas=args.trace_replicas,
+                              trace=trace, trace_replicas=args.trace_replicas or [0],
                               progress=bar)
         finally:
             bar.close()
+            if trace is not None:
+                trace.close()
+        if args.plot:
+            tmp = temporary_twin(args.plot, Path(args.plot).suffix)
+            made[tmp] = args.plot
+            plot_run(result, tmp)
+        for tmp, final in made.items():
+            os.replace(tmp, final)
+        made.clear()
     except HlsaError as exc:
         print(f"grammarc: error: {exc}", file=sys.stderr)
         return 1
+    except OSError as exc:
+        final = made.get(Path(exc.filename)) if exc.filename else None
+        print(f"grammarc: error: cannot write {final or 'an output file'}: "
+              f"{exc.strerror or exc}", file=sys.stderr)
+        return 2
     finally:
-        if trace is not None:
-            trace.close()
+        for tmp in made:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
     _print_result(result, args.format)
     if args.plot:
-        try:
-            plot_run(result, args.plot)
-        except HlsaError as exc:
-            print(f"grammarc: error: {exc}", file=sys.stderr)
-            return 1
-        except OSError as exc:
-            print(f"grammarc: error: cannot write {args.plot}: {exc.strerror}", file=sys.stderr)
-            return 2
         print(f"grammarc: wrote {args.plot}", file=sys.stderr)
     return 0
 
@@ -283,14 +359,9 @@ def _run_single(args: argparse.Namespace, machine: Machine, scenario: Scenario |
     from .progress import ProgressBar
 
     bargs = _backend_args(args.backend_args)
-    if isinstance(bargs, str):
-        return _usage(bargs)
-    try:
-        command = machine.command(args.command).name
-        options = _options(args)
-    except HlsaError as exc:
-        print(f"grammarc: error: {exc}", file=sys.stderr)
-        return 1
+    assert not isinstance(bargs, str)  # checked by _problem
+    command = machine.command(args.command).name
+    options = _options(args)
     backend = args.backend or "simulator"
     options_record: dict[str, Any] = dict(bargs)
     if scenario is not None:
@@ -299,9 +370,7 @@ def _run_single(args: argparse.Namespace, machine: Machine, scenario: Scenario |
     learner_rng, env_rng = seed_streams(args.seed)
     target = args.episodes if args.episodes is not None else (
         scenario.episodes if scenario is not None else None)
-    if target is None:
-        return _usage("--episodes N is needed with --backend (how many episodes to run"
-                      + (", or until the database holds N)" if args.db else ")"))
+    assert target is not None  # checked by _problem
     store = None
     if args.db is not None:
         try:
@@ -320,7 +389,10 @@ def _run_single(args: argparse.Namespace, machine: Machine, scenario: Scenario |
         todo = target
     env: Environment | None = None
     label = f"scenario {scenario.name}" if scenario is not None else f"backend {backend}"
+    if backend == "simulator" and scenario is None:
+        label += f" (its own seed {bargs.get('seed', 0)}; --seed {args.seed} is the learner's)"
     previous_term = _stop_on_sigterm()
+    ok = False  # a run that fails before its first episode leaves no new database
     try:
         if todo == 0 and store is not None:
             print(f"grammarc: {args.db} already holds {store.episodes} episodes (asked for "
@@ -360,9 +432,13 @@ def _run_single(args: argparse.Namespace, machine: Machine, scenario: Scenario |
                             progress=bar, on_retry=retrying, keep_records=False)
             finally:
                 bar.close()
+        ok = True
     except BackendError as exc:
         print(f"grammarc: error: {exc}", file=sys.stderr)
-        if store is not None:
+        if store is not None and store.made_from is not None and not store.episodes:
+            print(f"grammarc: nothing was learned, so {args.db} was not kept; run the same "
+                  f"command again to start", file=sys.stderr)
+        elif store is not None:
             hint = "" if args.retries else " (or add --retries N)"
             print(f"grammarc: {args.db} holds {store.episodes} completed episodes; run the "
                   f"same command again to resume{hint}", file=sys.stderr)
@@ -397,7 +473,10 @@ def _run_single(args: argparse.Namespace, machine: Machine, scenario: Scenario |
             except BackendError as exc:
                 print(f"grammarc: warning: closing the environment: {exc}", file=sys.stderr)
         if store is not None:
-            store.close()
+            if ok:
+                store.close()
+            else:
+                store.abandon()
     # the simulator knows the optimum (also as --backend simulator)
     env_scenario = getattr(env, "scenario", None)
     known = scenario if scenario is not None else (

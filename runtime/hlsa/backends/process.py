@@ -314,12 +314,12 @@ class ProcessEnvironment(_PeerEnvironment):
         proc = self._proc
         if proc is None or self._channel is None:
             return f"the peer is gone before replying to {op}"
-        # a peer that exits closes stderr too: wait for that, then for its status
+        # a peer that exits closes stderr too: wait for that, then for its status (without
+        # reaping it: until _stop kills its process group, the group must keep its id)
         deadline = time.monotonic() + min(EXIT_GRACE, self.timeout)
         self._channel.drain_extras(deadline)
-        try:
-            status = proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
+        status = _exit_status(proc, deadline)
+        if status is None:
             text = f"the peer closed its standard output before replying to {op}"
         else:
             if status < 0:
@@ -345,22 +345,50 @@ class ProcessEnvironment(_PeerEnvironment):
         assert proc.stdin is not None and proc.stdout is not None and proc.stderr is not None
         with contextlib.suppress(OSError):
             proc.stdin.close()
-        if graceful and proc.poll() is None:
+        if graceful and _exit_status(proc, time.monotonic()) is None:
             deadline = time.monotonic() + EXIT_GRACE
             if channel is not None:
                 channel.drain_extras(deadline)
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-        if proc.poll() is None:
-            try:
-                os.killpg(proc.pid, signal.SIGKILL)
-            except (ProcessLookupError, PermissionError):
-                proc.kill()
+            _exit_status(proc, deadline)
+        # The whole group, whether the peer is still running or exited by itself: its own
+        # children must not outlive it. The peer is not reaped yet, so the group id is ours.
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            if proc.returncode is None:
+                with contextlib.suppress(ProcessLookupError):
+                    proc.kill()
         proc.wait()
         if channel is not None:   # what the peer wrote last, up to EOF (bounded)
             channel.drain_extras(time.monotonic() + 0.5)
         proc.stdout.close()
         proc.stderr.close()
+
+
+def _exit_status(proc: subprocess.Popen[bytes], deadline: float) -> int | None:
+    """The child's exit status (negative: the signal that killed it) once it exits, by
+    `deadline`; None if it is still running. The child is left unreaped (a zombie), so that
+    its process group cannot be reused before it is killed."""
+    if proc.returncode is not None:
+        return proc.returncode
+    waitid = getattr(os, "waitid", None)
+    if waitid is None:  # pragma: no cover - platforms without waitid: reap, as before
+        try:
+            return proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            return None
+    while True:
+        try:
+            info = waitid(os.P_PID, proc.pid, os.WEXITED | os.WNOHANG | os.WNOWAIT)
+        except ChildProcessError:  # reaped elsewhere
+            return proc.poll()
+        if info is not None and info.si_pid:
+            if info.si_code == os.CLD_EXITED:
+                return int(info.si_status)
+            return -int(info.si_status)
+        if time.monotonic() >= deadline:
+            return None
+        time.sleep(0.005)
 
 
 class TcpEnvironment(_PeerEnvironment):

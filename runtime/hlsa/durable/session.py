@@ -31,6 +31,7 @@ and runs the same episode again, up to N failures in a row.
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -108,14 +109,31 @@ _DOING = {
 }
 
 
+#: Where a backend's own message says it was (`episode 12, step 3 (e3/a31)`), after its label.
+_PLACE = re.compile(r"(?:^|(?<=: ))episode (\d+)(?:, step (\d+) \([^)]*\))?(?:, ending it)?"
+                    r"(?:: |$)")
+
+
 def _message(index: int, where: _Where, reason: str, attempts: int) -> str:
+    """`episode 12, step 3: executing action a31 of primitive task e3: <reason>; ...`, with the
+    place named once (the backend's own `episode 12, step 3 (e3/a31)` is taken out)."""
     if where.phase == "execute":
         doing = f"executing action {where.action} of primitive task {where.primitive}"
     else:
         doing = _DOING.get(where.phase, where.phase)
-    reason = reason.removeprefix(f"episode {index}: ").removeprefix(f"episode {index}, ")
+    step = ""
+
+    def own_place(m: re.Match[str]) -> str:
+        nonlocal step
+        if int(m.group(1)) != index:
+            return m.group(0)
+        if m.group(2) is not None:
+            step = f", step {m.group(2)}"
+        return ""
+
+    reason = _PLACE.sub(own_place, reason, count=1).rstrip(": ") or "failed"
     tries = f" ({attempts} attempts in a row)" if attempts > 1 else ""
-    return f"episode {index}: {doing}: {reason}; nothing was learned from it{tries}"
+    return f"episode {index}{step}: {doing}: {reason}; nothing was learned from it{tries}"
 
 
 def run_session(learner: Learner, env: Environment, episodes: int, *,

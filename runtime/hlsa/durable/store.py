@@ -41,7 +41,7 @@ import json
 import os
 import sqlite3
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -115,6 +115,7 @@ class _Lock:
 
     def __init__(self, db: Path) -> None:
         self.path = db.with_name(db.name + ".lock")
+        self.made = not self.path.exists()
         try:
             self.fd: int | None = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
@@ -237,6 +238,9 @@ class Store:
         self._layout = layout
         self._lock = lock
         self._episodes = self._read_episodes()
+        #: How the file was before `open` made it a new database: None (it was one already),
+        #: "absent" or "empty"; `abandon` puts it back so.
+        self.made_from: str | None = None
 
     # -- opening ----------------------------------------------------------------------
 
@@ -265,6 +269,7 @@ class Store:
         _check_file(p, must_exist=False)
         lock = _Lock(p)
         conn = None
+        before = "absent" if not p.exists() else ("empty" if p.stat().st_size == 0 else None)
         try:
             _check_file(p, must_exist=False)  # it may have appeared while we waited
             with _sqlite(p, "open"):
@@ -295,10 +300,13 @@ class Store:
                     raise
                 info = _info(p, stored)
                 store = cls(conn, p, info, layout, lock)
+                store.made_from = before if not tables else None
             return store
         except BaseException:
             if conn is not None:
                 conn.close()
+            if before is not None:  # a file that this call made (or filled): as it was
+                _put_back(p, before, lock)
             lock.release()
             raise
 
@@ -327,6 +335,20 @@ class Store:
             if conn is not None:
                 conn.close()
             raise
+
+    def abandon(self) -> bool:
+        """Close; if `open` made this database (from no file, or an empty one) and no episode
+        was committed, put the file back as it was (removed, or empty) with the side files
+        it made: a run that failed before its first episode leaves nothing. True if so."""
+        made = self.made_from if self._episodes == 0 and self._lock is not None else None
+        lock = self._lock
+        try:
+            self._conn.close()
+            if made is not None and lock is not None:
+                _put_back(self.path, made, lock)
+        finally:
+            self.close()
+        return made is not None
 
     def close(self) -> None:
         """Close the database and release the run's lock (idempotent)."""
@@ -518,6 +540,21 @@ def _sqlite(path: Path, what: str) -> Iterator[None]:
             raise StoreRefusedError(f"{path} is not a usable learning database ({msg}); it was not "
                                     f"changed: use another database file") from None
         raise StoreError(f"{path}: cannot {what} the learning database: {msg}") from None
+
+
+def _put_back(p: Path, before: str, lock: _Lock) -> None:
+    """The database file as it was before this run made it, its SQLite side files gone."""
+    with suppress(OSError):
+        if before == "absent":
+            p.unlink()
+        else:
+            os.truncate(p, 0)
+    for suffix in ("-wal", "-shm", "-journal"):
+        with suppress(FileNotFoundError, OSError):
+            p.with_name(p.name + suffix).unlink()
+    if lock.made and before == "absent":
+        with suppress(OSError):
+            lock.path.unlink()
 
 
 def _check_file(p: Path, must_exist: bool) -> None:

@@ -15,9 +15,11 @@ True
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
+import os
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -197,11 +199,17 @@ class Machine(_Model):
         return json.dumps(self.to_data(), indent=indent, ensure_ascii=False) + "\n"
 
     def save(self, path: str | Path) -> None:
-        """Write the machine as JSON, atomically (a reader never sees half a file)."""
+        """Write the machine as JSON, atomically (a reader never sees half a file, and a
+        failed write leaves no temporary file behind)."""
         p = Path(path)
-        tmp = p.with_name(f".{p.name}.tmp")
-        tmp.write_text(self.to_json(), encoding="utf-8")
-        tmp.replace(p)
+        tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
+        try:
+            tmp.write_text(self.to_json(), encoding="utf-8")
+            tmp.replace(p)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+            raise
 
     def sha256(self) -> str:
         """Identity of what the machine does: hash of its canonical JSON without `source`."""
