@@ -8,7 +8,7 @@ from hlsa import Machine
 from hlsa.model.machine import FORMAT, VERSION
 
 from . import __version__
-from .ir import IrMachine
+from .ir import IrMachine, PerState, Same
 from .source import Source
 
 __all__ = ["lower"]
@@ -25,8 +25,8 @@ def lower(m: IrMachine, source: Source) -> Machine:
             actions.append({
                 "name": a.name,
                 "cost": float(a.cost),
-                "prior": [float(v) for v in a.prior],
-                "confidence": [float(v) for v in a.confidence],
+                "prior": _floats(a.prior),
+                "confidence": _floats(a.confidence),
                 "probability": [float(probs[s][i]) for s in range(n)],
             })
         desc = prim.decl.description.value if prim.decl.description else ""
@@ -41,7 +41,7 @@ def lower(m: IrMachine, source: Source) -> Machine:
                 prods.append({
                     "terminals": [m.primitives[t].name for t in p.terminals],
                     "next": cmd.nonterminals[p.next].name if p.next >= 0 else None,
-                    "probability": [float(v) for v in p.probability],
+                    "probability": _floats(p.probability),
                 })
             nts.append({"name": nt.name, "productions": prods})
         desc = cmd.decl.description.value if cmd.decl.description else ""
@@ -60,3 +60,10 @@ def lower(m: IrMachine, source: Source) -> Machine:
         "commands": commands,
         "source": {"file": source.name, "sha256": digest, "compiler": f"grammarc {__version__}"},
     }, name=source.name)
+
+
+def _floats(values: PerState) -> list[float]:
+    """Per-state floats (a value written once converted once)."""
+    if isinstance(values, Same):
+        return [float(values.value)] * values.n
+    return [float(v) for v in values]

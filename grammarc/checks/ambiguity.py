@@ -128,24 +128,17 @@ def find_ambiguity(cmd: IrCommand, productive: bytearray,
     via: dict[int, int] = {}
     # Dial's bucket queue: distances are counts of terminals, moves cost 0, 1 or k.
     buckets: list[list[int]] = [[start_key]]
-
-    def relax(key: int, d: int, cost: int, frm: int) -> bool:
-        nd = d + cost
-        old = dist.get(key)
-        if old is None or nd < old:
-            if old is None and len(dist) >= budget:
-                raise _OverBudget  # checked per state made, not per state expanded
-            dist[key] = nd
-            parent[key] = frm
-            while len(buckets) <= nd:
-                buckets.append([])
-            buckets[nd].append(key)
-            return True
-        return False
-
+    # Per automaton state: its ε-successors, its terminal (-2 for none) and where it goes.
+    eps_next: list[list[int]] = [reps[x] for x in range(n)] + [[]]
+    label = [-2] * (n + 1)
+    go = [-1] * (n + 1)
+    for i in range(len(lab)):
+        eps_next.append([to[i]] if lab[i] < 0 else [])
+        label.append(lab[i] if lab[i] >= 0 else -2)
+        go.append(to[i])
     try:
-        return _search(buckets, dist, parent, via, relax, goal_key, size, final, first, n,
-                       reps, copy_of, lab, to, owner, prods)
+        return _search(buckets, dist, parent, via, budget, goal_key, size, final, first, n,
+                       reps, copy_of, lab, owner, prods, eps_next, label, go)
     except _OverBudget:
         return None
 
@@ -177,24 +170,38 @@ def _partners(outs: list[int], copy_of: dict[int, int],
 
 
 def _search(buckets: list[list[int]], dist: dict[int, int], parent: dict[int, int],
-            via: dict[int, int], relax: Callable[[int, int, int, int], bool], goal_key: int,
-            size: int, final: int, first: int, n: int, reps: list[list[int]],
-            copy_of: dict[int, int], lab: list[int], to: list[int], owner: list[int],
-            prods: list[IrProduction]) -> Ambiguity | bool:
-    """Dijkstra (by buckets) over the product automaton from the start."""
+            via: dict[int, int], budget: int, goal_key: int, size: int, final: int,
+            first: int, n: int, reps: list[list[int]], copy_of: dict[int, int],
+            lab: list[int], owner: list[int], prods: list[IrProduction],
+            eps_next: list[list[int]], label: list[int], go: list[int]) -> Ambiguity | bool:
+    """Dijkstra (by buckets) over the product automaton from the start; the budget counts
+    every state made (the hot loop is written out: it runs up to a million times)."""
+    dist_get = dist.get
+
+    def relax(key: int, nd: int, frm: int) -> bool:
+        old = dist_get(key)
+        if old is None:
+            if len(dist) >= budget:
+                raise _OverBudget
+        elif nd >= old:
+            return False
+        dist[key] = nd
+        parent[key] = frm
+        while len(buckets) <= nd:
+            buckets.append([])
+        buckets[nd].append(key)
+        return True
 
     def lab_of(q: int) -> int:
         return lab[q - first]
 
-    def to_of(q: int) -> int:
-        return to[q - first]
-
     d = 0
     while d < len(buckets):
-        if not buckets[d]:
+        bucket = buckets[d]
+        if not bucket:
             d += 1
             continue
-        key = buckets[d].pop()
+        key = bucket.pop()
         if dist[key] != d:
             continue  # a stale entry: the key was reached more cheaply
         if key == goal_key:
@@ -206,29 +213,30 @@ def _search(buckets: list[list[int]], dist: dict[int, int], parent: dict[int, in
                 for m in outs:
                     p = prods[owner[m - first]]
                     target = 2 * (p.next if p.next >= 0 else final)
-                    if relax(target, d, len(p.terminals), key):
+                    if relax(target, d + len(p.terminals), key):
                         via[target] = p.id
                 for m, m2 in _partners(outs, copy_of, lab_of):
-                    relax(2 * (m * size + m2) + 1, d, 0, key)
+                    relax(2 * (m * size + m2) + 1, d, key)
             continue
         a, b = divmod(key >> 1, size)
-        # ε-moves of either side alone
-        for side in (0, 1):
-            x = a if side == 0 else b
-            if x < n:
-                nexts = reps[x]
-            elif x != final and lab_of(x) < 0:
-                nexts = [to_of(x)]
-            else:
+        made = []  # ε-moves of either side alone (cost 0), then a terminal of both (cost 1)
+        for y in eps_next[a]:
+            made.append(2 * (y * size + b) + 1)
+        for y in eps_next[b]:
+            made.append(2 * (a * size + y) + 1)
+        for k2 in made:
+            old = dist_get(k2)
+            if old is None:
+                if len(dist) >= budget:
+                    raise _OverBudget  # checked per state made, not per state expanded
+            elif d >= old:
                 continue
-            for y in nexts:
-                pair = (y, b) if side == 0 else (a, y)
-                relax(2 * (pair[0] * size + pair[1]) + 1, d, 0, key)
-        # a terminal consumed by both
-        if a > final and b > final:
-            la = lab_of(a)
-            if la >= 0 and la == lab_of(b):
-                relax(2 * (to_of(a) * size + to_of(b)) + 1, d, 1, key)
+            dist[k2] = d
+            parent[k2] = key
+            bucket.append(k2)
+        la = label[a]
+        if la >= 0 and la == label[b]:
+            relax(2 * (go[a] * size + go[b]) + 1, d + 1, key)
     return False
 
 

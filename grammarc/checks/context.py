@@ -16,7 +16,7 @@ from .states import state_classes
 __all__ = ["DEFAULT_AMBIGUITY_BUDGET", "LISTED", "Context"]
 
 #: Product-automaton states the ambiguity check may visit before it gives up.
-DEFAULT_AMBIGUITY_BUDGET = 1_000_000
+DEFAULT_AMBIGUITY_BUDGET = 250_000
 #: States named at most in one message (a machine may have thousands).
 LISTED = 5
 

@@ -24,7 +24,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--format", choices=["text", "json"], default="text",
                    help="text (default) or json: one object per file, a list for several files")
     p.add_argument("--ambiguity-budget", type=positive, default=None, metavar="N",
-                   help="states the ambiguity search may visit (default 1,000,000)")
+                   help="states the ambiguity search may visit (default 250,000)")
     p.add_argument("--max-diagnostics", type=natural, default=None, metavar="N",
                    help="show at most N diagnostics per file (default: 100 in text, all in "
                         "JSON; 0: all); the counts always include every one")

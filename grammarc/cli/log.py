@@ -25,6 +25,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--last", type=positive, metavar="N", help="only the last N episodes")
     p.add_argument("--format", choices=["text", "json"], default="text",
                    help="an aligned table (default) or a JSON list of objects")
+    p.add_argument("--verify", action="store_true",
+                   help="check the database instead: SQLite's integrity check and every row of "
+                        "every table; list each problem with its table, row and column (exit 1 "
+                        "when there is one)")
     p.set_defaults(handler=run)
 
 
@@ -48,10 +52,12 @@ def format_log(entries: list[Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Read the log and print it."""
+    """Read the log and print it (or verify the database)."""
     from hlsa import StoreError, StoreRefusedError
     from hlsa.durable.store import Store
 
+    if args.verify:
+        return _verify(args)
     try:
         with Store.read(args.db) as store:
             info, total, entries = store.info, store.episodes, store.log(args.last)
@@ -68,3 +74,31 @@ def run(args: argparse.Namespace) -> int:
     if entries:
         print(format_log(entries))
     return 0
+
+
+def _verify(args: argparse.Namespace) -> int:
+    """`--verify`: every problem of the database, exit 1 if there is one."""
+    from hlsa import StoreError, StoreRefusedError
+    from hlsa.durable.verify import verify
+
+    try:
+        result = verify(args.db)
+    except StoreError as exc:
+        print(f"grammarc: error: {exc}", file=sys.stderr)
+        return 1 if isinstance(exc, StoreRefusedError) else 2
+    if args.format == "json":
+        sys.stdout.write(json.dumps({"file": args.db, "ok": result.ok,
+                                     "problems": result.problems, "more": result.more,
+                                     "episodes": result.episodes, "runs": result.runs},
+                                    indent=2, ensure_ascii=False) + "\n")
+    elif result.ok:
+        print(f"{args.db}: ok: SQLite's integrity check passed; the run's record, the "
+              f"snapshot, {result.episodes:,} episodes and {result.runs:,} runs are sound")
+    else:
+        count = len(result.problems) + result.more
+        print(f"{args.db}: damaged: {count:,} problem{'s' if count > 1 else ''}")
+        for problem in result.problems:
+            print(f"  {problem}")
+        if result.more:
+            print(f"  ... and {result.more:,} more")
+    return 0 if result.ok else 1

@@ -25,6 +25,7 @@ from .errors import (
     MachineError,
     OptionsError,
     ScenarioError,
+    StoreDamagedError,
     StoreError,
     StoreRefusedError,
 )
@@ -66,6 +67,7 @@ __all__ = [
     "Simulator",
     "Step",
     "Store",
+    "StoreDamagedError",
     "StoreError",
     "StoreInfo",
     "StoreRefusedError",

@@ -6,6 +6,8 @@ where); the CLI prints it as it is, never a traceback.
 
 from __future__ import annotations
 
+from typing import Any
+
 __all__ = [
     "BackendError",
     "DerivationLimitError",
@@ -13,6 +15,7 @@ __all__ = [
     "MachineError",
     "OptionsError",
     "ScenarioError",
+    "StoreDamagedError",
     "StoreError",
     "StoreRefusedError",
 ]
@@ -49,3 +52,31 @@ class StoreError(HlsaError):
 class StoreRefusedError(StoreError):
     """A learning database or saved learner that this run must not use (another run's, not
     one at all, corrupt, or of a newer format); it is left unchanged."""
+
+
+class StoreDamagedError(StoreRefusedError):
+    """A learning database whose contents are damaged or were edited: `table`, `row` and
+    `column` say where (each may be None when the damage is not in one cell), `problem`
+    what is wrong there."""
+
+    def __init__(self, message: str, *, table: str | None = None, row: str | None = None,
+                 column: str | None = None, problem: str | None = None) -> None:
+        super().__init__(message)
+        self.table, self.row, self.column = table, row, column
+        self.problem = problem or message
+
+
+def short(value: Any, width: int = 60) -> str:
+    """`repr(value)` cut to `width` characters; a huge integer by its size (its digits may
+    be too many to print), deeply nested data by its type.
+
+    >>> short(10 ** 5000), short("x" * 100, 10), short([[[1]]])
+    ('an integer of 16,610 bits', "'xxxxxx...", '[[[1]]]')
+    """
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 256:
+        return f"an integer of {value.bit_length():,} bits"
+    try:
+        text = repr(value)
+    except (RecursionError, ValueError):
+        text = f"a deeply nested {type(value).__name__}"
+    return text if len(text) <= width else text[:width - 3] + "..."

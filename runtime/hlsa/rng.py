@@ -64,9 +64,15 @@ def _plain(x: Any) -> Any:
     return x
 
 
+#: Array types a generator state may hold (anything else is not a numpy generator's).
+_DTYPES = ("uint32", "uint64", "int32", "int64")
+
+
 def _unplain(x: Any) -> Any:
     if isinstance(x, dict):
         if "__ndarray__" in x:
+            if x.get("dtype") not in _DTYPES:  # never hand numpy an untrusted dtype string
+                raise ValueError(f"an array of dtype {str(x.get('dtype'))[:20]!r}")
             return np.array(x["__ndarray__"], dtype=np.dtype(x["dtype"]))
         return {k: _unplain(v) for k, v in x.items()}
     if isinstance(x, list):
@@ -84,18 +90,19 @@ def set_generator_state(rng: np.random.Generator, data: Any) -> None:
     name = type(rng.bit_generator).__name__
     if not isinstance(data, dict) or data.get("bit_generator") != name:
         got = data.get("bit_generator") if isinstance(data, dict) else type(data).__name__
-        raise StoreRefusedError(f"random generator state is not that of a {name} (it is {got!r})")
+        raise StoreRefusedError(f"random generator state is not that of a {name} (it is "
+                                f"{str(got)[:40]!r})")
     try:
         rng.bit_generator.state = _unplain(data)
-    except (TypeError, ValueError, KeyError, OverflowError) as exc:
-        raise StoreRefusedError(f"corrupt random generator state: {exc}") from None
+    except (TypeError, ValueError, KeyError, OverflowError, RecursionError) as exc:
+        raise StoreRefusedError(f"corrupt random generator state: {str(exc)[:200]}") from None
 
 
 def generator_from_state(data: Any) -> np.random.Generator:
     """A new Generator in the state `data` (from `generator_state`)."""
     name = data.get("bit_generator") if isinstance(data, dict) else None
     if name not in _BIT_GENERATORS:
-        raise StoreRefusedError(f"unknown random bit generator {name!r} (known: "
+        raise StoreRefusedError(f"unknown random bit generator {str(name)[:40]!r} (known: "
                                 f"{', '.join(_BIT_GENERATORS)})")
     rng = np.random.Generator(getattr(np.random, name)())
     set_generator_state(rng, data)

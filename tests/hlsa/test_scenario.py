@@ -101,7 +101,7 @@ def test_bad_reliabilities(m, line: int, value: str, message: str) -> None:
 
 
 @pytest.mark.parametrize(("scenario", "line", "message"), [
-    ("episodes = 0", 2, "scenario.episodes: 0 is out of range: at least 1 episode"),
+    ("episodes = 0", 2, "scenario.episodes: 0 is out of range: from 1 to 1,000,000,000 episodes"),
     ("episodes = 2.5", 2, "scenario.episodes: must be a whole number, not a number (2.5)"),
     ("episodes = 4\ninitial_state = 'of'", 3,
      "scenario.initial_state: unknown state 'of' (did you mean off?)"),

@@ -204,7 +204,8 @@ def test_a_corrupt_database_is_refused_without_a_traceback(tmp_path: Path) -> No
     with pytest.raises(StoreRefusedError) as info, \
             Store.open(db, m, seed=4, backend="simulator") as store:
         store.learner()
-    assert str(db) in str(info.value) and "not a usable learning database" in str(info.value)
+    assert str(db) in str(info.value)
+    assert "is damaged: SQLite says: database disk image is malformed" in str(info.value)
     with pytest.raises(StoreRefusedError):
         Store.read(db)
     assert file_digest(db) == digest

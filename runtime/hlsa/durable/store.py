@@ -37,24 +37,35 @@ to continue that run, give the same machine, command, options, seed and backend;
 
 from __future__ import annotations
 
-import json
 import os
 import sqlite3
 from collections.abc import Iterator
 from contextlib import contextmanager, suppress
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from .._version import __version__
 from ..engines.learner import EpisodeRecord, Learner
 from ..engines.saved import differences, dumps, identity, now
-from ..errors import HlsaError, MachineError, OptionsError, StoreError, StoreRefusedError
+from ..errors import HlsaError, OptionsError, StoreError, StoreRefusedError
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
 from ..model.machine import Machine
 from ..rng import generator_from_state, generator_state, seed_streams
+from .rows import (
+    LOG_SELECT,
+    LogEntry,
+    Snapshot,
+    StoreInfo,
+    damaged,
+    episode_rows,
+    meta_values,
+    run_rows,
+    snapshot_row,
+    store_info,
+    table_names,
+)
 
 __all__ = [
     "FORMAT",
@@ -160,65 +171,8 @@ def _lock_fd(fd: int) -> None:
     fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
 
 
-# -- rows ------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class StoreInfo:
-    """What a learning database says about its run."""
-
-    path: str
-    version: int
-    machine: Machine
-    machine_sha256: str
-    command: str
-    options: Options
-    seed: int
-    backend: str
-    backend_options: dict[str, Any]
-    created: str
-    hlsa_version: str
-
-
-@dataclass(frozen=True)
-class LogEntry:
-    """One completed episode as the log keeps it."""
-
-    episode: int
-    believed: str
-    reported: str | None
-    true_state: str | None
-    task: tuple[str, ...]
-    derivation: tuple[str, ...]
-    actions: tuple[str, ...]
-    outcomes: tuple[bool, ...]
-    aborted: bool
-    action_costs: dict[str, float]
-    production_costs: dict[str, dict[str, float]]
-    wall_time: float
-    finished: str
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready data (what `grammarc log --format json` prints)."""
-        return {"episode": self.episode, "believed": self.believed, "reported": self.reported,
-                "true_state": self.true_state, "task": list(self.task),
-                "derivation": list(self.derivation), "actions": list(self.actions),
-                "outcomes": list(self.outcomes), "aborted": self.aborted,
-                "action_costs": dict(self.action_costs),
-                "production_costs": {k: dict(v) for k, v in self.production_costs.items()},
-                "wall_time": self.wall_time, "finished": self.finished}
-
-
 _LOG_COLUMNS = ("idx, believed, reported, true_state, task, derivation, actions, outcomes, "
                 "aborted, action_costs, production_costs, wall_time, finished")
-
-
-def _entry(row: tuple[Any, ...]) -> LogEntry:
-    (idx, believed, reported, true, task, derivation, actions, outcomes, aborted, ac, pc,
-     wall, finished) = row
-    return LogEntry(int(idx), believed, reported, true, tuple(json.loads(task)),
-                    tuple(json.loads(derivation)), tuple(json.loads(actions)),
-                    tuple(bool(o) for o in json.loads(outcomes)), bool(aborted),
-                    json.loads(ac), json.loads(pc), float(wall), finished)
 
 
 # -- the store -----------------------------------------------------------------------------
@@ -273,22 +227,25 @@ class Store:
         try:
             _check_file(p, must_exist=False)  # it may have appeared while we waited
             with _sqlite(p, "open"):
-                conn = sqlite3.connect(str(p), timeout=10.0, isolation_level=None)
+                conn = _connect(str(p))
                 given = identity(m, cmd, opts, seed, backend)
-                tables = _tables(conn)
+                tables = table_names(conn)
                 if tables:  # look before writing anything: a foreign file stays untouched
-                    _refuse_other_runs(p, _read_meta(conn, p, tables), given)
-                mode = conn.execute("PRAGMA journal_mode=WAL").fetchone()[0]
+                    stored = _read_meta(conn, p, tables)
+                    _info(p, stored)  # damaged before different
+                    _refuse_other_runs(p, stored, given)
+                mode = _str(conn.execute("PRAGMA journal_mode=WAL").fetchone()[0])
                 if str(mode).lower() != "wal":
                     raise StoreError(f"{p}: SQLite cannot use its WAL journal here "
                                      f"(journal mode {mode}); use a local file system")
                 conn.execute("PRAGMA synchronous=FULL")
                 conn.execute("BEGIN IMMEDIATE")
                 try:
-                    tables = _tables(conn)
+                    tables = table_names(conn)
                     if not tables:
                         _create(conn, m, given, bopts)
                     stored = _read_meta(conn, p, tables or _TABLES)
+                    info = _info(p, stored)
                     _refuse_other_runs(p, stored, given)
                     conn.execute("INSERT INTO runs (started, episodes_at_start, "
                                  "backend_options, note) VALUES (?, ?, ?, ?)",
@@ -298,7 +255,6 @@ class Store:
                     if conn.in_transaction:
                         conn.execute("ROLLBACK")
                     raise
-                info = _info(p, stored)
                 store = cls(conn, p, info, layout, lock)
                 store.made_from = before if not tables else None
             return store
@@ -320,13 +276,11 @@ class Store:
             with _sqlite(p, "read"):
                 uri = p.absolute().as_uri()
                 try:  # rw (never creates): a WAL reader may have to make the -shm file
-                    conn = sqlite3.connect(uri + "?mode=rw", uri=True, timeout=10.0,
-                                           isolation_level=None)
+                    conn = _connect(uri + "?mode=rw", uri=True)
                 except sqlite3.OperationalError:
-                    conn = sqlite3.connect(uri + "?mode=ro", uri=True, timeout=10.0,
-                                           isolation_level=None)
+                    conn = _connect(uri + "?mode=ro", uri=True)
                 conn.execute("BEGIN")
-                tables = _tables(conn)
+                tables = table_names(conn)
                 stored = _read_meta(conn, p, tables)
                 conn.execute("COMMIT")
                 store = cls(conn, p, _info(p, stored), None, None)
@@ -386,24 +340,21 @@ class Store:
 
     def _read_episodes(self) -> int:
         with _sqlite(self.path, "read"):
-            return _snapshot_episodes(self._conn)
+            return _snapshot_episodes(self._conn, self.path)
 
-    def _snapshot(self) -> tuple[int, bytes, str, str | None] | None:
+    def _snapshot(self) -> Snapshot | None:
         with _sqlite(self.path, "read"):
-            row = self._conn.execute(
-                "SELECT episodes, state, rng, environment FROM snapshot WHERE id = 1").fetchone()
-        return None if row is None else (int(row[0]), bytes(row[1]), row[2], row[3])
+            return snapshot_row(self._conn, self.path)
 
     def state(self) -> LearningState:
-        """The learning state after the last committed episode (initial if none)."""
+        """The learning state after the last committed episode (initial if none), checked:
+        a state that does not fit the machine, or whose values cannot be learned from (not
+        finite, weights that are not positive, groups that are not distributions, ...),
+        is StoreDamagedError."""
         snap = self._snapshot()
         if snap is None:
             return LearningState.initial(self.layout, 1)
-        state = LearningState.from_bytes(snap[1], self.layout)
-        if state.n_replicas != 1 or int(state.episodes.sum()) != snap[0]:
-            raise StoreRefusedError(f"{self.path}: the snapshot is inconsistent (its learning "
-                                    f"state does not hold {snap[0]} episodes)")
-        return state
+        return _checked_state(self.path, snap, self.layout)
 
     def learner(self) -> Learner:
         """A learner at the last committed episode: its state and random generator restored
@@ -411,24 +362,19 @@ class Store:
         info = self.info
         snap = self._snapshot()
         if snap is None:
-            rng = seed_streams(info.seed)[0]
-        else:
-            try:
-                rng = generator_from_state(json.loads(snap[2]))
-            except ValueError as exc:
-                raise StoreRefusedError(f"{self.path}: corrupt random generator state: {exc}") \
-                    from None
-        return Learner(self.layout, info.command, info.options, seed=rng, state=self.state())
+            return Learner(self.layout, info.command, info.options,
+                           seed=seed_streams(info.seed)[0])
+        state = _checked_state(self.path, snap, self.layout)
+        try:
+            rng = generator_from_state(snap.rng)
+        except StoreRefusedError as exc:
+            raise damaged(self.path, "snapshot", "1", "rng", str(exc)) from None
+        return Learner(self.layout, info.command, info.options, seed=rng, state=state)
 
     def environment_snapshot(self) -> Any:
         """The environment's snapshot saved with the last committed episode, or None."""
         snap = self._snapshot()
-        if snap is None or snap[3] is None:
-            return None
-        try:
-            return json.loads(snap[3])
-        except ValueError as exc:
-            raise StoreRefusedError(f"{self.path}: corrupt environment snapshot: {exc}") from None
+        return None if snap is None else snap.environment
 
     def restore_environment(self, env: Any) -> bool:
         """Give the saved environment snapshot to `env.restore` (if any); True if restored."""
@@ -445,6 +391,11 @@ class Store:
         except HlsaError as exc:
             raise StoreRefusedError(f"{self.path}: the environment cannot continue from the saved "
                                     f"snapshot: {exc}") from None
+        except (TypeError, ValueError, KeyError, IndexError, OverflowError,
+                RecursionError) as exc:  # a damaged snapshot that restore() did not expect
+            raise damaged(self.path, "snapshot", "1", "environment",
+                          f"the environment cannot continue from it "
+                          f"({type(exc).__name__}: {str(exc)[:120]})") from None
         return True
 
     def log(self, last: int | None = None) -> list[LogEntry]:
@@ -452,24 +403,18 @@ class Store:
         with _sqlite(self.path, "read"):
             if last is None:
                 rows = self._conn.execute(
-                    f"SELECT {_LOG_COLUMNS} FROM episodes ORDER BY idx").fetchall()
+                    f"SELECT {LOG_SELECT} FROM episodes ORDER BY idx").fetchall()
             else:
                 rows = self._conn.execute(
-                    f"SELECT {_LOG_COLUMNS} FROM episodes ORDER BY idx DESC LIMIT ?",
+                    f"SELECT {LOG_SELECT} FROM episodes ORDER BY idx DESC LIMIT ?",
                     (max(0, int(last)),)).fetchall()[::-1]
-        try:
-            return [_entry(r) for r in rows]
-        except (ValueError, TypeError) as exc:
-            raise StoreRefusedError(f"{self.path}: corrupt episode log: {exc}") from None
+            return list(episode_rows(rows, self.path, self.layout))
 
     def runs(self) -> list[dict[str, Any]]:
         """Every session that opened the database to learn: start time, episodes then,
         backend options and note."""
         with _sqlite(self.path, "read"):
-            rows = self._conn.execute("SELECT started, episodes_at_start, backend_options, "
-                                      "note FROM runs ORDER BY id").fetchall()
-        return [{"started": s, "episodes_at_start": e, "backend_options": json.loads(b),
-                 "note": n} for s, e, b, n in rows]
+            return run_rows(self._conn, self.path)
 
     # -- writing ------------------------------------------------------------------------
 
@@ -529,17 +474,29 @@ class Store:
 
 @contextmanager
 def _sqlite(path: Path, what: str) -> Iterator[None]:
-    """sqlite3 errors as StoreErrors that name the file."""
+    """sqlite3 errors as StoreErrors that name the file: the file system's problems (busy,
+    no access, disk full) as StoreError; everything else SQLite says about the file (not a
+    database, malformed, a table or column missing from an edited schema) as damage."""
     try:
         yield
+    except UnicodeDecodeError:  # sqlite3 could not even decode SQLite's message: a schema
+        raise damaged(path, "sqlite_master", None, None,  # with names that are not UTF-8
+                      "SQLite's own record of the tables is damaged") from None
     except sqlite3.Error as exc:
         msg = str(exc)
         if "locked" in msg or "busy" in msg:
             raise StoreError(f"{path} is busy (another program holds it): {msg}") from None
-        if "not a database" in msg or "malformed" in msg or "corrupt" in msg:
+        if any(word in msg for word in _FILE_SYSTEM):
+            raise StoreError(f"{path}: cannot {what} the learning database: {msg}") from None
+        if "not a database" in msg:
             raise StoreRefusedError(f"{path} is not a usable learning database ({msg}); it was not "
                                     f"changed: use another database file") from None
-        raise StoreError(f"{path}: cannot {what} the learning database: {msg}") from None
+        raise damaged(path, None, None, None, f"SQLite says: {msg}") from None
+
+
+#: Words of SQLite errors that are about the file system, not about the file's contents.
+_FILE_SYSTEM = ("unable to open", "readonly", "read-only", "disk I/O", "out of memory",
+                "disk is full", "permission", "access")
 
 
 def _put_back(p: Path, before: str, lock: _Lock) -> None:
@@ -589,10 +546,6 @@ def _refuse_other_runs(p: Path, stored: dict[str, Any], given: dict[str, Any]) -
                                 + "\n  ".join(diffs) + f"\n{_ADVICE}")
 
 
-def _tables(conn: sqlite3.Connection) -> set[str]:
-    return {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
-
-
 def _create(conn: sqlite3.Connection, m: Machine, given: dict[str, Any],
             backend_options: dict[str, Any]) -> None:
     conn.execute(f"PRAGMA application_id = {APPLICATION_ID}")
@@ -609,41 +562,62 @@ def _read_meta(conn: sqlite3.Connection, p: Path, tables: set[str]) -> dict[str,
     if "meta" not in tables:
         listed = ", ".join(sorted(tables)) or "none"
         raise StoreRefusedError(f"{p} is an SQLite database but not a learning database (its "
-                                f"tables: {listed}); it was not changed: use another database "
-                                f"file")
-    try:
-        meta = {k: json.loads(v) for k, v in conn.execute("SELECT key, value FROM meta")}
-    except (ValueError, TypeError) as exc:
-        raise StoreRefusedError(f"{p}: corrupt metadata: {exc}") from None
+                                f"tables: {listed[:200]}); it was not changed: use another "
+                                f"database file")
+    meta = meta_values(conn, p)
     if meta.get("format") != FORMAT:
-        raise StoreRefusedError(f"{p} is not a learning database (format {meta.get('format')!r})")
+        raise StoreRefusedError(f"{p} is not a learning database (format "
+                                f"{str(meta.get('format'))[:40]!r})")
     version = meta.get("version")
-    if not isinstance(version, int) or version > VERSION:
+    if isinstance(version, bool) or not isinstance(version, int) or version < 1:
+        raise damaged(p, "meta", "'version'", "value", f"{str(version)[:40]} is not a version")
+    if version > VERSION:
         raise StoreRefusedError(f"{p} was written by a newer hlsa (database format version "
                                 f"{version}; this one reads version {VERSION}): upgrade grammarc, "
                                 f"or use another database file")
     missing = _TABLES - tables
     if missing:
-        raise StoreRefusedError(f"{p}: incomplete learning database (no table "
-                                f"{', '.join(sorted(missing))})")
+        raise damaged(p, None, None, None, f"incomplete learning database (no table "
+                                           f"{', '.join(sorted(missing))})")
     return meta
 
 
 def _info(p: Path, meta: dict[str, Any]) -> StoreInfo:
+    return store_info(p, meta)
+
+
+def _snapshot_episodes(conn: sqlite3.Connection, p: Path | None = None) -> int:
+    row = conn.execute("SELECT episodes, typeof(episodes) FROM snapshot WHERE id = 1").fetchone()
+    if row is None:
+        return 0
+    if row[1] != b"integer" or type(row[0]) is not int or row[0] < 0:
+        raise damaged(p or Path("the database"), "snapshot", "1", "episodes",
+                      "not a whole number of episodes")
+    return row[0]
+
+
+def _connect(target: str, uri: bool = False) -> sqlite3.Connection:
+    """A connection that returns text as bytes (decoded, and checked, by hlsa.durable.rows)."""
+    conn = sqlite3.connect(target, uri=uri, timeout=10.0, isolation_level=None)
+    conn.text_factory = bytes
+    return conn
+
+
+def _str(x: Any) -> str:
+    return x.decode("utf-8", "replace") if isinstance(x, bytes) else str(x)
+
+
+def _checked_state(path: Path, snap: Snapshot, layout: Layout) -> LearningState:
+    """The snapshot's learning state, fitting the machine and usable (StoreDamagedError)."""
     try:
-        machine = Machine.from_data(meta["machine"], name=f"{p} (machine)")
-        return StoreInfo(path=str(p), version=int(meta["version"]), machine=machine,
-                         machine_sha256=str(meta["machine_sha256"]),
-                         command=str(meta["command"]),
-                         options=Options.from_dict(meta["options"]), seed=int(meta["seed"]),
-                         backend=str(meta["backend"]),
-                         backend_options=dict(meta.get("backend_options") or {}),
-                         created=str(meta.get("created", "")),
-                         hlsa_version=str(meta.get("hlsa_version", "")))
-    except (KeyError, TypeError, ValueError, MachineError, OptionsError) as exc:
-        raise StoreRefusedError(f"{p}: corrupt metadata: {exc}") from None
-
-
-def _snapshot_episodes(conn: sqlite3.Connection) -> int:
-    row = conn.execute("SELECT episodes FROM snapshot WHERE id = 1").fetchone()
-    return 0 if row is None else int(row[0])
+        state = LearningState.from_bytes(snap.state, layout)
+        if state.n_replicas != 1:
+            raise StoreError(f"it holds {state.n_replicas} replicas, not 1")
+        state.validate(layout)
+    except StoreError as exc:
+        raise damaged(path, "snapshot", "1", "state", str(exc)) from None
+    held = int(state.episodes.sum())
+    if held != snap.episodes:
+        raise damaged(path, "snapshot", "1", "state", f"the learning state holds {held} "
+                      f"episodes, the row says {snap.episodes}")
+    return state

@@ -2,7 +2,7 @@
 
 `begin` an episode (optionally with the state the environment reports), ask
 `next` for each primitive action to execute, `report` its success, and `end`
-the episode to learn, exactly in SEMANTICS.md's order (or `discard` it to
+the episode to learn, exactly in the order docs/runtime.md gives (or `discard` it to
 learn nothing, when the environment failed). This is the reference
 implementation of the semantics: it applies every update one at a time and
 renormalises each updated group (divides it by its sum) right away. `save`
@@ -126,10 +126,15 @@ class Learner:
         self.rng = make_rng(seed)
         if state is None:
             state = LearningState.initial(self.layout, 1)
-        state.check(self.layout)
-        if state.n_replicas != 1:
-            raise OptionsError(f"a Learner holds one replica; the state has {state.n_replicas} "
-                               f"(take one with state.replica(i))")
+        else:  # never learn from values that are not a learning state's
+            state.check(self.layout)
+            if state.n_replicas != 1:
+                raise OptionsError(f"a Learner holds one replica; the state has "
+                                   f"{state.n_replicas} (take one with state.replica(i))")
+            found = state.problems(self.layout)
+            if found:
+                raise OptionsError("the learning state cannot be learned from: "
+                                   + "; ".join(found))
         self.state = state
         self._open: Episode | None = None
         self._used = self.layout.used_primitives(self.command)
@@ -394,7 +399,7 @@ class Episode:
             self._aborted = True
 
     def end(self) -> EpisodeRecord:
-        """Learn from the episode (SEMANTICS.md step 4, a then b then c) and close it."""
+        """Learn from the episode (docs/runtime.md, step 4: a then b then c) and close it."""
         self._check_open("end it again")
         if self._pending is not None:
             raise OptionsError(f"the outcome of {self._step_text()} was not reported")

@@ -178,8 +178,12 @@ def read_learner(path: str | Path, machine: Machine | Layout, *, command: str | 
                          has="the file has")
     if diffs:
         raise StoreRefusedError(f"{p} is a learner of another run:\n  " + "\n  ".join(diffs))
-    state = LearningState.from_bytes(blob, layout)
-    rng = generator_from_state(header["rng"])
+    try:
+        state = LearningState.from_bytes(blob, layout)
+        state.validate(layout)
+    except StoreError as exc:
+        raise StoreRefusedError(f"{p}: corrupt saved learner: {exc}") from None
+    rng = generator_from_state(header.get("rng"))
     episodes = header.get("episodes")
     if isinstance(episodes, bool) or not isinstance(episodes, int):
         raise StoreRefusedError(f"{p}: corrupt saved learner (bad episode count)")
@@ -196,6 +200,8 @@ def _parse_file(p: Path, data: bytes) -> tuple[dict[str, Any], bytes]:
                                 f"{_FILE_MAGIC.strip().decode()}): upgrade grammarc")
     end = data.find(b"\n", len(_FILE_MAGIC))
     try:
+        if end < 0:
+            raise ValueError("no header line")
         header = json.loads(data[len(_FILE_MAGIC):end])
         if not isinstance(header, dict) or header.get("format") != _FILE_FORMAT:
             raise ValueError("bad header")
@@ -203,6 +209,6 @@ def _parse_file(p: Path, data: bytes) -> tuple[dict[str, Any], bytes]:
         if len(blob) != header["state_bytes"] or \
                 hashlib.sha256(blob).hexdigest() != header["state_sha256"]:
             raise ValueError("the learning state does not match its checksum")
-    except (ValueError, KeyError, TypeError) as exc:
-        raise StoreRefusedError(f"{p}: corrupt saved learner: {exc}") from None
+    except (ValueError, KeyError, TypeError, RecursionError) as exc:
+        raise StoreRefusedError(f"{p}: corrupt saved learner: {str(exc)[:200]}") from None
     return header, blob

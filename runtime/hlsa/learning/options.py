@@ -60,19 +60,24 @@ class Options:
             value = getattr(self, key)
             if not isinstance(value, str) or value not in allowed:
                 raise OptionsError(f"{key} must be {' or '.join(map(repr, allowed))}, "
-                                   f"not {value!r}")
+                                   f"not {_short(value)}")
         for key in _FORGETTING:
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise OptionsError(f"forgetting factor {key} must be a number in (0, 1], "
-                                   f"not {value!r}")
-            if not (math.isfinite(value) and 0.0 < value <= 1.0):
-                raise OptionsError(f"forgetting factor {key} must lie in (0, 1], not {value!r}")
+                                   f"not {_short(value)}")
+            try:  # a huge integer read back from a database does not convert to a float
+                finite = math.isfinite(value)
+            except OverflowError:
+                finite = False
+            if not (finite and 0.0 < value <= 1.0):
+                raise OptionsError(f"forgetting factor {key} must lie in (0, 1], not "
+                                   f"{_short(value)}")
             object.__setattr__(self, key, float(value))
         md = self.max_derivation
         if isinstance(md, bool) or not isinstance(md, int) or md < 1:
             raise OptionsError(f"max_derivation must be a positive whole number of productions, "
-                               f"not {md!r}")
+                               f"not {_short(md)}")
 
     def replace(self, **changes: Any) -> Options:
         """A copy with some options changed (validated like the original)."""
@@ -92,6 +97,17 @@ class Options:
         return cls(**data)
 
 
+def _short(value: Any) -> str:
+    """A value for a message, however long it is."""
+    if isinstance(value, int) and value.bit_length() >= 256:
+        return f"an integer of {value.bit_length():,} bits"
+    try:
+        text = repr(value)
+    except RecursionError:  # deeply nested data from a damaged record
+        text = f"a deeply nested {type(value).__name__}"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _check_keys(data: dict[str, Any]) -> None:
     known = [f.name for f in dataclasses.fields(Options)]
     for key in data:
@@ -99,4 +115,4 @@ def _check_keys(data: dict[str, Any]) -> None:
             folded = [k for k in known if k.lower() == str(key).lower()]
             close = folded or difflib.get_close_matches(str(key), known, n=1)
             hint = f" (did you mean {close[0]}?)" if close else f" (known: {', '.join(known)})"
-            raise OptionsError(f"unknown option {key!r}{hint}")
+            raise OptionsError(f"unknown option {_short(key)}{hint}")

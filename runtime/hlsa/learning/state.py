@@ -19,6 +19,7 @@ True
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
@@ -52,7 +53,8 @@ class LearningState:
 
     @classmethod
     def initial(cls, layout: Layout, replicas: int = 1) -> LearningState:
-        """The state before any episode, as SEMANTICS.md's table says."""
+        """The state before any episode (docs/runtime.md): the priors and their confidence,
+        the initial probabilities, weights of 1, counters at 0, the first state believed."""
         if isinstance(replicas, bool) or not isinstance(replicas, int) or replicas < 1:
             raise OptionsError(f"replicas must be a positive whole number, not {replicas!r}")
         n = replicas
@@ -127,6 +129,59 @@ class LearningState:
         if n > 0 and (self.belief.min() < 0 or self.belief.max() >= S):
             raise StoreError("learning state has a believed state index out of range")
 
+    def problems(self, layout: Layout, limit: int = 20) -> list[str]:
+        """What makes these values unusable for `layout` (at most `limit`, each with its
+        place): values that are not finite, estimates outside [0, 1], weights that are not
+        positive (W_R: negative), probability groups that are not distributions, negative
+        counters, more successes than executions, beliefs out of range. Shapes and dtypes
+        are `check`ed first. An empty list: the state can be learned from and exported.
+        """
+        self.check(layout)
+        out: list[str] = []
+        names = _Names(layout)
+
+        def bad(field: str, mask: np.ndarray, what: str, values: np.ndarray | None = None,
+                axes: str | None = None) -> None:
+            if len(out) >= limit or not mask.any():
+                return
+            count = int(mask.sum())
+            where = tuple(int(i) for i in np.argwhere(mask)[0])
+            value = (getattr(self, field) if values is None else values)[where].item()
+            more = f" (and {count - 1:,} more)" if count > 1 else ""
+            out.append(f"{field}[{names.place(axes or _AXES[field], where)}] = {value!r}: "
+                       f"{what}{more}")
+
+        for k in _FLOAT:
+            bad(k, ~np.isfinite(getattr(self, k)), "not a finite number")
+        with np.errstate(invalid="ignore"):
+            bad("R", (self.R < 0) | (self.R > 1), "a reliability estimate outside [0, 1]")
+            bad("W_R", self.W_R < 0, "a negative weight")
+            bad("W_q", ~(self.W_q > 0), "a weight that is not positive")
+            bad("W_p", ~(self.W_p > 0), "a weight that is not positive")
+            for k, groups, axes in (("q", layout.primitive_actions, "sEr"),
+                                    ("p", layout.nonterminal_productions, "sXr")):
+                a = getattr(self, k)
+                bad(k, (a < 0) | (a > 1), "a probability outside [0, 1]")
+                if groups and a.shape[1]:
+                    starts = np.array([g.start for g in groups], dtype=np.int64)
+                    sums = np.add.reduceat(a, starts, axis=1)
+                    what = "action" if k == "q" else "production"
+                    bad(k, ~(np.abs(sums - 1.0) <= _SUM_TOLERANCE),
+                        f"the {what} probabilities of the group sum to this, not 1", sums, axes)
+        for k in ("executions", "successes", "uses", "episodes"):
+            bad(k, getattr(self, k) < 0, "a negative count")
+        bad("successes", self.successes > self.executions, "more successes than executions")
+        n_states = layout.n_states
+        bad("belief", (self.belief < 0) | (self.belief >= n_states),
+            f"a believed state index outside 0..{n_states - 1}")
+        return out
+
+    def validate(self, layout: Layout) -> None:
+        """StoreError listing `problems` unless there are none."""
+        found = self.problems(layout)
+        if found:
+            raise StoreError("learning state with unusable values: " + "; ".join(found))
+
     # -- bytes ------------------------------------------------------------------
 
     def to_bytes(self) -> bytes:
@@ -142,28 +197,98 @@ class LearningState:
 
     @classmethod
     def from_bytes(cls, data: bytes, layout: Layout | None = None) -> LearningState:
-        """Inverse of `to_bytes`; with `layout`, also checks that the state fits it."""
+        """Inverse of `to_bytes`; with `layout`, also checks that the state fits it.
+
+        The bytes are untrusted: the header must list exactly the fields of a state, in
+        order, each little-endian float64 or int64 with a shape of the right rank whose
+        sizes add up to exactly the bytes that follow, all checked before anything is
+        allocated (so a damaged header that claims 2^62 elements costs nothing).
+        """
+        if not isinstance(data, bytes | bytearray | memoryview):
+            raise StoreError(f"a serialised learning state is bytes, not {type(data).__name__}")
+        data = bytes(data)
         if not data.startswith(_MAGIC):
             raise StoreError("not a serialised learning state (bad magic bytes)")
-        end = data.find(b"\n", len(_MAGIC))
+        end = data.find(b"\n", len(_MAGIC), len(_MAGIC) + _HEADER_LIMIT)
+        if end < 0:
+            raise StoreError("corrupt serialised learning state: no header line")
         try:
             header = json.loads(data[len(_MAGIC):end])
-            pos = end + 1
-            arrays: dict[str, np.ndarray] = {}
-            for item in header:
-                dt = np.dtype(item["dtype"])
-                shape = tuple(int(x) for x in item["shape"])
-                size = dt.itemsize * int(np.prod(shape, dtype=np.int64))
-                if pos + size > len(data):
-                    raise ValueError("truncated")
-                a = np.frombuffer(data, dtype=dt, count=size // dt.itemsize, offset=pos)
-                arrays[item["name"]] = a.reshape(shape).astype(dt.newbyteorder("="))
-                pos += size
-            if pos != len(data):
-                raise ValueError("trailing bytes")
-            state = cls(**arrays)
-        except (ValueError, KeyError, TypeError) as exc:
-            raise StoreError(f"corrupt serialised learning state: {exc}") from None
+        except (ValueError, RecursionError) as exc:
+            raise StoreError(f"corrupt serialised learning state: header: {exc}") from None
+        specs = _header_specs(header)
+        pos = end + 1
+        need = sum(_ITEMSIZE * math.prod(shape) for _, _, shape in specs)
+        if need != len(data) - pos:
+            raise StoreError(f"corrupt serialised learning state: the header describes {need:,} "
+                             f"bytes of arrays, but {len(data) - pos:,} follow")
+        arrays: dict[str, np.ndarray] = {}
+        for name, dt, shape in specs:
+            count = math.prod(shape)
+            a = np.frombuffer(data, dtype=dt, count=count, offset=pos)
+            arrays[name] = a.reshape(shape).astype(dt.newbyteorder("="))
+            pos += _ITEMSIZE * count
+        state = cls(**arrays)
         if layout is not None:
             state.check(layout)
         return state
+
+
+#: Longest header line `from_bytes` reads (a real one is a few hundred bytes).
+_HEADER_LIMIT = 1 << 16
+_ITEMSIZE = 8
+_AXES = {"R": "sar", "W_R": "sar", "q": "sar", "W_q": "sEr", "p": "sPr", "W_p": "sXr",
+         "executions": "sar", "successes": "sar", "uses": "sPr", "episodes": "sr", "belief": "r"}
+_RANK = {"R": 3, "W_R": 3, "q": 3, "W_q": 3, "p": 3, "W_p": 3, "executions": 3,
+         "successes": 3, "uses": 3, "episodes": 2, "belief": 1}
+#: Largest size of one axis `from_bytes` accepts (far above any machine or replica count).
+_MAX_AXIS = 1 << 31
+#: A group of probabilities sums to 1 within this.
+_SUM_TOLERANCE = 1e-9
+
+
+def _header_specs(header: object) -> list[tuple[str, np.dtype, tuple[int, ...]]]:
+    """(name, dtype, shape) of every array, in order, from an untrusted header."""
+    def bad(why: str) -> StoreError:
+        return StoreError(f"corrupt serialised learning state: header: {why}")
+
+    names = [f.name for f in fields(LearningState)]
+    if not isinstance(header, list) or len(header) != len(names):
+        raise bad(f"expected a list of the {len(names)} arrays {', '.join(names)}")
+    specs = []
+    n = None
+    for name, item in zip(names, header, strict=True):
+        if not isinstance(item, dict) or item.get("name") != name:
+            raise bad(f"expected array {name} next")
+        want = "<f8" if name in _FLOAT else "<i8"
+        if item.get("dtype") != want:
+            raise bad(f"{name}: dtype {str(item.get('dtype'))[:20]!r}, expected {want!r}")
+        shape = item.get("shape")
+        if (not isinstance(shape, list) or len(shape) != _RANK[name]
+                or not all(type(x) is int and 0 <= x <= _MAX_AXIS for x in shape)):
+            raise bad(f"{name}: shape {str(shape)[:40]} is not {_RANK[name]} sizes in "
+                      f"0..{_MAX_AXIS}")
+        if n is None:
+            n = shape[-1]
+        elif shape[-1] != n:
+            raise bad(f"{name}: {shape[-1]} replicas, the other arrays {n}")
+        specs.append((name, np.dtype(want), tuple(shape)))
+    return specs
+
+
+class _Names:
+    """Names of array positions, for messages: `state lights_on, action a31, replica 0`."""
+
+    def __init__(self, layout: Layout) -> None:
+        self.lay = layout
+
+    def place(self, axes: str, where: tuple[int, ...]) -> str:
+        lay = self.lay
+        pools = {"s": ("state", lay.states), "a": ("action", lay.actions),
+                 "E": ("primitive", lay.primitives), "P": ("production", lay.production_text),
+                 "X": ("nonterminal", lay.nonterminals), "r": ("replica", None)}
+        parts = []
+        for axis, i in zip(axes, where, strict=False):
+            word, pool = pools[axis]
+            parts.append(f"{word} {pool[i] if pool is not None and i < len(pool) else i}")
+        return ", ".join(parts)

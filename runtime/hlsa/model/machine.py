@@ -20,12 +20,13 @@ import hashlib
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from ..errors import MachineError
+from ..errors import MachineError, short
 
 __all__ = [
     "FORMAT",
@@ -161,17 +162,26 @@ class Machine(_Model):
 
     @classmethod
     def loads(cls, text: str | bytes, name: str = "<machine>") -> Machine:
-        """Parse and validate machine JSON text."""
+        """Parse and validate machine JSON text (UTF-8; a leading byte-order mark is
+        ignored). Whatever the text, the result is a machine or a MachineError."""
         try:
-            raw = json.loads(text)
+            if isinstance(text, bytes | bytearray):
+                text = bytes(text).decode("utf-8")
         except UnicodeDecodeError as exc:
             raise MachineError(
                 f"{name}: not UTF-8 text ({exc.reason} at byte {exc.start})"
             ) from None
+        text = text.removeprefix("\ufeff")
+        try:
+            raw = json.loads(text, parse_int=_integer)
         except json.JSONDecodeError as exc:
             raise MachineError(
                 f"{name}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}"
             ) from None
+        except RecursionError:
+            line, col = deep_position(text)
+            raise MachineError(f"{name}:{line}:{col}: not a machine: arrays or objects nested "
+                               f"too deeply to read") from None
         return cls.from_data(raw, name=name)
 
     @classmethod
@@ -180,23 +190,30 @@ class Machine(_Model):
         if isinstance(raw, dict):
             fmt, ver = raw.get("format"), raw.get("version")
             if fmt != FORMAT:
-                raise MachineError(f"{name}: not a compiled machine (format is {fmt!r}, "
+                raise MachineError(f"{name}: not a compiled machine (format is {short(fmt)}, "
                                    f"expected {FORMAT!r})")
-            if ver != VERSION:
-                raise MachineError(f"{name}: machine format version {ver!r} is not supported "
-                                   f"(this runtime reads version {VERSION}); recompile it")
+            if ver != VERSION or isinstance(ver, bool):
+                raise MachineError(f"{name}: machine format version {short(ver)} is not "
+                                   f"supported (this runtime reads version {VERSION}); "
+                                   f"recompile it")
         try:
             return cls.model_validate(raw)
         except ValidationError as exc:
             raise MachineError(f"{name}: invalid machine:\n{_explain(exc)}") from None
+        except RecursionError:
+            raise MachineError(f"{name}: invalid machine: nested too deeply") from None
 
     def to_data(self) -> dict[str, Any]:
         """The machine as plain JSON-ready data."""
         return self.model_dump(mode="json")
 
     def to_json(self, indent: int | None = 2) -> str:
-        """The machine as JSON text (what `grammarc compile` writes)."""
-        return json.dumps(self.to_data(), indent=indent, ensure_ascii=False) + "\n"
+        """The machine as JSON text (what `grammarc compile` writes): indented, with each
+        list of numbers or names on one line (a machine of many states has long ones)."""
+        data = self.to_data()
+        if indent is None:
+            return json.dumps(data, ensure_ascii=False) + "\n"
+        return _pretty(data, indent, 0) + "\n"
 
     def save(self, path: str | Path) -> None:
         """Write the machine as JSON, atomically (a reader never sees half a file, and a
@@ -246,10 +263,73 @@ class Machine(_Model):
                                f"(it has: {', '.join(self.states)})") from None
 
 
+def _pretty(x: Any, indent: int, level: int) -> str:
+    """JSON like `json.dumps(x, indent=indent)`, but a list of scalars on one line (written
+    by the C encoder: the per-state lists of a large machine are most of it)."""
+    if isinstance(x, dict) and x:
+        pad = " " * (indent * (level + 1))
+        items = [f"{pad}{json.dumps(k, ensure_ascii=False)}: {_pretty(v, indent, level + 1)}"
+                 for k, v in x.items()]
+        return "{\n" + ",\n".join(items) + "\n" + " " * (indent * level) + "}"
+    if isinstance(x, list) and x and any(isinstance(v, dict | list) for v in x):
+        pad = " " * (indent * (level + 1))
+        items = [pad + _pretty(v, indent, level + 1) for v in x]
+        return "[\n" + ",\n".join(items) + "\n" + " " * (indent * level) + "]"
+    return json.dumps(x, ensure_ascii=False)
+
+
+_surrogate_rx = re.compile("[\ud800-\udfff]")
+
+
+def has_surrogate(text: str) -> bool:
+    """Whether `text` holds a lone surrogate (Python text that is not Unicode: no UTF-8)."""
+    return _surrogate_rx.search(text) is not None
+
+
+def deep_position(text: str, limit: int = 500) -> tuple[int, int]:
+    """(line, column), 1-based, of the first `[` or `{` nested `limit` deep in JSON text."""
+    depth, in_string, escape = 0, False, False
+    line, col = 1, 0
+    for ch in text:
+        col += 1
+        if ch == "\n":
+            line, col = line + 1, 0
+        elif in_string:
+            if escape:
+                escape = False
+            elif ch == "\\":
+                escape = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            if depth >= limit:
+                return line, col
+        elif ch in "]}":
+            depth -= 1
+    return line, max(col, 1)
+
+
+def _integer(text: str) -> int | float:
+    """A JSON integer; one too long to read (over 4300 digits) is infinite, which every
+    field refuses with its place."""
+    if len(text.lstrip("-")) <= 4300:
+        return int(text)
+    return float("-inf") if text.startswith("-") else float("inf")
+
+
 def _problems(m: Machine):
     """Cross-reference checks that single fields cannot express."""
     n = len(m.states)
     seen: dict[str, str] = {}
+    texts = [(f"primitive {p.name}: description", p.description) for p in m.primitives]
+    texts += [(f"command {c.name}: description", c.description) for c in m.commands]
+    texts += [(f"source.{k}", getattr(m.source, k)) for k in ("file", "sha256", "compiler")]
+    for where, text in texts:
+        if has_surrogate(text):
+            yield f"{where} is not Unicode text (it holds a lone surrogate)"
 
     def declare(name: str, kind: str) -> str | None:
         if name in seen:

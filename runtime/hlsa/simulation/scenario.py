@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ScenarioError
+from ..errors import ScenarioError, short
 from ..model.layout import Layout
 from ..model.machine import Machine
 from ._tomlpos import KeyPath, key_lines, line_of
@@ -59,6 +59,8 @@ from ._tomlpos import KeyPath, key_lines, line_of
 __all__ = ["Scenario", "Switch"]
 
 _SCENARIO_KEYS = ("episodes", "initial_state", "switches")
+#: Most episodes a scenario may ask for.
+MAX_EPISODES = 10**9
 _SWITCH_KEYS = ("at", "to", "observed")
 _TOP_KEYS = ("scenario", "reliability", "transitions")
 #: A state's outgoing transition probabilities may exceed 1 by at most this (rounding).
@@ -108,7 +110,9 @@ class Scenario:
 
     @classmethod
     def parse(cls, text: str, machine: Machine | Layout, name: str = "<scenario>") -> Scenario:
-        """Validate scenario TOML text; ScenarioError lists every `name:line: problem`."""
+        """Validate scenario TOML text; ScenarioError lists every `name:line: problem`.
+        A leading byte-order mark is ignored."""
+        text = text.removeprefix("\ufeff")
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -116,6 +120,14 @@ class Scenario:
             m = re.search(r"at line (\d+)", msg)
             line = int(m.group(1)) if m else max(1, text.count("\n"))
             raise ScenarioError(f"{name}:{line}: TOML syntax error: {msg}") from None
+        except RecursionError:
+            raise ScenarioError(f"{name}:{_deep_line(text)}: arrays or inline tables nested too "
+                                f"deeply to read") from None
+        except ValueError:  # tomllib reads an integer of more than 4300 digits this way
+            m = re.search(r"\d[\d_]{4300,}", text)
+            line = text.count("\n", 0, m.start()) + 1 if m else 1
+            raise ScenarioError(f"{name}:{line}: a number too long to read (over 4300 "
+                                f"digits)") from None
         return cls.from_data(data, machine, name, key_lines(text))
 
     @classmethod
@@ -204,7 +216,7 @@ class _Validator:
             self.error(path, f"must be a state name (a string), not {_kind(value)}")
             return None
         if value not in self.lay.states:
-            self.error(path, f"unknown state {value!r}{_hint(value, self.lay.states)}")
+            self.error(path, f"unknown state {short(value)}{_hint(value, self.lay.states)}")
             return None
         return value
 
@@ -212,10 +224,14 @@ class _Validator:
         if not _is_number(value):
             self.error(path, f"{what} must be a number in [0, 1], not {_kind(value)}")
             return None
-        if not (math.isfinite(value) and 0.0 <= value <= 1.0):
-            self.error(path, f"{what} {value!r} is out of range: it must lie in [0, 1]")
+        try:
+            x = float(value)
+        except OverflowError:  # an integer too large for a float
+            x = math.inf
+        if not (math.isfinite(x) and 0.0 <= x <= 1.0):
+            self.error(path, f"{what} {short(value)} is out of range: it must lie in [0, 1]")
             return None
-        return float(value)
+        return x
 
     def run(self, data: dict[str, Any]) -> Scenario | None:
         for key in data:
@@ -250,8 +266,9 @@ class _Validator:
         if isinstance(value, bool) or not isinstance(value, int):
             self.error(("scenario", "episodes"), f"must be a whole number, not {_kind(value)}")
             return 0
-        if value < 1:
-            self.error(("scenario", "episodes"), f"{value} is out of range: at least 1 episode")
+        if not 1 <= value <= MAX_EPISODES:
+            self.error(("scenario", "episodes"), f"{short(value)} is out of range: from 1 to "
+                                                 f"{MAX_EPISODES:,} episodes")
             return 0
         return value
 
@@ -281,7 +298,7 @@ class _Validator:
                 self.error((*path, "at"), f"must be a whole episode index, not {_kind(at)}")
                 ok = False
             elif episodes and not 0 <= at < episodes:
-                self.error((*path, "at"), f"bad episode index {at}: episodes count from 0 "
+                self.error((*path, "at"), f"bad episode index {short(at)}: episodes count from 0 "
                                           f"and this scenario has {episodes} (0..{episodes - 1})")
                 ok = False
             elif at in seen:
@@ -311,14 +328,14 @@ class _Validator:
         for key, value in table.items():
             path: KeyPath = ("reliability", key)
             if key not in lay.actions:
-                self.error(path, f"unknown action {key!r}{_hint(key, lay.actions, missing)}")
+                self.error(path, f"unknown action {short(key)}{_hint(key, lay.actions, missing)}")
                 continue
             a = lay.actions.index(key)
             if isinstance(value, dict):
                 for s_name, sv in value.items():
                     if s_name not in lay.states:
                         absent = [s for s in lay.states if s not in value]
-                        self.error((*path, s_name), f"unknown state {s_name!r}"
+                        self.error((*path, s_name), f"unknown state {short(s_name)}"
                                                     f"{_hint(s_name, lay.states, absent)}")
                         continue
                     x = self.unit((*path, s_name), sv, "a reliability")
@@ -351,7 +368,8 @@ class _Validator:
                 continue
             path: KeyPath = ("transitions", key)
             if key not in lay.states:
-                self.error(path, f"unknown state {key!r}{_hint(key, [*lay.states, 'observed'])}")
+                self.error(path, f"unknown state {short(key)}"
+                                 f"{_hint(key, [*lay.states, 'observed'])}")
                 continue
             i = lay.states.index(key)
             if not isinstance(row, dict):
@@ -364,7 +382,7 @@ class _Validator:
                                             "what the switches leave")
                     continue
                 if to not in lay.states:
-                    self.error((*path, to), f"unknown state {to!r}{_hint(to, lay.states)}")
+                    self.error((*path, to), f"unknown state {short(to)}{_hint(to, lay.states)}")
                     continue
                 x = self.unit((*path, to), pv, "a transition probability")
                 if x is not None:
@@ -378,13 +396,45 @@ class _Validator:
         return m, observed
 
 
+def _deep_line(text: str, limit: int = 200) -> int:
+    """The line where arrays or inline tables first nest `limit` deep (outside strings and
+    comments; table headers open and close on their line)."""
+    depth, line, quote = 0, 1, ""
+    i = 0
+    while i < len(text):
+        ch = text[i]
+        if ch == "\n":
+            line += 1
+            quote = "" if len(quote) == 1 else quote
+        elif quote:
+            if ch == "\\" and quote[0] == '"':
+                i += 1
+            elif text.startswith(quote, i):
+                i += len(quote) - 1
+                quote = ""
+        elif ch in "\"'":
+            quote = ch * 3 if text.startswith(ch * 3, i) else ch
+            i += len(quote) - 1
+        elif ch == "#":
+            end = text.find("\n", i)
+            i = len(text) if end < 0 else end - 1
+        elif ch in "[{":
+            depth += 1
+            if depth >= limit:
+                return line
+        elif ch in "]}":
+            depth = max(0, depth - 1)
+        i += 1
+    return line
+
+
 def _kind(x: Any) -> str:
     if isinstance(x, bool):
         return f"a boolean ({str(x).lower()})"
     if isinstance(x, int | float):
-        return f"a number ({x!r})"
+        return f"a number ({short(x)})"
     if isinstance(x, str):
-        return f"a string ({x!r})"
+        return f"a string ({short(x)})"
     if isinstance(x, dict):
         return "a table"
     if isinstance(x, list):
