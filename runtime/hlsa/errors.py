@@ -70,11 +70,14 @@ def short(value: Any, width: int = 60) -> str:
     """`repr(value)` cut to `width` characters; a huge integer by its size (its digits may
     be too many to print), deeply nested data by its type.
 
-    >>> short(10 ** 5000), short("x" * 100, 10), short([[[1]]])
-    ('an integer of 16,610 bits', "'xxxxxx...", '[[[1]]]')
+    >>> short(10 ** 5000), short(10 ** 300), short("x" * 100, 10), short([[[1]]])
+    ('an integer of 16,610 bits', '100000000000... (301 digits)', "'xxxxxx...", '[[[1]]]')
     """
     if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 256:
-        return f"an integer of {value.bit_length():,} bits"
+        if value.bit_length() > 14_000:  # more digits than Python prints
+            return f"an integer of {value.bit_length():,} bits"
+        digits = str(value)
+        return f"{digits[:12]}... ({len(digits.lstrip('-')):,} digits)"
     try:
         text = repr(value)
     except (RecursionError, ValueError):

@@ -247,6 +247,7 @@ class Store:
                     stored = _read_meta(conn, p, tables or _TABLES)
                     info = _info(p, stored)
                     _refuse_other_runs(p, stored, given)
+                    _check_resumable(conn, p, layout)  # a damaged snapshot: nothing written
                     conn.execute("INSERT INTO runs (started, episodes_at_start, "
                                  "backend_options, note) VALUES (?, ?, ?, ?)",
                                  (now(), _snapshot_episodes(conn), dumps(bopts), note))
@@ -605,6 +606,18 @@ def _connect(target: str, uri: bool = False) -> sqlite3.Connection:
 
 def _str(x: Any) -> str:
     return x.decode("utf-8", "replace") if isinstance(x, bytes) else str(x)
+
+
+def _check_resumable(conn: sqlite3.Connection, p: Path, layout: Layout) -> None:
+    """StoreDamagedError unless the snapshot can be learned on from: its learning state,
+    its random generator, its environment's snapshot (JSON)."""
+    snap = snapshot_row(conn, p)
+    if snap is not None:
+        _checked_state(p, snap, layout)
+        try:
+            generator_from_state(snap.rng)
+        except StoreRefusedError as exc:
+            raise damaged(p, "snapshot", "1", "rng", str(exc)) from None
 
 
 def _checked_state(path: Path, snap: Snapshot, layout: Layout) -> LearningState:
