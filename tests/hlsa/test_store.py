@@ -219,9 +219,11 @@ def test_a_corrupt_snapshot_is_refused(tmp_path: Path) -> None:
     conn.execute("UPDATE snapshot SET state = ?", (b"HLSA-STATE 1\n[]\n",))
     conn.commit()
     conn.close()
-    with Store.open(db, m, seed=4, backend="simulator") as store, \
-            pytest.raises(StoreError, match=r"does not fit machine|inconsistent|corrupt"):
+    digest = file_digest(db)
+    with pytest.raises(StoreError, match=r"does not fit machine|inconsistent|corrupt"), \
+            Store.open(db, m, seed=4, backend="simulator") as store:  # refused when opened
         store.learner()
+    assert file_digest(db) == digest
 
 
 def test_a_newer_format_is_refused(tmp_path: Path) -> None:
