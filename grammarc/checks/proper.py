@@ -92,18 +92,18 @@ def _check_group(ctx: Context, what: str, span: Span, per_state: Sequence[PerSta
     explicit = [i for i, v in enumerate(per_state) if not isinstance(v, Same)]
     base = exact_sum(v.value for v in per_state if isinstance(v, Same))
     groups: dict[tuple[Fraction, ...], list[int]] = {}
-    if explicit:
+    if explicit:  # values written per state: as long as the states, so this is linear
         for s in range(n):
             groups.setdefault(tuple(per_state[i][s] for i in explicit), []).append(s)
     else:
-        groups[()] = list(range(n))
+        groups[()] = [0]  # every state alike (not listed: that would cost states x subsets)
     proper = True
     for key, states in groups.items():
         num, den = _add(base, exact_sum(key))
         if num == den:
             continue
         proper = False
-        where = f" in {ctx.state_list(states)}" if len(states) < n else ""
+        where = f" in {ctx.state_list(states)}" if explicit and len(states) < n else ""
         s = states[0]
         if num == 0:
             hint = "at least one of them must be positive"
