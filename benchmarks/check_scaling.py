@@ -13,6 +13,16 @@ Then the whole `grammarc check` process on the paper's spec.
 
 Goals: time grows linearly; at 100k productions grammarc's whole check is no
 slower than NLTK's reading alone; the paper's spec checks in under 0.3 s.
+
+With `--shapes`, the pathological shapes of benchmarks/shapes.py instead
+(many diagnostics, long lines, many states, cycles, tiny leaks, ...): for each,
+check + rendering every diagnostic + JSON at n, 4n and 16n (`--factors`), in
+process, and the growth from the first size to the last (1.00: linear). A
+measurement that goes over `--limit` seconds is stopped and shown as such (to
+measure an older checkout that is quadratic: put it first on PYTHONPATH).
+
+    python benchmarks/check_scaling.py --shapes [--shape NAME ...] [--factors 1 4 16]
+                                       [--limit 60] [--out benchmarks/results/shapes.json]
 """
 
 from __future__ import annotations
@@ -106,12 +116,119 @@ def time_nltk(text: str, repeat: int) -> float | None:
     return best(times)
 
 
+class _TimeUp(Exception):
+    pass
+
+
+def _alarm(signum: int, frame: object) -> None:
+    raise _TimeUp
+
+
+def time_shape(text: str, repeat: int, limit: float) -> float | None:
+    """Best seconds of check + text rendering of every diagnostic + JSON; None over limit."""
+    import gc
+    import signal
+
+    import grammarc
+    from grammarc.render import Style, render_report
+
+    def once() -> float:
+        gc.collect()
+        t0 = time.perf_counter()
+        report = grammarc.check_text(text, "shape.hgd")
+        try:
+            render_report(report, Style(False), max_diagnostics=0)
+        except TypeError:  # a grammarc without max_diagnostics
+            render_report(report, Style(False))
+        json.dumps(report.to_json(), ensure_ascii=False)
+        return time.perf_counter() - t0
+
+    previous = signal.signal(signal.SIGALRM, _alarm)
+    try:
+        best = None
+        for _ in range(repeat):
+            signal.setitimer(signal.ITIMER_REAL, limit)
+            try:
+                t = once()
+            except _TimeUp:
+                return None
+            finally:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+            best = t if best is None else min(best, t)
+            if t > 5.0:
+                break  # one slow run is enough
+        return best
+    finally:
+        signal.signal(signal.SIGALRM, previous)
+
+
+def run_shapes(args: argparse.Namespace) -> None:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import shapes
+
+    import grammarc
+
+    chosen = [s for s in shapes.SHAPES if not args.shape or s.name in args.shape]
+    time_shape(shapes.SHAPES[0](10), 1, args.limit)  # imports and the parser's tables
+    rows = []
+    for sh in chosen:
+        times: list[float | None] = []
+        for f in args.factors:
+            t = time_shape(sh(sh.n * f), args.repeat, args.limit)
+            times.append(t)
+            print(f"  {sh.name} at {sh.n * f:,}: "
+                  + ("over the limit" if t is None else f"{t:.3f} s"), file=sys.stderr)
+            if t is None:
+                break
+        times += [None] * (len(args.factors) - len(times))
+        first, last = times[0], times[-1]
+        growth = (last / first) / (args.factors[-1] / args.factors[0]) \
+            if first and last else None
+        rows.append({"shape": sh.name, "n": sh.n, "factors": args.factors, "seconds": times,
+                     "growth_vs_linear": growth})
+    head = ["shape", "n", *[f"{f}n (s)" for f in args.factors],
+            f"{args.factors[-1]}n/{args.factors[0]}n", "x linear"]
+    table = []
+    for r in rows:
+        ts = r["seconds"]
+        ratio = ts[-1] / ts[0] if ts[0] and ts[-1] else None
+        table.append([r["shape"], f"{r['n']:,}",
+                      *["> limit" if t is None else f"{t:.3f}" for t in ts],
+                      "n/a" if ratio is None else f"{ratio:.1f}",
+                      "n/a" if r["growth_vs_linear"] is None else f"{r['growth_vs_linear']:.2f}"])
+    widths = [max(len(h), *(len(t[i]) for t in table)) for i, h in enumerate(head)]
+    print(f"grammarc {grammarc.__version__} from {Path(grammarc.__file__).parent}; seconds "
+          f"(least of {args.repeat} runs) to check, render every diagnostic and write the JSON")
+    print("  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True)))
+    for t in table:
+        print("  ".join(c.rjust(w) for c, w in zip(t, widths, strict=True)))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({
+        "benchmark": "check_scaling_shapes", "python": platform.python_version(),
+        "machine": platform.machine(), "cpus": os.cpu_count(),
+        "grammarc": str(Path(grammarc.__file__).parent), "limit_seconds": args.limit,
+        "rows": rows}, indent=2) + "\n", encoding="utf-8")
+    print(f"wrote {out}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 10_000, 100_000])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "check_scaling.json"))
+    ap.add_argument("--out", default=None)
+    ap.add_argument("--shapes", action="store_true", help="the pathological shapes instead")
+    ap.add_argument("--shape", nargs="+", help="only these shapes")
+    ap.add_argument("--factors", type=int, nargs="+", default=[1, 4, 16])
+    ap.add_argument("--limit", type=float, default=60.0,
+                    help="seconds one measurement may take (with --shapes)")
     args = ap.parse_args()
+    results = ROOT / "benchmarks" / "results"
+    if args.shapes:
+        args.out = args.out or str(results / "shapes.json")
+        run_shapes(args)
+        return
+    args.out = args.out or str(results / "check_scaling.json")
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

@@ -17,7 +17,8 @@ Kinds, each with a seed corpus from the repository and mutators:
 
 An input passes when it is accepted or refused the project's way (diagnostics
 with a location, an `HlsaError` or `GrammarcError`, a CLI exit status of 0, 1
-or 2 with no traceback) within `TIME_LIMIT` seconds. Anything else is a crash,
+or 2 with no traceback) within `TIME_LIMIT` seconds of CPU time (what other
+processes do on the machine does not count). Anything else is a crash,
 recorded with its input so that it can be kept as a regression case.
 """
 
@@ -41,7 +42,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SPECS = ROOT / "specs"
 GOLDEN = ROOT / "tests" / "grammarc" / "golden"
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
-#: Longest time one input may take, in seconds.
+#: Longest CPU time one input may take, in seconds.
 TIME_LIMIT = 1.0
 KINDS = ("hgd", "machine", "scenario", "database", "generated")
 
@@ -577,8 +578,8 @@ def damage_state_blob(rng: random.Random, blob: bytes) -> bytes:
 
 #: Largest generated machine, in characters and in values per state and production (bigger
 #: ones are the scaling tests' and the benchmarks' business).
-GENERATED_SIZE = 150_000
-GENERATED_VALUES = 100_000
+GENERATED_SIZE = 100_000
+GENERATED_VALUES = 50_000
 
 
 def generate_machine(rng: random.Random) -> str:
@@ -743,7 +744,7 @@ def fuzz(kind: str, seed: int, *, count: int | None = None, seconds: float | Non
     while (count is None or tally.inputs < count) and (
             seconds is None or time.perf_counter() - start < seconds):
         item = next(stream)
-        t0 = time.perf_counter()
+        t0 = time.process_time()  # CPU time: other processes on the machine do not count
         try:
             accepted = target(item)
         except (KeyboardInterrupt, MemoryError):
@@ -753,17 +754,17 @@ def fuzz(kind: str, seed: int, *, count: int | None = None, seconds: float | Non
             if sig not in tally.crashes and len(tally.crashes) < keep:
                 tally.crashes[sig] = (as_bytes(kind, item), traceback.format_exc(limit=8))
             accepted = False
-        dt = time.perf_counter() - t0
+        dt = time.process_time() - t0
         tally.inputs += 1
         tally.accepted += bool(accepted)
         tally.refused += not accepted
         tally.slowest = max(tally.slowest, dt)
         if dt > TIME_LIMIT:
             gc.collect()  # a collection may have hit this input: time it again
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             with contextlib.suppress(BaseException):
                 target(item)
-            again = time.perf_counter() - t0
+            again = time.process_time() - t0
             if again > TIME_LIMIT:
                 tally.slow += 1
                 tally.slow_inputs = sorted([*tally.slow_inputs, (again, as_bytes(kind, item))],

@@ -1,8 +1,8 @@
 """Growth, not time: checking, rendering and writing JSON stay linear for pathological shapes.
 
 For each shape (benchmarks/shapes.py) the time at 16n over the time at n must
-stay below 32 (linear, with room for noise), measured in this process as the
-best of a few repetitions. No absolute time is asserted; the figures are
+stay below 32 (linear, with room for noise), measured in this process (CPU
+time) as the best of a few repetitions. No absolute time is asserted; the figures are
 printed. `benchmarks/check_scaling.py --shapes` measures every shape at more
 sizes.
 """
@@ -36,13 +36,14 @@ LIMIT = 32
 
 
 def seconds(text: str) -> float:
-    """Check, render every diagnostic, write the JSON."""
+    """CPU seconds to check, render every diagnostic and write the JSON (CPU time: what
+    other processes on the machine do does not count)."""
     gc.collect()
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     report = grammarc.check_text(text, "shape.hgd")
     render_report(report, Style(False), max_diagnostics=0)
     json.dumps(report.to_json(), ensure_ascii=False)
-    return time.perf_counter() - t0
+    return time.process_time() - t0
 
 
 def ratio(shape: object, n: int) -> tuple[float, float, float]:

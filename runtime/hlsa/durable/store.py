@@ -264,6 +264,9 @@ class Store:
                 conn.close()
             if before is not None:  # a file that this call made (or filled): as it was
                 _put_back(p, before, lock)
+            elif lock.made:  # a refused database: not even a lock file left behind
+                with suppress(OSError):
+                    lock.path.unlink()
             lock.release()
             raise
 

@@ -77,8 +77,12 @@ def verify(path: str | Path) -> Verified:
     p = Path(path)
     _check_file(p, must_exist=True)
     out = Verified(str(p))
+    uri = p.absolute().as_uri()
     with _sqlite(p, "verify"):
-        conn = _connect(p.absolute().as_uri() + "?mode=ro", uri=True)
+        try:  # as Store.read: rw never creates, and cleans SQLite's side files up at close
+            conn = _connect(uri + "?mode=rw", uri=True)
+        except sqlite3.OperationalError:
+            conn = _connect(uri + "?mode=ro", uri=True)
     try:
         with _sqlite(p, "verify"):
             _verify(conn, p, out)

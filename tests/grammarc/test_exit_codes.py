@@ -1,0 +1,234 @@
+"""The exit status of every subcommand is what the table of docs/cli.md says, and a command
+that fails leaves no file it created.
+
+The table names, for each status, the subcommands that can return it; every one of those
+pairs has a case here that produces it, and no case produces a status the table does not
+give its subcommand.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from grammarc.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+SPECS = ROOT / "specs"
+PAPER = str(SPECS / "grab_strut.hgd")
+LIGHTS = str(SPECS / "grab_strut_lights_on.toml")
+PEER = ROOT / "examples" / "robot_peer.py"
+SUBCOMMANDS = ("check", "compile", "tasks", "run", "export", "log")
+BAD = "primitive e { action a cost 0.1 }\ncommand go { S -> e X }\n"
+WARN = ("primitive e { action a cost 0.1 }\nprimitive f { action b cost 0.1 }\n"
+        "command go { S -> e }\n")
+
+
+def table() -> dict[int, set[str]]:
+    """status -> the subcommands that can return it, from docs/cli.md."""
+    text = (ROOT / "docs" / "cli.md").read_text(encoding="utf-8")
+    section = text.split("## Exit status", 1)[1].split("\n## ", 1)[0]
+    rows = [line for line in section.splitlines() if re.match(r"\| \d+ \|", line)]
+    head = next(line for line in section.splitlines() if line.startswith("| status"))
+    names = [c.strip().strip("`") for c in head.strip("|").split("|")][2:]
+    assert tuple(names) == SUBCOMMANDS, names
+    out = {}
+    for row in rows:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        out[int(cells[0])] = {n for n, c in zip(names, cells[2:], strict=True) if c == "yes"}
+    return out
+
+
+def status_of(args: list[str]) -> int:
+    try:
+        return main(args)
+    except SystemExit as exc:  # argparse
+        return int(exc.code or 0)
+
+
+Case = Callable[[Path], list[str]]
+
+
+def learned(tmp: Path) -> Path:
+    db = tmp / "learned.db"
+    if not db.exists():
+        assert status_of(["run", PAPER, "--scenario", LIGHTS, "--db", str(db), "--episodes",
+                          "5"]) == 0
+    return db
+
+
+def damaged(tmp: Path) -> Path:
+    import sqlite3
+
+    db = tmp / "damaged.db"
+    db.write_bytes(learned(tmp).read_bytes())
+    conn = sqlite3.connect(db)
+    conn.execute("UPDATE meta SET value = '{' WHERE key = 'options'")
+    conn.commit()
+    conn.close()
+    return db
+
+
+def write(tmp: Path, name: str, text: str) -> str:
+    (tmp / name).write_text(text, encoding="utf-8")
+    return str(tmp / name)
+
+
+def peer(*args: str) -> str:
+    return "command=" + shlex.join([sys.executable, str(PEER), *args])
+
+
+#: (subcommand, expected status, what, the arguments in a temporary folder)
+CASES: list[tuple[str, int, str, Case]] = [
+    ("check", 0, "a sound machine", lambda t: ["check", PAPER]),
+    ("check", 1, "errors", lambda t: ["check", write(t, "bad.hgd", BAD)]),
+    ("check", 1, "--strict and a warning", lambda t: ["check", "--strict",
+                                                      write(t, "w.hgd", WARN)]),
+    ("check", 2, "no such file", lambda t: ["check", str(t / "nope.hgd")]),
+    ("check", 2, "a bad argument", lambda t: ["check", "--format", "xml", PAPER]),
+    ("check", 2, "--max-diagnostics -1", lambda t: ["check", "--max-diagnostics", "-1", PAPER]),
+    ("compile", 0, "a sound machine", lambda t: ["compile", PAPER, "-o", str(t / "m.json")]),
+    ("compile", 1, "errors", lambda t: ["compile", write(t, "bad.hgd", BAD)]),
+    ("compile", 2, "-o a directory", lambda t: ["compile", PAPER, "-o", str(t)]),
+    ("compile", 2, "-o in no directory", lambda t: ["compile", PAPER, "-o",
+                                                    str(t / "no" / "m.json")]),
+    ("compile", 2, "no such file", lambda t: ["compile", str(t / "nope.hgd")]),
+    ("tasks", 0, "a sound machine", lambda t: ["tasks", PAPER]),
+    ("tasks", 1, "errors", lambda t: ["tasks", write(t, "bad.hgd", BAD)]),
+    ("tasks", 2, "--command nosuch", lambda t: ["tasks", PAPER, "--command", "nosuch"]),
+    ("tasks", 2, "--state nosuch", lambda t: ["tasks", PAPER, "--state", "nosuch"]),
+    ("tasks", 2, "--top -1", lambda t: ["tasks", PAPER, "--top", "-1"]),
+    ("run", 0, "the simulator", lambda t: ["run", PAPER, "--scenario", LIGHTS, "--episodes",
+                                           "5", "--trace", str(t / "t.jsonl")]),
+    ("run", 1, "errors in the machine", lambda t: ["run", write(t, "bad.hgd", BAD),
+                                                   "--scenario", LIGHTS]),
+    ("run", 1, "an invalid scenario", lambda t: ["run", PAPER, "--scenario",
+                                                 write(t, "s.toml", "[scenario]\n")]),
+    ("run", 1, "a damaged database", lambda t: ["run", PAPER, "--scenario", LIGHTS, "--db",
+                                                str(damaged(t))]),
+    ("run", 2, "--plot in no directory", lambda t: ["run", PAPER, "--scenario", LIGHTS,
+                                                    "--plot", str(t / "no" / "x.png")]),
+    ("run", 2, "--plot of an unknown format", lambda t: ["run", PAPER, "--scenario", LIGHTS,
+                                                         "--plot", str(t / "x.bmp")]),
+    ("run", 2, "--trace-replicas 99", lambda t: ["run", PAPER, "--scenario", LIGHTS, "--trace",
+                                                 str(t / "t.jsonl"), "--trace-replicas",
+                                                 "99"]),
+    ("run", 2, "--trace in no directory", lambda t: ["run", PAPER, "--scenario", LIGHTS,
+                                                     "--trace", str(t / "no" / "t.jsonl")]),
+    ("run", 2, "--command nosuch", lambda t: ["run", PAPER, "--scenario", LIGHTS, "--command",
+                                              "nosuch"]),
+    ("run", 2, "--episodes -5", lambda t: ["run", PAPER, "--scenario", LIGHTS, "--episodes",
+                                           "-5"]),
+    ("run", 2, "no such scenario", lambda t: ["run", PAPER, "--scenario", str(t / "no.toml")]),
+    ("run", 2, "a peer that refuses hello", lambda t: [
+        "run", PAPER, "--backend", "process", "--backend-arg", peer("--fault", "bad-version"),
+        "--episodes", "3", "--db", str(t / "new.db")]),
+    ("run", 3, "a peer that exits before the first episode ends", lambda t: [
+        "run", PAPER, "--backend", "process", "--backend-arg",
+        peer("--fault", "exit", "--fault-at", "3"), "--episodes", "20", "--db",
+        str(t / "new.db")]),
+    ("export", 0, "a learned database", lambda t: ["export", "--db", str(learned(t)), "-o",
+                                                   str(t / "l.hgd")]),
+    ("export", 1, "a damaged database", lambda t: ["export", "--db", str(damaged(t)), "-o",
+                                                   str(t / "l.hgd")]),
+    ("export", 1, "not a learning database", lambda t: ["export", "--db",
+                                                        write(t, "x.db", "hello")]),
+    ("export", 2, "no such database", lambda t: ["export", "--db", str(t / "none.db")]),
+    ("export", 2, "-o in no directory", lambda t: ["export", "--db", str(learned(t)), "-o",
+                                                   str(t / "no" / "l.hgd")]),
+    ("log", 0, "a learned database", lambda t: ["log", "--db", str(learned(t))]),
+    ("log", 0, "--verify, sound", lambda t: ["log", "--db", str(learned(t)), "--verify"]),
+    ("log", 1, "a damaged database", lambda t: ["log", "--db", str(damaged(t))]),
+    ("log", 1, "--verify, damaged", lambda t: ["log", "--db", str(damaged(t)), "--verify"]),
+    ("log", 2, "no such database", lambda t: ["log", "--db", str(t / "none.db")]),
+    ("log", 2, "--last 0", lambda t: ["log", "--db", str(learned(t)), "--last", "0"]),
+]
+
+
+def files(folder: Path) -> set[Path]:
+    return {p for p in folder.rglob("*")}
+
+
+@pytest.mark.parametrize(("sub", "expected", "what", "case"), CASES,
+                         ids=[f"{c[0]}-{c[1]}-{c[2]}" for c in CASES])
+def test_exit_status(sub: str, expected: int, what: str, case: Case, tmp_path: Path,
+                     capsys: pytest.CaptureFixture[str]) -> None:
+    assert sub in table()[expected], f"docs/cli.md gives {sub} no exit status {expected}"
+    args = case(tmp_path)
+    before = files(tmp_path)
+    status = status_of(args)
+    err = capsys.readouterr().err
+    assert status == expected, err
+    assert "Traceback" not in err and "internal error" not in err
+    if status != 0:  # a failed command leaves no file it created
+        assert files(tmp_path) - before == set(), sorted(map(str, files(tmp_path) - before))
+
+
+@pytest.mark.parametrize("sub", SUBCOMMANDS)
+def test_every_status_the_table_gives_is_tested(sub: str) -> None:
+    tested = {status for s, status, _, _ in CASES if s == sub}
+    special = {70, 130, 143}  # tested below, for every subcommand that has them
+    given = {status for status, subs in table().items() if sub in subs}
+    assert given - special == tested, (sub, given, tested)
+
+
+@pytest.mark.parametrize("sub", SUBCOMMANDS)
+@pytest.mark.parametrize(("raised", "expected"), [(KeyboardInterrupt, 130),
+                                                  (RuntimeError, 70)])
+def test_interrupts_and_bugs(sub: str, raised: type[BaseException], expected: int,
+                             monkeypatch: pytest.MonkeyPatch,
+                             capsys: pytest.CaptureFixture[str]) -> None:
+    import grammarc.cli as cli_package
+
+    module = getattr(cli_package, sub if sub != "compile" else "compile_cmd")
+
+    def boom(args: object) -> int:
+        raise raised("boom")
+
+    monkeypatch.setattr(module, "run", boom)
+    args = {"check": ["check", PAPER], "compile": ["compile", PAPER], "tasks": ["tasks", PAPER],
+            "run": ["run", PAPER, "--scenario", LIGHTS], "export": ["export", "--db", "x.db"],
+            "log": ["log", "--db", "x.db"]}[sub]
+    assert expected in table() and sub in table()[expected]
+    assert status_of(args) == expected
+    err = capsys.readouterr().err
+    assert ("this is a bug in grammarc" in err) == (expected == 70)
+
+
+def test_sigterm_stops_a_durable_run_with_143(tmp_path: Path) -> None:
+    from hlsa import Store, StoreError
+
+    assert "run" in table()[143]
+    db = tmp_path / "run.db"
+    cmd = [sys.executable, "-m", "grammarc", "run", PAPER, "--scenario", LIGHTS, "--db",
+           str(db), "--episodes", "100000"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                                [str(ROOT), str(ROOT / "runtime")])})
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                with Store.read(db) as store:
+                    if store.episodes >= 5:
+                        break
+            except StoreError:
+                pass
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, err
+    assert "terminated: " in err and "run the same command again to resume" in err
