@@ -5,7 +5,7 @@ installed, else the compiled fixture) on the lights scenario (400 episodes,
 lights off unobserved at episode 150, bottom-stage forgetting 0.95) for 50,
 1,000, 10,000 and 100,000 replicas with `hlsa.simulate` (trajectories
 recorded, as `grammarc run` does), and with a straightforward pure-Python
-implementation of SEMANTICS.md written below. Pure Python runs replicas one
+implementation of the semantics of docs/runtime.md written below. Pure Python runs replicas one
 after the other, so its rate does not depend on the replica count: it runs a
 few hundred replicas and the table extrapolates its episodes per second (and
 marks it so). Each configuration runs in its own subprocess, which reports
@@ -62,7 +62,7 @@ def load_machine() -> tuple[Any, str]:
 
 
 class PurePython:
-    """SEMANTICS.md in plain Python: one replica at a time, lists and `random.Random`."""
+    """The semantics of docs/runtime.md in plain Python: one replica at a time, lists and `random.Random`."""
 
     def __init__(self, machine: Any, scenario: Any, f_R: float, f_q: float, f_p: float) -> None:
         import hlsa

@@ -9,7 +9,7 @@ a grid of 10^-9 with largest-remainder rounding: each group sums to exactly
 1, every value lies in [0, 1], and a positive probability stays positive (at
 least 10^-9), so the exported grammar terminates wherever the learned one
 did. Priors, confidences, costs and settings are written with the shortest
-decimal that reads back as the same float.
+decimal or fraction that reads back as exactly the same float.
 
 >>> from grammarc import check_text, compile_file
 >>> m = compile_file("specs/grab_strut.hgd")
@@ -68,12 +68,40 @@ def format_units(units: int, digits: int = DIGITS) -> str:
 
 
 def _number(x: float) -> str:
-    """The shortest decimal that reads back as `x` (0 for what HGD cannot write: < 1e-300)."""
+    """The shortest decimal or fraction that reads back as exactly `x` (0 for what HGD
+    cannot write: < 1e-300): `28/29` rather than `0.9655172413793104`.
+
+    >>> _number(2 / 3), _number(0.1), _number(0.9900000000000001), _number(12.0)
+    ('2/3', '0.1', '0.9900000000000001', '12')
+    """
     if x == 0 or abs(x) < _TINY:
         return "0"
-    if float(x).is_integer() and abs(x) < 1e15:
+    x = float(x)
+    if x.is_integer() and abs(x) < 1e15:
         return str(int(x))
-    return repr(float(x))
+    text = repr(x)
+    ratio = _simplest_fraction(abs(x))
+    if ratio is not None and len(ratio) + (x < 0) < len(text):
+        return ("-" if x < 0 else "") + ratio
+    return text
+
+
+def _simplest_fraction(x: float) -> str | None:
+    """`p/q` with the least q whose nearest float is `x` (> 0), if there is a short one."""
+    lo = (Fraction(x) + Fraction(math.nextafter(x, 0.0))) / 2
+    hi = (Fraction(x) + Fraction(math.nextafter(x, math.inf))) / 2
+    f = _simplest_between(lo, hi)
+    if f.denominator == 1 or float(f) != x or f.denominator > 10**12:
+        return None
+    return f"{f.numerator}/{f.denominator}"
+
+
+def _simplest_between(lo: Fraction, hi: Fraction) -> Fraction:
+    """The fraction of least denominator in [lo, hi], 0 < lo < hi (continued fractions)."""
+    whole = math.floor(lo)
+    if whole == lo or whole + 1 <= hi:
+        return Fraction(whole if whole == lo else whole + 1)
+    return whole + 1 / _simplest_between(1 / (hi - whole), 1 / (lo - whole))
 
 
 def _cost(cost: float, rho: float) -> str:

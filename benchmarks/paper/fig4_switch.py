@@ -63,7 +63,7 @@ def sample(m: hlsa.Machine, sc: hlsa.Scenario, seed: int) -> dict[str, Any]:
     s = lay.state_index(BELIEVED)
     initial = pl.initial_estimates(m, BELIEVED)
     curves = {t: pl.series(result, BELIEVED, t, initial) for t in (pl.S_E3A, pl.S_A)}
-    # R of the stereo actions after each run: SEMANTICS.md step 4a on the traced outcomes
+    # R of the stereo actions after each run: docs/runtime.md step 4a on the traced outcomes
     ids = {a: pl.action_index(lay, a) for a in STEREO}
     cur = {a: float(lay.prior[s, i]) for a, i in ids.items()}
     W = {a: float(lay.confidence[s, i]) for a, i in ids.items()}

@@ -1,4 +1,4 @@
-"""LearningState: initial values as SEMANTICS.md's table, exact bytes, replicas."""
+"""LearningState: initial values as docs/runtime.md gives them, exact bytes, replicas."""
 
 from __future__ import annotations
 

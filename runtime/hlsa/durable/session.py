@@ -1,7 +1,7 @@
 """The single-learner run loop: one learner against one environment, episode by episode.
 
 `run_session` drives a `Learner` against an `Environment` (any backend) in
-SEMANTICS.md's order, using the environment's optional hooks
+the order of docs/runtime.md, using the environment's optional hooks
 (`set_episode`, `end_episode`, `snapshot`, `restore`, `reconnect`; see
 `hlsa.backends.base`), and with a `Store` commits every completed episode.
 

@@ -1,6 +1,6 @@
 """Scenario files for the built-in simulator: true reliabilities and state changes.
 
-TOML, as SEMANTICS.md's "Scenario files" section describes, plus an optional
+TOML, as docs/runtime.md ("Scenarios and the built-in simulator") describes, with an optional
 Markov model of the environment state:
 
 ```toml
