@@ -62,7 +62,7 @@ def load_machine() -> tuple[Any, str]:
 
 
 class PurePython:
-    """The semantics of docs/runtime.md in plain Python: one replica at a time, lists and `random.Random`."""
+    """docs/runtime.md in plain Python: one replica at a time, lists and `random.Random`."""
 
     def __init__(self, machine: Any, scenario: Any, f_R: float, f_q: float, f_p: float) -> None:
         import hlsa
