@@ -9,7 +9,7 @@ from typing import Any
 
 from .diagnostics import Diagnostic, Severity
 from .report import Report
-from .source import Source
+from .source import Source, Span
 
 __all__ = ["DEFAULT_MAX_DIAGNOSTICS", "Style", "render_diagnostic", "render_diagnostics",
            "render_report", "render_summary"]
@@ -48,51 +48,84 @@ _surrogate_rx = re.compile("[\ud800-\udfff]")
 
 def render_diagnostic(d: Diagnostic, source: Source, style: Style, note: str | None = None) -> str:
     """`path:line:col: error[E401]: message`, the line, a caret under the span, the hint
-    (and `note`, if given). A line longer than LINE_WIDTH is shown as a window around the
-    span, cut with `...`: the work is bounded by the window, not by the line."""
+    (and `note`, if given); then the related places, rustc style: a labelled `-` underline
+    under the same line, or a `note:` with its own line for another line. A line longer
+    than LINE_WIDTH is shown as a window around the span, cut with `...`: the work is
+    bounded by the window, not by the line."""
     line, col = source.position(d.span.start)
-    end_line, end_col = source.position(d.span.end)
     sev = d.severity
     head = (f"{style.paint(_BOLD, f'{source.name}:{line}:{col}:')} "
             f"{style.paint(_COLOURS[sev], f'{sev.value}[{d.code}]')}: {d.message}")
     out = [head]
     extras = [("hint", d.hint), ("note", note)]
+    elsewhere = []
     if source.text:
         gutter = len(str(line))
-        begin, stop_at = source.line_bounds(line)
-        first = begin + col - 1
-        last = begin + max(end_col - 1, col) if end_line == line else stop_at
-        shown, start, stop = _window(source.text, begin, stop_at, first, min(last, stop_at))
-        width = max(1, stop - start)
         bar = style.paint(_BLUE, "|")
-        out.append(f"{style.paint(_BLUE, str(line).rjust(gutter))} {bar} {shown}")
-        out.append(f"{' ' * gutter} {bar} {' ' * start}"
-                   f"{style.paint(_COLOURS[sev], '^' * width)}")
+        shown = _Shown(source, line, d.span)
+        out += shown.lines(d.span, style, "^", _COLOURS[sev])
+        here = []
+        for r in d.related:
+            place = shown.columns(r.span) if source.position(r.span.start)[0] == line else None
+            if place is None:
+                elsewhere.append(r)
+            else:
+                here.append((r.span.start, place, r))
+        for _, (start, width), r in sorted(here, key=lambda x: x[0]):
+            out.append(f"{' ' * gutter} {bar} {' ' * start}"
+                       f"{style.paint(_BLUE, '-' * width)} {r.message}")
         for word, text in extras:
             if text:
                 out.append(f"{' ' * gutter} {style.paint(_BLUE, '=')} "
                            f"{style.paint(_GREEN, word)}: {text}")
     else:
         out += [f"  = {word}: {text}" for word, text in extras if text]
+        elsewhere = list(d.related)
+    for r in elsewhere:
+        r_line, r_col = source.position(r.span.start)
+        out.append(f"{style.paint(_BOLD, f'{source.name}:{r_line}:{r_col}:')} "
+                   f"{style.paint(_COLOURS[Severity.NOTE], 'note')}: {r.message}")
+        if source.text:
+            out += _Shown(source, r_line, r.span).lines(r.span, style, "-", _BLUE)
     return "\n".join(out)
 
 
-def _window(text: str, begin: int, end: int, first: int, last: int) -> tuple[str, int, int]:
-    """The line `text[begin:end]` to show (tabs expanded), and the display columns of the
-    characters `first` and `last` (the caret's extent)."""
-    if end - begin <= LINE_WIDTH:
-        line = text[begin:end]
-        shown, start = _expand(line, first - begin)
-        _, stop = _expand(line, last - begin)
-        return _printable(shown), start, stop
-    lo = max(begin, first - CONTEXT)
-    hi = min(end, max(last, first + 1) + CONTEXT, lo + LINE_WIDTH)
-    left = "..." if lo > begin else ""
-    right = "..." if hi < end else ""
-    part = text[lo:hi]
-    shown, start = _expand(part, first - lo)
-    _, stop = _expand(part, min(last, hi) - lo)
-    return _printable(left + shown + right), start + len(left), stop + len(left)
+class _Shown:
+    """A source line as a diagnostic shows it: whole when short, else a window around a
+    span, cut with `...` (tabs expanded)."""
+
+    def __init__(self, source: Source, line: int, span: Span) -> None:
+        self.line = line
+        begin, end = source.line_bounds(line)
+        first = min(max(span.start, begin), end)
+        if end - begin <= LINE_WIDTH:
+            lo, hi = begin, end
+        else:
+            lo = max(begin, first - CONTEXT)
+            hi = min(end, max(min(span.end, end), first + 1) + CONTEXT, lo + LINE_WIDTH)
+        self.begin, self.end, self.lo, self.hi = begin, end, lo, hi
+        self.left = "..." if lo > begin else ""
+        self.right = "..." if hi < end else ""
+        self.part = source.text[lo:hi]
+
+    def columns(self, span: Span) -> tuple[int, int] | None:
+        """Display column and width of the underline of a span that starts on this line
+        (None when the window does not show its start)."""
+        if not self.lo <= span.start <= self.hi:
+            return None
+        last = max(span.end, span.start + 1) if span.end <= self.end else self.end
+        _, start = _expand(self.part, span.start - self.lo)
+        _, stop = _expand(self.part, min(last, self.hi) - self.lo)
+        return start + len(self.left), max(1, stop - start)
+
+    def lines(self, span: Span, style: Style, mark: str, colour: str) -> list[str]:
+        """The line with its number, and the underline under the span."""
+        gutter = len(str(self.line))
+        start, width = self.columns(span) or (len(self.left), 1)
+        shown = _printable(self.left + self.part.expandtabs(4) + self.right)
+        bar = style.paint(_BLUE, "|")
+        return [f"{style.paint(_BLUE, str(self.line).rjust(gutter))} {bar} {shown}",
+                f"{' ' * gutter} {bar} {' ' * start}{style.paint(colour, mark * width)}"]
 
 
 def _printable(text: str) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import deque
 
+from ..diagnostics import Related
 from ..ir import IrCommand
 from .context import Context
 from .graph import strongly_connected
@@ -36,12 +37,16 @@ def check_cycles(ctx: Context) -> None:
             else:
                 msg = (f"derivations of command `{cmd.name}` can cycle through `{name}` without "
                        f"producing a primitive task ({shown})")
+            # the caret under the alternative that starts the loop; the rest of it related
             at = cmd.productions[path[0]].alt.span if path else cmd.nonterminals[first].decl.span
-            ctx.sink.add("W503", msg, at,  # the alternative that starts the loop
+            related = [Related(cmd.productions[p].alt.span,
+                               f"closes the cycle back to `{name}`" if k == len(path) - 1
+                               else "in the cycle") for k, p in enumerate(path) if k > 0]
+            ctx.sink.add("W503", msg, at,
                          "learning values a production by its own terminals only, so the loop "
                          "can look better than ending and be pushed towards derivations that "
                          "never end; the runtime stops one after 10,000 productions "
-                         "(--max-derivation)")
+                         "(--max-derivation)", related)
         if cyclic:
             facts["tasks"] = "infinite"
             continue

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from fractions import Fraction
 
+from ..diagnostics import Related
 from ..ir import PerState, Same
 from ..numbers import format_exact
 from ..source import Span
@@ -34,8 +35,10 @@ def check_proper(ctx: Context) -> None:
         if all(a.probability is None for a in prim.actions):
             continue  # uniform
         per_state = [a.probability for a in prim.actions if a.probability is not None]
+        places = [a.decl.probability.span if a.decl.probability is not None else a.decl.name.span
+                  for a in prim.actions]
         _check_group(ctx, f"the action probabilities of primitive task `{prim.name}`",
-                     prim.decl.name.span, per_state, [a.name for a in prim.actions])
+                     prim.decl.name.span, per_state, [a.name for a in prim.actions], places, "q")
     for cmd in m.commands:
         for nt in cmd.nonterminals:
             if nt.id not in cmd.valid_subsets:
@@ -45,7 +48,8 @@ def check_proper(ctx: Context) -> None:
                 continue  # uniform
             proper = _check_group(ctx, f"the probabilities of the productions of `{nt.name}`",
                                   nt.decl.span, [p.probability for p in prods],
-                                  [cmd.text(p, m.primitives) for p in prods])
+                                  [cmd.text(p, m.primitives) for p in prods],
+                                  [p.alt.span for p in prods], "p")
             if not proper:
                 cmd.valid_subsets.discard(nt.id)
                 cmd.broken = True
@@ -85,9 +89,10 @@ def sums_to_one(values: Iterable[Fraction]) -> bool:
 
 
 def _check_group(ctx: Context, what: str, span: Span, per_state: Sequence[PerState],
-                 labels: list[str]) -> bool:
-    """Report (one E401 per distinct set of values, naming the states that have it) unless
-    the group sums to 1 in every state; True when it does."""
+                 labels: list[str], places: list[Span], symbol: str) -> bool:
+    """Report (one E401 per distinct set of values, naming the states that have it; the
+    members of the subset, the first _SHOWN of them, as related places labelled with their
+    value) unless the group sums to 1 in every state; True when it does."""
     n = len(ctx.machine.states)
     explicit = [i for i, v in enumerate(per_state) if not isinstance(v, Same)]
     base = exact_sum(v.value for v in per_state if isinstance(v, Same))
@@ -113,8 +118,10 @@ def _check_group(ctx: Context, what: str, span: Span, per_state: Sequence[PerSta
             more = len(labels) - _SHOWN
             hint = (f"normalised, they would be: {shown}"
                     + (f" and {more:,} more" if more > 0 else ""))
+        members = [Related(place, f"{symbol} = {format_exact(v[s])}")
+                   for place, v in zip(places[:_SHOWN], per_state, strict=False)]
         ctx.sink.add("E401", f"not proper: {what} sum to {_show(num, den)}{where}, not 1",
-                     span, hint)
+                     span, hint, members)
     return proper
 
 

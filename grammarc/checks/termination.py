@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import heapq
 
+from ..diagnostics import Related
 from ..ir import IrCommand
 from .context import LISTED, Context
 from .graph import positive, strongly_connected
@@ -47,17 +48,20 @@ def check_termination(ctx: Context) -> None:
             nt = cmd.nonterminals[x]
             count = sum(len(c) for c in classes)
             where = "" if count == n_states else f" in {ctx.state_list(classes)}"
-            zero = [cmd.text(cmd.productions[p], ctx.machine.primitives)
-                    for p in nt.productions
+            zero = [cmd.productions[p] for p in nt.productions
                     if cmd.productions[p].next < 0 and any(
                         cmd.productions[p].probability[c[0]] == 0 for c in classes)]
+            related = [Related(p.alt.span, "would end derivations, but has probability 0")
+                       for p in zero]
             if zero:
-                hint = f"its production `{zero[0]}` would end derivations, but has probability 0"
+                hint = (f"its production `{cmd.text(zero[0], ctx.machine.primitives)}` would end "
+                        "derivations, but has probability 0")
             else:
                 hint = (f"give `{nt.name}` a production without a nonterminal (`{nt.name} -> e1`), "
                         "or one that leads to a nonterminal whose derivations end")
             ctx.sink.add("E501", f"nonterminal `{nt.name}` cannot derive any terminal string"
-                         f"{where}: every derivation from it goes on forever", nt.decl.span, hint)
+                         f"{where}: every derivation from it goes on forever", nt.decl.span, hint,
+                         related)
         groups: dict[tuple[str, tuple[int, ...]], list[list[int]]] = {}
         for states, traps in traps_by_class:
             t = termination_probabilities(cmd, states[0])[cmd.start]
@@ -71,7 +75,9 @@ def check_termination(ctx: Context) -> None:
             ctx.sink.add("E502", f"command `{cmd.name}` is not consistent{where}: a derivation "
                          f"from `{start}` terminates with {shown}, not 1",
                          cmd.start_span, f"derivations are trapped in {names}, from where no "
-                         "derivation ends")
+                         "derivation ends",
+                         [Related(cmd.nonterminals[x].decl.span, "derivations are trapped here")
+                          for x in traps[:LISTED]])
 
 
 def _show(t: float | None) -> str:

@@ -21,13 +21,14 @@ def add_parser(sub: Any) -> None:
                                    "cannot be read.")
     p.add_argument("files", nargs="+", metavar="FILE", help=".hgd files to check")
     p.add_argument("--strict", action="store_true", help="count warnings as errors")
-    p.add_argument("--format", choices=["text", "json"], default="text",
-                   help="text (default) or json: one object per file, a list for several files")
+    p.add_argument("--format", choices=["text", "json", "sarif"], default="text",
+                   help="text (default); json: one object per file, a list for several files; "
+                        "sarif: one SARIF 2.1.0 log of every file, for code-scanning services")
     p.add_argument("--ambiguity-budget", type=positive, default=None, metavar="N",
-                   help="states the ambiguity search may visit (default 250,000)")
+                   help="states the ambiguity search may make (default 250,000)")
     p.add_argument("--max-diagnostics", type=natural, default=None, metavar="N",
                    help="show at most N diagnostics per file (default: 100 in text, all in "
-                        "JSON; 0: all); the counts always include every one")
+                        "JSON and SARIF; 0: all); the counts always include every one")
     add_colour_option(p)
     p.set_defaults(handler=run)
 
@@ -44,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
         limit = DEFAULT_MAX_DIAGNOSTICS
     kwargs = {} if args.ambiguity_budget is None else {"ambiguity_budget": args.ambiguity_budget}
     objects: list[dict[str, Any]] = []
+    reports = []
+    unreadable: list[tuple[str, str]] = []
     status = 0
     for i, path in enumerate(args.files):
         try:
@@ -54,17 +57,25 @@ def run(args: argparse.Namespace) -> int:
             print(f"grammarc: error: {msg}", file=sys.stderr)
             objects.append({"file": path, "ok": False, "error": msg, "diagnostics": [],
                             "summary": None})
+            unreadable.append((path, msg))
             status = 2
             continue
         report = check_bytes(data, path, **kwargs)
         if not report.passed(args.strict):
             status = max(status, 1)
-        if args.format == "json":
+        if args.format == "sarif":
+            reports.append(report)
+        elif args.format == "json":
             objects.append(report.to_json(args.strict, limit))
         else:
             sys.stdout.write(("\n" if i else "")
                              + render_report(report, style, args.strict, limit) + "\n")
-    if args.format == "json":
+    if args.format == "sarif":
+        from ..sarif import to_sarif
+
+        sys.stdout.write(json.dumps(to_sarif(reports, unreadable), indent=2,
+                                    ensure_ascii=False) + "\n")  # one write
+    elif args.format == "json":
         out = objects[0] if len(args.files) == 1 else objects
         sys.stdout.write(json.dumps(out, indent=2, ensure_ascii=False) + "\n")  # one write
     return status

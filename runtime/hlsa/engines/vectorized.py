@@ -47,7 +47,7 @@ True
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import IO
 
@@ -55,16 +55,18 @@ import numpy as np
 
 from ..backends.base import BatchEnvironment
 from ..errors import OptionsError, ScenarioError
-from ..learning.estimates import Cache, production_cost
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
 from ..model.machine import Machine
-from ..results.run_result import RunResult, Trajectories
+from ..results.run_result import RECORDABLE, RunResult, Trajectories
 from ..simulation.scenario import Scenario
 from ..simulation.simulator import BatchSimulator
 from ..simulation.truth import GroundTruth
 from ._kernel import Engine, TraceRow
+from ._learn import Listeners
+from ._metrics import Metrics
+from ._record import Recorder
 
 __all__ = ["simulate"]
 
@@ -74,10 +76,11 @@ Progress = Callable[[int, int], None]
 def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
              command: str | None = None,
              episodes: int | None = None, replicas: int | None = None, seed: int = 0,
-             options: Options | None = None, record: bool = True,
+             options: Options | None = None, record: bool | Iterable[str] = True,
              trace: str | Path | IO[str] | None = None, trace_replicas: Sequence[int] = (0,),
              progress: Progress | None = None,
-             state: LearningState | None = None) -> RunResult:
+             state: LearningState | None = None,
+             snapshots: Sequence[int] = ()) -> RunResult:
     """Run `replicas` independent learners of `command` against `scenario`.
 
     - `scenario`: an `hlsa.Scenario` (its built-in simulator), or a
@@ -86,11 +89,16 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
     - `episodes`: default the scenario's (required with a batch environment);
       `seed`: the run's only randomness (learners' choices and the simulator
       get independent streams from it; a batch environment has its own).
-    - `record`: keep per-episode mean and spread trajectories.
+    - `record`: keep per-episode trajectories: True for all, False for none, or the
+      kinds wanted among "p", "q" (means and spreads of the probabilities), "J" (of
+      the productions' estimated J; the dearest on large machines) and "metrics" (at
+      the optimum, preference for the optimal task, regret: where the truth is known).
     - `trace`: write one JSON line per episode and traced replica (file path
       or text stream) for the replicas in `trace_replicas`.
     - `progress(done, total)`: called now and then, and after the last episode.
     - `state`: continue from a learning state with `replicas` replicas.
+    - `snapshots`: episode counts k after which to keep a copy of the learning state
+      (`RunResult.snapshots[k]`, the state a run of k episodes would end with).
     """
     lay = Layout.of(machine)
     opt = Options() if options is None else options
@@ -122,6 +130,10 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
         if state.n_replicas != replicas:
             raise OptionsError(f"the state has {state.n_replicas} replicas, not {replicas}")
         state = state.copy()
+    if opt.detect != "none":
+        state = state.with_detector()
+    kinds = _kinds(record)
+    keep = _snapshots(snapshots, T)
     traced = sorted(set(int(r) for r in trace_replicas)) if trace is not None else []
     for r in traced:
         if not 0 <= r < replicas:
@@ -138,16 +150,34 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
         truth_r = _true_reliability(batch, lay)
     rng = np.random.Generator(np.random.PCG64(learn_seq))
     engine = Engine(lay, c, opt, state, rng, env)
-    traj = Trajectories.empty(lay, c, T) if record else None
-    stats = _Stats(lay, c, opt, state, traj) if traj is not None else None
+    dependence = env.dependence if isinstance(env, BatchSimulator) else None
+    truth = None if truth_r is None else GroundTruth.compute(lay, truth_r, c, dependence)
+    traj = Trajectories.empty(lay, c, T, kinds) if kinds else None
+    stats = Recorder(lay, c, state, traj, engine.learn) if traj is not None else None
+    metrics = None
+    if traj is not None and "metrics" in kinds and truth is not None:
+        assert traj.at_optimum is not None and traj.prefers_optimum is not None \
+            and traj.regret is not None
+        metrics = Metrics(lay, c, state, engine.tab, truth, traj.at_optimum,
+                          traj.prefers_optimum, traj.regret)
+        if getattr(env, "true_state", None) is not None or \
+                getattr(env, "shared_state", None) is not None:
+            engine.measure = truth.reliability
+    engine.learn.listener = Listeners(stats, metrics) if metrics is not None else stats
     sink = _open_trace(trace) if trace is not None else None
     stride = max(1, T // 1000)
+    kept: dict[int, LearningState] = {}
     try:
         for t in range(T):
             engine.trace = {r: TraceRow() for r in traced}
             touched = engine.episode(t)
             if stats is not None:
-                stats.record(t, touched, engine)
+                stats.record(t, touched, env)
+            if metrics is not None:
+                metrics.record(t, _true(env), getattr(env, "shared_state", None),
+                               engine.run_costs())
+            if t + 1 in keep:
+                kept[t + 1] = engine.learn.renormalised_copy()
             if sink is not None:
                 _write_trace(sink[0], lay, t, engine.trace, state.belief,
                              getattr(env, "true_state", None))
@@ -159,17 +189,51 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
         if batch is None:
             env.close()
     engine.finish()
-    truth = None if truth_r is None else GroundTruth.compute(lay, truth_r, c)
+    regret = None if metrics is None or engine.measure is None else metrics.cumulative
     final_true = getattr(env, "true_state", None)
     final_true = None if final_true is None else np.asarray(final_true, dtype=np.int64).copy()
     if batch is None:
         return RunResult(layout=lay, command=c, scenario=sc, episodes=T,
                          replicas=replicas, seed=seed, options=opt, state=state, truth=truth,
-                         trajectories=traj, final_true=final_true)
+                         trajectories=traj, final_true=final_true, cumulative_regret=regret,
+                         snapshots=kept)
     return RunResult(layout=lay, command=c, scenario=None, episodes=T, replicas=replicas,
                      seed=seed, options=opt, state=state, truth=truth, trajectories=traj,
                      environment=f"batch environment {type(batch).__name__}",
-                     final_true=final_true)
+                     final_true=final_true, cumulative_regret=regret, snapshots=kept)
+
+
+def _kinds(record: bool | Iterable[str]) -> tuple[str, ...]:
+    """The kinds of trajectories to record, checked."""
+    if record is True:
+        return RECORDABLE
+    if record is False or record is None:
+        return ()
+    if isinstance(record, str):
+        record = [record]
+    try:
+        kinds = tuple(dict.fromkeys(record))
+    except TypeError:
+        raise OptionsError(f"record must be True, False or some of {', '.join(RECORDABLE)}, "
+                           f"not {record!r}") from None
+    for k in kinds:
+        if k not in RECORDABLE:
+            raise OptionsError(f"record: unknown kind {k!r} (known: {', '.join(RECORDABLE)})")
+    return kinds
+
+
+def _snapshots(snapshots: Sequence[int], T: int) -> set[int]:
+    out = set()
+    for k in snapshots:
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k <= T:
+            raise OptionsError(f"snapshots: {k!r} is not an episode count of the run (1..{T})")
+        out.add(int(k))
+    return out
+
+
+def _true(env: object) -> np.ndarray | None:
+    true = getattr(env, "true_state", None)
+    return None if true is None else np.asarray(true, dtype=np.int64)
 
 
 def _batch_environment(env: object, replicas: int | None,
@@ -229,73 +293,3 @@ def _write_trace(out: IO[str], lay: Layout, t: int, rows: dict[int, TraceRow],
             "actions": [lay.actions[a] for a, _ in row.executions],
             "outcomes": [o for _, o in row.executions],
         }) + "\n")
-
-
-class _Stats:
-    """Per-episode mean and spread over all replicas, recomputed for states that learned.
-
-    Rows that cannot change (a lone production's p, a lone action's q, the J of a
-    null production) are filled once; the J of the conflicting productions used
-    come from the engine when every replica learned in the same state.
-    """
-
-    def __init__(self, lay: Layout, command: int, opt: Options, st: LearningState,
-                 traj: Trajectories) -> None:
-        self.lay, self.opt, self.st, self.traj = lay, opt, st, traj
-        self.prods = lay.command_productions(command)
-        P = self.prods
-        self.p_rows = [i for i in P
-                       if len(lay.nonterminal_productions[lay.production_nonterminal[i]]) > 1]
-        self.J_rows = [i for i in P if lay.production_terminals[i]]
-        self.q_rows = [a for e in range(lay.n_primitives) if len(lay.primitive_actions[e]) > 1
-                       for a in lay.primitive_actions[e]]
-        self.last: dict[int, tuple[np.ndarray, ...]] = {}
-        traj.p_mean[...] = lay.p0[None, :, P.start:P.stop]
-        traj.q_mean[...] = lay.q0[None]
-        traj.J_mean[...] = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
-
-    def _compute(self, s: int, cache: Cache | None,
-                 costs: dict[int, np.ndarray]) -> tuple[np.ndarray, ...]:
-        st, lay = self.st, self.lay
-        cache = {} if cache is None else cache
-        J = np.stack([costs[i] if i in costs else
-                      production_cost(lay, st.R[s], st.q[s], i, self.opt.propagation, cache)
-                      for i in self.J_rows]) if self.J_rows else np.zeros((0, 1))
-        p = st.p[s, self.p_rows] if self.p_rows else np.zeros((0, 1))
-        q = st.q[s, self.q_rows] if self.q_rows else np.zeros((0, 1))
-        return (*_mean_std(p), *_mean_std(J), *_mean_std(q))
-
-    def record(self, t: int, touched: list[int], engine: Engine) -> None:
-        traj, S, P0 = self.traj, self.lay.n_states, self.prods.start
-        for s in range(S):
-            if s in touched or s not in self.last:
-                shared = touched == [s] and engine.last_cache is not None
-                self.last[s] = self._compute(s, engine.last_cache if shared else None,
-                                             engine.last_costs if shared else {})
-            pm, ps, jm, js, qm, qs = self.last[s]
-            p_cols = [i - P0 for i in self.p_rows]
-            J_cols = [i - P0 for i in self.J_rows]
-            traj.p_mean[t, s, p_cols], traj.p_std[t, s, p_cols] = pm, ps
-            traj.J_mean[t, s, J_cols], traj.J_std[t, s, J_cols] = jm, js
-            traj.q_mean[t, s, self.q_rows], traj.q_std[t, s, self.q_rows] = qm, qs
-        belief, true = self.st.belief, getattr(engine.env, "true_state", None)
-        n = belief.shape[0]
-        if len(touched) == 1:
-            traj.believed[t, touched[0]] = 1.0
-        else:
-            traj.believed[t] = np.bincount(belief, minlength=S) / n
-        shared_true = getattr(engine.env, "shared_state", None)
-        if shared_true is not None:
-            traj.true[t, shared_true] = 1.0
-        elif true is not None:
-            traj.true[t] = np.bincount(np.asarray(true), minlength=S) / n
-        else:
-            traj.true[t] = np.nan   # the environment does not tell its true states
-
-
-def _mean_std(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and population standard deviation over the last axis (one pass for each)."""
-    n = x.shape[-1]
-    mean = x.sum(axis=-1) / n
-    var = np.einsum("ij,ij->i", x, x) / n - mean * mean
-    return mean, np.sqrt(np.maximum(var, 0.0))

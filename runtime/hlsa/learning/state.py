@@ -31,7 +31,7 @@ from ..model.layout import Layout
 __all__ = ["LearningState"]
 
 _MAGIC = b"HLSA-STATE 1\n"
-_FLOAT = ("R", "W_R", "q", "W_q", "p", "W_p")
+_FLOAT = ("R", "W_R", "q", "W_q", "p", "W_p", "detector")
 _INT = ("executions", "successes", "uses", "episodes", "belief")
 
 
@@ -50,6 +50,10 @@ class LearningState:
     uses: np.ndarray        # [S, P, N] times each production was used in a derivation
     episodes: np.ndarray    # [S, N] episodes learned in each believed state
     belief: np.ndarray      # [N] believed state index
+    #: [7, S, A, N] the change detector's statistics per action (with `detect` only):
+    #: outcomes seen since its last restart, their mean, the two Page-Hinkley sums and
+    #: their extremes, and how often it fired (see `hlsa.learning.detect`)
+    detector: np.ndarray | None = None
 
     @classmethod
     def initial(cls, layout: Layout, replicas: int = 1) -> LearningState:
@@ -83,8 +87,15 @@ class LearningState:
         return int(self.belief.shape[0])
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Every array by field name."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        """Every array by field name (the detector's only when there is one)."""
+        return {f.name: a for f in fields(self) if (a := getattr(self, f.name)) is not None}
+
+    def with_detector(self) -> LearningState:
+        """The state with a change detector's statistics (fresh ones if it had none)."""
+        if self.detector is not None:
+            return self
+        S, A, N = self.R.shape
+        return LearningState(**self.arrays(), detector=np.zeros((7, S, A, N)))
 
     def copy(self) -> LearningState:
         return LearningState(**{k: v.copy() for k, v in self.arrays().items()})
@@ -102,13 +113,16 @@ class LearningState:
         """Concatenate replicas of several states (of one machine)."""
         if not states:
             raise OptionsError("stack needs at least one state")
-        return cls(**{f.name: np.concatenate([getattr(s, f.name) for s in states], axis=-1)
-                      for f in fields(cls)})
+        names = states[0].arrays().keys()
+        if any(s.arrays().keys() != names for s in states):
+            raise OptionsError("stack: some states have a change detector and some do not")
+        return cls(**{k: np.concatenate([getattr(s, k) for s in states], axis=-1)
+                      for k in names})
 
     def equals(self, other: LearningState) -> bool:
         """Bit-for-bit equality of every array."""
         a, b = self.arrays(), other.arrays()
-        return all(a[k].shape == b[k].shape and a[k].dtype == b[k].dtype
+        return a.keys() == b.keys() and all(a[k].shape == b[k].shape and a[k].dtype == b[k].dtype
                    and a[k].tobytes() == b[k].tobytes() for k in a)
 
     def check(self, layout: Layout) -> None:
@@ -119,6 +133,8 @@ class LearningState:
         want = {"R": (S, A, n), "W_R": (S, A, n), "q": (S, A, n), "W_q": (S, E, n),
                 "p": (S, P, n), "W_p": (S, X, n), "executions": (S, A, n),
                 "successes": (S, A, n), "uses": (S, P, n), "episodes": (S, n), "belief": (n,)}
+        if self.detector is not None:
+            want["detector"] = (7, S, A, n)
         for k, shape in want.items():
             a = getattr(self, k)
             dtype = np.float64 if k in _FLOAT else np.int64
@@ -152,7 +168,8 @@ class LearningState:
                        f"{what}{more}")
 
         for k in _FLOAT:
-            bad(k, ~np.isfinite(getattr(self, k)), "not a finite number")
+            if getattr(self, k) is not None:  # the detector's statistics are optional
+                bad(k, ~np.isfinite(getattr(self, k)), "not a finite number")
         with np.errstate(invalid="ignore"):
             bad("R", (self.R < 0) | (self.R > 1), "a reliability estimate outside [0, 1]")
             bad("W_R", self.W_R < 0, "a negative weight")
@@ -238,8 +255,9 @@ class LearningState:
 _HEADER_LIMIT = 1 << 16
 _ITEMSIZE = 8
 _AXES = {"R": "sar", "W_R": "sar", "q": "sar", "W_q": "sEr", "p": "sPr", "W_p": "sXr",
+         "detector": "ksar",
          "executions": "sar", "successes": "sar", "uses": "sPr", "episodes": "sr", "belief": "r"}
-_RANK = {"R": 3, "W_R": 3, "q": 3, "W_q": 3, "p": 3, "W_p": 3, "executions": 3,
+_RANK = {"R": 3, "W_R": 3, "q": 3, "W_q": 3, "p": 3, "W_p": 3, "detector": 4, "executions": 3,
          "successes": 3, "uses": 3, "episodes": 2, "belief": 1}
 #: Largest size of one axis `from_bytes` accepts (far above any machine or replica count).
 _MAX_AXIS = 1 << 31
@@ -252,9 +270,12 @@ def _header_specs(header: object) -> list[tuple[str, np.dtype, tuple[int, ...]]]
     def bad(why: str) -> StoreError:
         return StoreError(f"corrupt serialised learning state: header: {why}")
 
-    names = [f.name for f in fields(LearningState)]
+    names = [f.name for f in fields(LearningState) if f.name != "detector"]
+    if isinstance(header, list) and len(header) == len(names) + 1:
+        names.append("detector")  # optional, last: the change detector's statistics
     if not isinstance(header, list) or len(header) != len(names):
-        raise bad(f"expected a list of the {len(names)} arrays {', '.join(names)}")
+        raise bad(f"expected a list of the {len(names)} arrays {', '.join(names)} (and "
+                  f"detector)")
     specs = []
     n = None
     for name, item in zip(names, header, strict=True):
@@ -286,7 +307,8 @@ class _Names:
         lay = self.lay
         pools = {"s": ("state", lay.states), "a": ("action", lay.actions),
                  "E": ("primitive", lay.primitives), "P": ("production", lay.production_text),
-                 "X": ("nonterminal", lay.nonterminals), "r": ("replica", None)}
+                 "X": ("nonterminal", lay.nonterminals), "r": ("replica", None),
+                 "k": ("statistic", None)}
         parts = []
         for axis, i in zip(axes, where, strict=False):
             word, pool = pools[axis]

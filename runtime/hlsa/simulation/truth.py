@@ -1,13 +1,30 @@
 """The optimum a simulator knows: best actions, productions and task per state.
 
 With true success probabilities `r[s,a]`: the optimal action of primitive e
-in state s minimises `1 - r + rho*C`; the optimal production of a nonterminal
-minimises J computed with the optimal actions' true R and C (a production is
-valued by its own terminals only, the null string by the machine's null
-values); the optimal task is the derivation that always uses an optimal
-production (None if that derivation never ends). Values within 1e-12 of the
-minimum tie; where optimal actions tie, the first declared one gives the
-production values.
+in state s minimises `1 - r + rho*C`. Two criteria then say which task is
+best, and the ground truth gives both:
+
+- *production* (the paper's): the optimal production of a nonterminal
+  minimises J computed with the optimal actions' true R and C, a production
+  valued by its own terminals only (the null string by the machine's null
+  values); the optimal task is the derivation that always uses an optimal
+  production (None if that derivation never ends);
+- *task*: the optimal task is the task of least whole-task J, the product of
+  its primitive tasks' true reliabilities and the sum of their costs, with the
+  optimal actions (see `hlsa.learning.valuation`).
+
+When a scenario's outcomes depend on earlier ones (`[[when]]` rules), the
+per-production criterion values every action by its `[reliability]` (what
+it is when no rule holds: a production's own terminals cannot see the rest of
+the task), and the whole-task criterion by enumeration of the tasks (all of a
+finite language; those of at most as many productions as the command has
+nonterminals, plus two, otherwise): a task's reliability is then the
+probability that all its actions succeed, each action's with the rules that
+hold after all those before it succeeded, and each position takes the action
+of least J there.
+
+Values within 1e-12 of the minimum tie; where optimal actions tie, the first
+declared one gives the production values.
 
 >>> import numpy as np
 >>> from hlsa.model.machine import EXAMPLE, Machine
@@ -32,7 +49,9 @@ from typing import Any
 
 import numpy as np
 
+from ..learning.valuation import Best, Hulls, enumerate_tasks
 from ..model.layout import Layout
+from .dependence import Dependence
 
 __all__ = ["GroundTruth"]
 
@@ -51,9 +70,16 @@ class GroundTruth:
     optimal_actions: tuple[dict[int, tuple[int, ...]], ...]       # per state: e -> best actions
     optimal_productions: tuple[dict[int, tuple[int, ...]], ...]   # per state: X -> best prods
     optimal_tasks: tuple[tuple[int, ...] | None, ...]             # per state
+    #: per state: the least whole-task J task (None: the command derives none)
+    task_optimum: tuple[Best | None, ...] = ()
+    #: per state: the production criterion's optimal derivation (None: it never ends)
+    optimal_derivations: tuple[tuple[int, ...] | None, ...] = ()
 
     @classmethod
-    def compute(cls, layout: Layout, reliability: np.ndarray, command: int = 0) -> GroundTruth:
+    def compute(cls, layout: Layout, reliability: np.ndarray, command: int = 0,
+                dependence: Dependence | None = None) -> GroundTruth:
+        """The optimum for true reliabilities [S, A] (and `dependence`, a scenario's rules of
+        dependent outcomes, if it has any)."""
         lay = layout
         r = np.asarray(reliability, dtype=np.float64)
         S = lay.n_states
@@ -62,6 +88,8 @@ class GroundTruth:
         best_a: list[dict[int, tuple[int, ...]]] = []
         best_p: list[dict[int, tuple[int, ...]]] = []
         tasks: list[tuple[int, ...] | None] = []
+        derivations: list[tuple[int, ...] | None] = []
+        whole: list[Best | None] = []
         prims = lay.used_primitives(command)
         nts = lay.reachable(command)
         for s in range(S):
@@ -83,10 +111,32 @@ class GroundTruth:
                      for x in nts}
             best_a.append({e: acts[e] for e in prims})
             best_p.append({x: prods[x] for x in nts if len(lay.nonterminal_productions[x]) > 1})
-            tasks.append(_task(lay, command, prods))
+            deriv = _derivation(lay, command, prods)
+            derivations.append(deriv)
+            tasks.append(None if deriv is None else
+                         tuple(e for i in deriv for e in lay.production_terminals[i]))
+            if dependence is None or not dependence.rules:
+                values = {e: (float(r[s, acts[e][0]]), float(lay.cost[acts[e][0]]))
+                          for e in prims}
+                whole.append(Hulls(lay, command, values).best())
+            else:
+                whole.append(_enumerated(lay, command, s, dependence))
         for a in (r, J_a, J_p):
             a.setflags(write=False)
-        return cls(lay, command, r, J_a, J_p, tuple(best_a), tuple(best_p), tuple(tasks))
+        return cls(lay, command, r, J_a, J_p, tuple(best_a), tuple(best_p), tuple(tasks),
+                   tuple(whole), tuple(derivations))
+
+    def optimum(self, s: int, criterion: str = "production"
+                ) -> tuple[tuple[int, ...], tuple[int, ...], float] | None:
+        """(task, derivation, true J) of the optimal task in state s by `criterion`
+        ("production" or "task"); None when there is none (a derivation that never ends)."""
+        if criterion == "task":
+            best = self.task_optimum[s]
+            return None if best is None else (best.task, best.derivation, best.J)
+        deriv = self.optimal_derivations[s]
+        task = self.optimal_tasks[s]
+        J = self.optimal_task_cost(s)
+        return None if deriv is None or task is None or J is None else (task, deriv, J)
 
     def optimal_task_names(self, s: int) -> tuple[str, ...] | None:
         """The optimal task in state `s` as primitive names (None: it never ends)."""
@@ -127,15 +177,58 @@ def _argmins(values: list[float], offset: int) -> tuple[int, ...]:
     return tuple(offset + k for k, v in enumerate(values) if v <= low + TIE)
 
 
-def _task(lay: Layout, command: int, prods: dict[int, tuple[int, ...]]) -> tuple[int, ...] | None:
+#: Most tasks the whole-task optimum enumerates with dependent outcomes.
+ENUMERATION_CAP = 200_000
+
+
+def _enumerated(lay: Layout, command: int, s: int, dep: Dependence) -> Best | None:
+    """The least-J task by enumeration, with dependent outcomes."""
+    depth = lay.n_nonterminals + 2
+    best: Best | None = None
+    for count, (task, derivation) in enumerate(enumerate_tasks(lay, command, depth)):
+        if count >= ENUMERATION_CAP:
+            break
+        J, actions = _dependent_value(lay, task, s, dep)
+        if best is None or J < best.J - TIE:
+            best = Best(J, task, derivation, actions)
+    return best
+
+
+def _dependent_value(lay: Layout, task: tuple[int, ...], s: int, dep: Dependence
+                     ) -> tuple[float, tuple[tuple[int, ...], ...]]:
+    """J of a task with dependent outcomes (each position's action of least J, after all
+    before it succeeded), and those actions."""
+    if not task:
+        return (1.0 - lay.null_reliability) + lay.rho * lay.null_cost, ()
+    status = dep.fresh(1)
+    R, C = 1.0, 0.0
+    actions = []
+    for e in task:
+        acts = lay.primitive_actions[e]
+        ids = np.arange(acts.start, acts.stop)
+        rs = dep.reliability(ids, np.full(ids.size, s), status, np.zeros(ids.size, dtype=np.int64))
+        J = [(1.0 - float(rs[k])) + lay.rho * float(lay.cost[a]) for k, a in enumerate(ids)]
+        low = min(J)
+        best = tuple(int(a) for k, a in enumerate(ids) if J[k] <= low + TIE)
+        k0 = int(best[0] - acts.start)
+        R *= float(rs[k0])
+        C += float(lay.cost[best[0]])
+        actions.append(best)
+        dep.record(status, np.array([e]), np.array([True]), np.array([0]))
+    return (1.0 - R) + lay.rho * C, tuple(actions)
+
+
+def _derivation(lay: Layout, command: int,
+                prods: dict[int, tuple[int, ...]]) -> tuple[int, ...] | None:
+    """The derivation that always takes the first optimal production (None: endless)."""
     x = lay.command_start[command]
     seen: set[int] = set()
-    task: list[int] = []
+    out: list[int] = []
     while x >= 0:
         if x in seen:
             return None
         seen.add(x)
         i = prods[x][0]
-        task.extend(lay.production_terminals[i])
+        out.append(i)
         x = int(lay.production_next[i])
-    return tuple(task)
+    return tuple(out)
