@@ -17,7 +17,8 @@ slower than NLTK's reading alone; the paper's spec checks in under 0.3 s.
 With `--shapes`, the pathological shapes of benchmarks/shapes.py instead
 (many diagnostics, long lines, many states, cycles, tiny leaks, ...): for each,
 check + rendering every diagnostic + JSON at n, 4n and 16n (`--factors`), in
-process, and the growth from the first size to the last (1.00: linear). A
+process (CPU seconds), and the growth from the first size to the last (1.00:
+linear). A
 measurement that goes over `--limit` seconds is stopped and shown as such (to
 measure an older checkout that is quadratic: put it first on PYTHONPATH).
 
@@ -125,7 +126,8 @@ def _alarm(signum: int, frame: object) -> None:
 
 
 def time_shape(text: str, repeat: int, limit: float) -> float | None:
-    """Best seconds of check + text rendering of every diagnostic + JSON; None over limit."""
+    """Best CPU seconds of check + text rendering of every diagnostic + JSON; None over the
+    limit (wall-clock)."""
     import gc
     import signal
 
@@ -134,14 +136,14 @@ def time_shape(text: str, repeat: int, limit: float) -> float | None:
 
     def once() -> float:
         gc.collect()
-        t0 = time.perf_counter()
+        t0 = time.process_time()  # CPU time: other processes on the machine do not count
         report = grammarc.check_text(text, "shape.hgd")
         try:
             render_report(report, Style(False), max_diagnostics=0)
         except TypeError:  # a grammarc without max_diagnostics
             render_report(report, Style(False))
         json.dumps(report.to_json(), ensure_ascii=False)
-        return time.perf_counter() - t0
+        return time.process_time() - t0
 
     previous = signal.signal(signal.SIGALRM, _alarm)
     try:
@@ -197,7 +199,7 @@ def run_shapes(args: argparse.Namespace) -> None:
                       "n/a" if ratio is None else f"{ratio:.1f}",
                       "n/a" if r["growth_vs_linear"] is None else f"{r['growth_vs_linear']:.2f}"])
     widths = [max(len(h), *(len(t[i]) for t in table)) for i, h in enumerate(head)]
-    print(f"grammarc {grammarc.__version__} from {Path(grammarc.__file__).parent}; seconds "
+    print(f"grammarc {grammarc.__version__} from {Path(grammarc.__file__).parent}; CPU seconds "
           f"(least of {args.repeat} runs) to check, render every diagnostic and write the JSON")
     print("  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True)))
     for t in table:
