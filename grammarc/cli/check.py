@@ -77,5 +77,20 @@ def run(args: argparse.Namespace) -> int:
                                     ensure_ascii=False) + "\n")  # one write
     elif args.format == "json":
         out = objects[0] if len(args.files) == 1 else objects
-        sys.stdout.write(json.dumps(out, indent=2, ensure_ascii=False) + "\n")  # one write
+        sys.stdout.write(_json_text(out) + "\n")  # serialised once, written once
     return status
+
+
+def _json_text(x: Any, level: int = 0) -> str:
+    """JSON indented like `json.dumps(x, indent=2)`, except that each diagnostic is one line,
+    written by the C encoder (json.dumps with an indent is pure Python: 50,000 diagnostics
+    took seconds)."""
+    pad = "  " * (level + 1)
+    if isinstance(x, dict) and x and "code" not in x:
+        items = [f"{pad}{json.dumps(k, ensure_ascii=False)}: {_json_text(v, level + 1)}"
+                 for k, v in x.items()]
+        return "{\n" + ",\n".join(items) + "\n" + "  " * level + "}"
+    if isinstance(x, list) and x and any(isinstance(v, dict | list) for v in x):
+        return "[\n" + ",\n".join(pad + _json_text(v, level + 1) for v in x) + "\n" + \
+            "  " * level + "]"
+    return json.dumps(x, ensure_ascii=False)
