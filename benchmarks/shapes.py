@@ -93,7 +93,7 @@ def n_values_missing_states(n: int) -> str:
 
 
 def n_unknown_state_names(n: int) -> str:
-    return _states(4) + P + "command go {\n" + "".join(
+    return _states(n) + P + "command go {\n" + "".join(
         f"  N{i} -> e [t{i}=1]\n" for i in range(n)) + "}\n"
 
 
