@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .common import add_colour_option
+from .common import add_colour_option, output_problem
 
 __all__ = ["add_parser", "run"]
 
@@ -59,6 +59,10 @@ def run(args: argparse.Namespace) -> int:
     from ..suggest import did_you_mean
     from .machine_input import InputError, load_machine
 
+    if args.output != "-":  # before any work: a drawing never fails at its end
+        why = output_problem(args.output, "the drawing")
+        if why is not None:
+            return _fail(why, 2)
     fmt = args.format or _SUFFIXES.get(Path(args.output).suffix.lower(), "dot")
     if args.output == "-" and fmt == "png" and sys.stdout.isatty():
         return _fail("a PNG picture is not for a terminal: give -o FILE.png", 2)

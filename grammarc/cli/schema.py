@@ -29,7 +29,13 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Write the schema."""
     from ..schemas import schema_text
+    from .common import output_problem
 
+    if args.output != "-":
+        why = output_problem(args.output, "the schema")
+        if why is not None:
+            print(f"grammarc: error: {why}", file=sys.stderr)
+            return 2
     text = schema_text(args.name)
     if args.output == "-":
         sys.stdout.write(text)

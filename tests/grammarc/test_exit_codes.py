@@ -27,7 +27,8 @@ SPECS = ROOT / "specs"
 PAPER = str(SPECS / "grab_strut.hgd")
 LIGHTS = str(SPECS / "grab_strut_lights_on.toml")
 PEER = ROOT / "examples" / "robot_peer.py"
-SUBCOMMANDS = ("check", "compile", "tasks", "run", "export", "log")
+SUBCOMMANDS = ("check", "compile", "tasks", "run", "export", "log", "fmt", "graph", "schema",
+               "lsp")
 BAD = "primitive e { action a cost 0.1 }\ncommand go { S -> e X }\n"
 WARN = ("primitive e { action a cost 0.1 }\nprimitive f { action b cost 0.1 }\n"
         "command go { S -> e }\n")
@@ -151,7 +152,22 @@ CASES: list[tuple[str, int, str, Case]] = [
     ("log", 1, "--verify, damaged", lambda t: ["log", "--db", str(damaged(t)), "--verify"]),
     ("log", 2, "no such database", lambda t: ["log", "--db", str(t / "none.db")]),
     ("log", 2, "--last 0", lambda t: ["log", "--db", str(learned(t)), "--last", "0"]),
+    ("fmt", 0, "--check of a formatted file", lambda t: ["fmt", "--check", PAPER]),
+    ("fmt", 1, "syntax errors", lambda t: ["fmt", write(t, "broken.hgd", "command go {")]),
+    ("fmt", 1, "--check of a file to reformat", lambda t: [
+        "fmt", "--check", write(t, "loose.hgd", "primitive e{action a cost 0.1}command go{S->e}")]),
+    ("fmt", 2, "no such file", lambda t: ["fmt", str(t / "nope.hgd")]),
+    ("graph", 0, "dot text", lambda t: ["graph", PAPER]),
+    ("graph", 1, "errors in the machine", lambda t: ["graph", write(t, "bad.hgd", BAD)]),
+    ("graph", 2, "--command nosuch", lambda t: ["graph", PAPER, "--command", "nosuch"]),
+    ("graph", 2, "-o in no directory", lambda t: ["graph", PAPER, "-o", str(t / "no" / "g.dot")]),
+    ("schema", 0, "the machine's", lambda t: ["schema", "machine", "-o", str(t / "m.json")]),
+    ("schema", 2, "an unknown schema", lambda t: ["schema", "nosuch"]),
+    ("schema", 2, "-o in no directory", lambda t: ["schema", "machine", "-o",
+                                                   str(t / "no" / "m.json")]),
 ]
+#: Statuses tested by their own test below (they need a process, or a missing extra).
+ELSEWHERE = {("lsp", 0), ("lsp", 2)}
 
 
 def files(folder: Path) -> set[Path]:
@@ -176,6 +192,7 @@ def test_exit_status(sub: str, expected: int, what: str, case: Case, tmp_path: P
 @pytest.mark.parametrize("sub", SUBCOMMANDS)
 def test_every_status_the_table_gives_is_tested(sub: str) -> None:
     tested = {status for s, status, _, _ in CASES if s == sub}
+    tested |= {status for s, status in ELSEWHERE if s == sub}
     special = {70, 130, 143}  # tested below, for every subcommand that has them
     given = {status for status, subs in table().items() if sub in subs}
     assert given - special == tested, (sub, given, tested)
@@ -197,7 +214,8 @@ def test_interrupts_and_bugs(sub: str, raised: type[BaseException], expected: in
     monkeypatch.setattr(module, "run", boom)
     args = {"check": ["check", PAPER], "compile": ["compile", PAPER], "tasks": ["tasks", PAPER],
             "run": ["run", PAPER, "--scenario", LIGHTS], "export": ["export", "--db", "x.db"],
-            "log": ["log", "--db", "x.db"]}[sub]
+            "log": ["log", "--db", "x.db"], "fmt": ["fmt", PAPER], "graph": ["graph", PAPER],
+            "schema": ["schema", "machine"], "lsp": ["lsp"]}[sub]
     assert expected in table() and sub in table()[expected]
     assert status_of(args) == expected
     err = capsys.readouterr().err
@@ -232,3 +250,23 @@ def test_sigterm_stops_a_durable_run_with_143(tmp_path: Path) -> None:
             proc.wait()
     assert proc.returncode == 143, err
     assert "terminated: " in err and "run the same command again to resume" in err
+
+
+def test_lsp_ends_with_0_when_the_editor_goes_away(tmp_path: Path) -> None:
+    assert "lsp" in table()[0]
+    proc = subprocess.run([sys.executable, "-m", "grammarc", "lsp"], stdin=subprocess.DEVNULL,
+                          capture_output=True, text=True, timeout=60, cwd=tmp_path,
+                          env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                              [str(ROOT), str(ROOT / "runtime")])})
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_lsp_without_its_extra_ends_with_2(monkeypatch: pytest.MonkeyPatch,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    assert "lsp" in table()[2]
+    for name in [n for n in sys.modules if n.startswith(("pygls.", "grammarc.lsp.server"))]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "pygls", None)
+    assert status_of(["lsp"]) == 2
+    assert "needs the lsp extra" in capsys.readouterr().err
