@@ -90,8 +90,9 @@ def format_text(text: str, name: str = "<text>") -> str:
 
 
 def _verify(before: str, after: str) -> None:
-    def key(text: str) -> list[tuple[str, str]]:
-        return [(t.kind, t.text) for t in tokenize(text)]
+    def key(text: str) -> list[tuple[str, str]]:  # a comment's trailing blanks are not kept
+        return [(t.kind, t.text.rstrip() if t.kind == "comment" else t.text)
+                for t in tokenize(text)]
 
     if key(before) != key(after):
         raise FormatError("the formatter changed the tokens of the file; this is a bug in "
@@ -425,6 +426,7 @@ class _Formatter:
                 run_end += 1
             col = max(len(x.text) for x in lines[k:run_end]) + 2
             for x in lines[k:run_end]:
-                out.append((x.text.ljust(col) if x.text.strip() else x.text) + (x.comment or ""))
+                out.append((x.text.ljust(col) if x.text.strip() else x.text)
+                           + (x.comment or "").rstrip())
             k = run_end
         return "\n".join(out) + "\n" if out else ""

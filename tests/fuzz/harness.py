@@ -317,12 +317,18 @@ def target_hgd(data: bytes) -> bool:
     from hlsa import Machine
 
     import grammarc
+    from grammarc.formatter import format_source
     from grammarc.render import Style, render_report
 
     report = grammarc.check_bytes(data, "fuzz.hgd")
     well_formed(report)
     render_report(report, Style(True), max_diagnostics=0).encode("utf-8")
     json.dumps(report.to_json(), ensure_ascii=False).encode("utf-8")
+    if not any(d.code in ("E000", "E001") for d in report.diagnostics):
+        formatted = format_source(report.source)  # `grammarc fmt`: the layout, idempotent
+        if formatted.text is not None and format_source(
+                type(report.source)("fuzz.hgd", formatted.text)).text != formatted.text:
+            raise Crash("formatting twice does not give what formatting once gave")
     if not report.ok:
         return False
     from grammarc.driver import _compile  # compile_text without checking a second time

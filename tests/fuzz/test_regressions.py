@@ -28,6 +28,7 @@ HGD = {
     "action_named_like_the_implicit_state.hgd": ["E101"],
     "lone_cr_line_ends.hgd": ["E102"],
     "byte_order_mark.hgd": ["E102"],
+    "only_a_comment_with_trailing_blanks.hgd": ["E106", "E107"],  # grammarc fmt refused it
 }
 MACHINE = {
     "nested_1000_deep.json": "nested_1000_deep.json:1:548: not a machine: arrays or objects "
@@ -65,6 +66,8 @@ def test_hgd_fixture(name: str) -> None:
     assert [d.code for d in report.diagnostics] == HGD[name]
     status, err = cli(["check", str(FIXTURES / "hgd" / name)])
     assert status == 1 and "Traceback" not in err
+    status, err = cli(["fmt", "--diff", str(FIXTURES / "hgd" / name)])
+    assert status in (0, 1) and "bug in grammarc" not in err, err
 
 
 def test_a_lone_surrogate_through_the_api() -> None:
