@@ -19,7 +19,7 @@ import os
 import platform
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -66,7 +66,14 @@ def main() -> int:
     tallies = {k: Tally(k) for k in args.kinds}
     started = time.time()
     with ProcessPoolExecutor(args.jobs) as pool:
-        for job, tally in zip(jobs, pool.map(_work, jobs), strict=True):
+        futures = {pool.submit(_work, job): job for job in jobs}
+        for future in as_completed(futures):
+            job = futures[future]
+            try:
+                tally = future.result()
+            except Exception as exc:  # a worker's failure loses its job, not the campaign
+                print(f"  {job[0]} seed {job[1]}: the worker failed: {exc!r}", file=sys.stderr)
+                continue
             tallies[job[0]].merge(tally)
             print(f"  {job[0]} seed {job[1]}: {tally.inputs:,} inputs, "
                   f"{len(tally.crashes)} crashes, {tally.slow} slow", file=sys.stderr)

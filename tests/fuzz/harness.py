@@ -66,9 +66,11 @@ class Tally:
     crashes: dict[str, tuple[bytes, str]] = field(default_factory=dict)
     #: Inputs over TIME_LIMIT: (seconds, input), the slowest few.
     slow_inputs: list[tuple[float, bytes]] = field(default_factory=list)
+    #: Inputs the mutators failed to make (a bug of the harness, not of the program).
+    harness_errors: int = 0
 
     def merge(self, other: Tally) -> None:
-        for k in ("inputs", "accepted", "refused", "slow", "seconds"):
+        for k in ("inputs", "accepted", "refused", "slow", "seconds", "harness_errors"):
             setattr(self, k, getattr(self, k) + getattr(other, k))
         self.slowest = max(self.slowest, other.slowest)
         for sig, item in other.crashes.items():
@@ -79,6 +81,7 @@ class Tally:
         return {"kind": self.kind, "inputs": self.inputs, "accepted": self.accepted,
                 "refused": self.refused, "crashes": len(self.crashes), "slow": self.slow,
                 "slowest_seconds": round(self.slowest, 4), "seconds": round(self.seconds, 1),
+                "harness_errors": self.harness_errors,
                 "crash_signatures": sorted(self.crashes)}
 
 
@@ -256,6 +259,13 @@ def mutate_json_tree(rng: random.Random, data: bytes) -> bytes:
 
 def interesting_value(rng: random.Random, old: Any) -> Any:
     """Something a damaged or hostile file might hold instead of `old`."""
+    try:
+        return _interesting(rng, old)
+    except (OverflowError, ValueError, RecursionError):  # arithmetic on a huge value
+        return old
+
+
+def _interesting(rng: random.Random, old: Any) -> Any:
     choice = rng.randrange(16)
     if choice == 0:
         return None
@@ -749,7 +759,12 @@ def fuzz(kind: str, seed: int, *, count: int | None = None, seconds: float | Non
         target(warm)
     while (count is None or tally.inputs < count) and (
             seconds is None or time.perf_counter() - start < seconds):
-        item = next(stream)
+        try:
+            item = next(stream)
+        except Exception:  # a mutator's own failure is not the program's: start the stream anew
+            tally.harness_errors += 1
+            stream = inputs(kind, rng)
+            continue
         t0 = time.process_time()  # CPU time: other processes on the machine do not count
         try:
             accepted = target(item)
