@@ -522,10 +522,12 @@ def _run_single(args: argparse.Namespace, machine: Machine, scenario: Scenario |
         return 1
     finally:
         _restore_sigterm(previous_term)
+        final_true = getattr(env, "true_state", None)
         if store is not None and store.episodes:  # where the environment was at the end
-            final_true = store.log(1)[-1].true_state
-        else:
-            final_true = getattr(env, "true_state", None)
+            try:
+                final_true = store.log(1)[-1].true_state
+            except StoreError:  # a damaged last row: the report does without it
+                final_true = None
         if env is not None:
             try:
                 env.close()
