@@ -99,7 +99,7 @@ def setup(name: str) -> tuple[Any, Any, Any, int, str]:
 
 
 class PurePython:
-    """SEMANTICS.md in plain Python: one replica at a time, lists and `random.Random`."""
+    """docs/runtime.md in plain Python: one replica at a time, lists and `random.Random`."""
 
     def __init__(self, machine: Any, scenario: Any, f_R: float, f_q: float, f_p: float) -> None:
         import hlsa

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import re
+from collections import Counter
+from collections.abc import Sequence
 from typing import Any
 
 from .diagnostics import Diagnostic, Severity
 from .report import Report
 from .source import Source, Span
 
-__all__ = ["Style", "render_diagnostic", "render_report", "render_summary"]
+__all__ = ["DEFAULT_MAX_DIAGNOSTICS", "Style", "render_diagnostic", "render_diagnostics",
+           "render_report", "render_summary"]
 
 _COLOURS = {
     Severity.ERROR: "\x1b[1;31m",
@@ -29,62 +33,104 @@ class Style:
         return f"{code}{text}{_RESET}" if self.colour else text
 
 
-def render_diagnostic(d: Diagnostic, source: Source, style: Style) -> str:
-    """`path:line:col: error[E401]: message`, the line, a caret under the span, the hint;
-    then the related places, rustc style: a labelled `-` underline under the same line, or
-    a `note:` with its own line for another line."""
+#: Source lines longer than this many characters are shown as a window around the span.
+LINE_WIDTH = 120
+#: Characters of context kept on each side of the span in a window.
+CONTEXT = 40
+#: Occurrences of one diagnostic (same code, message and hint) shown before the rest are
+#: folded into a count.
+REPEATS_SHOWN = 3
+#: `grammarc check` shows at most this many diagnostics per file by default.
+DEFAULT_MAX_DIAGNOSTICS = 100
+
+_surrogate_rx = re.compile("[\ud800-\udfff]")
+
+
+def render_diagnostic(d: Diagnostic, source: Source, style: Style, note: str | None = None) -> str:
+    """`path:line:col: error[E401]: message`, the line, a caret under the span, the hint
+    (and `note`, if given); then the related places, rustc style: a labelled `-` underline
+    under the same line, or a `note:` with its own line for another line. A line longer
+    than LINE_WIDTH is shown as a window around the span, cut with `...`: the work is
+    bounded by the window, not by the line."""
     line, col = source.position(d.span.start)
     sev = d.severity
     head = (f"{style.paint(_BOLD, f'{source.name}:{line}:{col}:')} "
             f"{style.paint(_COLOURS[sev], f'{sev.value}[{d.code}]')}: {d.message}")
     out = [head]
-    text = source.line_text(line)
-    here = sorted((r for r in d.related if source.position(r.span.start)[0] == line),
-                  key=lambda r: r.span.start)
-    elsewhere = [r for r in d.related if source.position(r.span.start)[0] != line]
-    if text.strip() or source.text:
+    extras = [("hint", d.hint), ("note", note)]
+    elsewhere = []
+    if source.text:
         gutter = len(str(line))
         bar = style.paint(_BLUE, "|")
-        out += _snippet(source, d.span, style, "^", _COLOURS[sev])
-        for r in here:
-            start, width = _underline(source, r.span)
+        shown = _Shown(source, line, d.span)
+        out += shown.lines(d.span, style, "^", _COLOURS[sev])
+        here = []
+        for r in d.related:
+            place = shown.columns(r.span) if source.position(r.span.start)[0] == line else None
+            if place is None:
+                elsewhere.append(r)
+            else:
+                here.append((r.span.start, place, r))
+        for _, (start, width), r in sorted(here, key=lambda x: x[0]):
             out.append(f"{' ' * gutter} {bar} {' ' * start}"
                        f"{style.paint(_BLUE, '-' * width)} {r.message}")
-        if d.hint:
-            out.append(f"{' ' * gutter} {style.paint(_BLUE, '=')} "
-                       f"{style.paint(_GREEN, 'hint')}: {d.hint}")
-    elif d.hint:
-        out.append(f"  = hint: {d.hint}")
+        for word, text in extras:
+            if text:
+                out.append(f"{' ' * gutter} {style.paint(_BLUE, '=')} "
+                           f"{style.paint(_GREEN, word)}: {text}")
+    else:
+        out += [f"  = {word}: {text}" for word, text in extras if text]
+        elsewhere = list(d.related)
     for r in elsewhere:
         r_line, r_col = source.position(r.span.start)
         out.append(f"{style.paint(_BOLD, f'{source.name}:{r_line}:{r_col}:')} "
                    f"{style.paint(_COLOURS[Severity.NOTE], 'note')}: {r.message}")
-        out += _snippet(source, r.span, style, "-", _BLUE)
+        if source.text:
+            out += _Shown(source, r_line, r.span).lines(r.span, style, "-", _BLUE)
     return "\n".join(out)
 
 
-def _underline(source: Source, span: Span) -> tuple[int, int]:
-    """Display column and width of a span's underline on its first line."""
-    line, col = source.position(span.start)
-    end_line, end_col = source.position(span.end)
-    text = source.line_text(line)
-    _, start = _expand(text, col - 1)
-    if end_line == line:
-        _, stop = _expand(text, max(end_col - 1, col))
-    else:
-        _, stop = _expand(text, len(text))
-    return start, max(1, stop - start)
+class _Shown:
+    """A source line as a diagnostic shows it: whole when short, else a window around a
+    span, cut with `...` (tabs expanded)."""
+
+    def __init__(self, source: Source, line: int, span: Span) -> None:
+        self.line = line
+        begin, end = source.line_bounds(line)
+        first = min(max(span.start, begin), end)
+        if end - begin <= LINE_WIDTH:
+            lo, hi = begin, end
+        else:
+            lo = max(begin, first - CONTEXT)
+            hi = min(end, max(min(span.end, end), first + 1) + CONTEXT, lo + LINE_WIDTH)
+        self.begin, self.end, self.lo, self.hi = begin, end, lo, hi
+        self.left = "..." if lo > begin else ""
+        self.right = "..." if hi < end else ""
+        self.part = source.text[lo:hi]
+
+    def columns(self, span: Span) -> tuple[int, int] | None:
+        """Display column and width of the underline of a span that starts on this line
+        (None when the window does not show its start)."""
+        if not self.lo <= span.start <= self.hi:
+            return None
+        last = max(span.end, span.start + 1) if span.end <= self.end else self.end
+        _, start = _expand(self.part, span.start - self.lo)
+        _, stop = _expand(self.part, min(last, self.hi) - self.lo)
+        return start + len(self.left), max(1, stop - start)
+
+    def lines(self, span: Span, style: Style, mark: str, colour: str) -> list[str]:
+        """The line with its number, and the underline under the span."""
+        gutter = len(str(self.line))
+        start, width = self.columns(span) or (len(self.left), 1)
+        shown = _printable(self.left + self.part.expandtabs(4) + self.right)
+        bar = style.paint(_BLUE, "|")
+        return [f"{style.paint(_BLUE, str(self.line).rjust(gutter))} {bar} {shown}",
+                f"{' ' * gutter} {bar} {' ' * start}{style.paint(colour, mark * width)}"]
 
 
-def _snippet(source: Source, span: Span, style: Style, mark: str, colour: str) -> list[str]:
-    """The span's first line with its number, and the underline under the span."""
-    line, _ = source.position(span.start)
-    gutter = len(str(line))
-    shown, _ = _expand(source.line_text(line), 0)
-    start, width = _underline(source, span)
-    bar = style.paint(_BLUE, "|")
-    return [f"{style.paint(_BLUE, str(line).rjust(gutter))} {bar} {shown}",
-            f"{' ' * gutter} {bar} {' ' * start}{style.paint(colour, mark * width)}"]
+def _printable(text: str) -> str:
+    """A lone surrogate (only from Python text) cannot be written: shown as U+FFFD."""
+    return _surrogate_rx.sub("\ufffd", text) if not text.isascii() else text
 
 
 def _expand(text: str, upto: int) -> tuple[str, int]:
@@ -92,6 +138,43 @@ def _expand(text: str, upto: int) -> tuple[str, int]:
     expanded = text.expandtabs(4)
     column = len(text[:upto].expandtabs(4))
     return expanded, column
+
+
+def render_diagnostics(diagnostics: Sequence[Diagnostic], source: Source, style: Style,
+                       limit: int | None = None,
+                       how_to_see_all: str = "--max-diagnostics 0 shows every one") -> list[str]:
+    """The blocks of `diagnostics`, in their order: each diagnostic repeated more than
+    REPEATS_SHOWN times (same code, message and hint) shows its first occurrences and a
+    count of the others; at most `limit` blocks (None or 0: all), then a line saying how
+    many were not shown (and `how_to_see_all`)."""
+    total: Counter[tuple[str, str, str | None]] = Counter(
+        (d.code, d.message, d.hint) for d in diagnostics)
+    seen: Counter[tuple[str, str, str | None]] = Counter()
+    last_line: dict[tuple[str, str, str | None], int] = {}
+    for d in diagnostics:
+        key = (d.code, d.message, d.hint)
+        if total[key] > REPEATS_SHOWN:
+            last_line[key] = d.span.start
+    blocks: list[str] = []
+    covered = 0  # diagnostics shown, or counted in a shown note
+    for d in diagnostics:
+        key = (d.code, d.message, d.hint)
+        seen[key] += 1
+        if seen[key] > REPEATS_SHOWN or (limit and len(blocks) >= limit):
+            continue
+        note = None
+        covered += 1
+        if seen[key] == REPEATS_SHOWN and total[key] > REPEATS_SHOWN:
+            more = total[key] - REPEATS_SHOWN
+            covered += more
+            where = source.position(last_line[key])[0]
+            note = f"and {more:,} more like this (not shown; the last at line {where:,})"
+        blocks.append(render_diagnostic(d, source, style, note))
+    hidden = len(diagnostics) - covered
+    if hidden:
+        blocks.append(f"... {hidden:,} more diagnostic{'s' if hidden > 1 else ''} not shown "
+                      f"(at most {limit} are; {how_to_see_all})")
+    return blocks
 
 
 def render_summary(summary: dict[str, Any]) -> list[str]:
@@ -124,9 +207,11 @@ def _n(count: int, word: str, plural: str | None = None) -> str:
     return f"{count:,} {word if count == 1 else (plural or word + 's')}"
 
 
-def render_report(report: Report, style: Style, strict: bool = False) -> str:
-    """Every diagnostic of the report, then a closing line (and the summary when sound)."""
-    parts = [render_diagnostic(d, report.source, style) for d in report.diagnostics]
+def render_report(report: Report, style: Style, strict: bool = False,
+                  max_diagnostics: int | None = None) -> str:
+    """The diagnostics of the report (see `render_diagnostics`), then a closing line (and
+    the summary when sound)."""
+    parts = render_diagnostics(report.diagnostics, report.source, style, max_diagnostics)
     errors, warnings = len(report.errors), len(report.warnings)
     counts = []
     if errors:

@@ -37,10 +37,12 @@ def check_cycles(ctx: Context) -> None:
             else:
                 msg = (f"derivations of command `{cmd.name}` can cycle through `{name}` without "
                        f"producing a primitive task ({shown})")
+            # the caret under the alternative that starts the loop; the rest of it related
+            at = cmd.productions[path[0]].alt.span if path else cmd.nonterminals[first].decl.span
             related = [Related(cmd.productions[p].alt.span,
                                f"closes the cycle back to `{name}`" if k == len(path) - 1
-                               else "in the cycle") for k, p in enumerate(path)]
-            ctx.sink.add("W503", msg, cmd.nonterminals[first].decl.span,
+                               else "in the cycle") for k, p in enumerate(path) if k > 0]
+            ctx.sink.add("W503", msg, at,
                          "learning values a production by its own terminals only, so the loop "
                          "can look better than ending and be pushed towards derivations that "
                          "never end; the runtime stops one after 10,000 productions "

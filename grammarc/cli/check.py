@@ -7,7 +7,7 @@ import json
 import sys
 from typing import Any
 
-from .common import add_colour_option, positive, read_error, use_colour
+from .common import add_colour_option, natural, positive, read_error, use_colour
 
 __all__ = ["add_parser", "run"]
 
@@ -25,7 +25,10 @@ def add_parser(sub: Any) -> None:
                    help="text (default); json: one object per file, a list for several files; "
                         "sarif: one SARIF 2.1.0 log of every file, for code-scanning services")
     p.add_argument("--ambiguity-budget", type=positive, default=None, metavar="N",
-                   help="states the ambiguity search may visit (default 1,000,000)")
+                   help="states the ambiguity search may make (default 250,000)")
+    p.add_argument("--max-diagnostics", type=natural, default=None, metavar="N",
+                   help="show at most N diagnostics per file (default: 100 in text, all in "
+                        "JSON and SARIF; 0: all); the counts always include every one")
     add_colour_option(p)
     p.set_defaults(handler=run)
 
@@ -34,9 +37,12 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Check every file; print text or JSON; return the exit status."""
     from ..driver import check_bytes
-    from ..render import Style, render_report
+    from ..render import DEFAULT_MAX_DIAGNOSTICS, Style, render_report
 
     style = Style(use_colour(args.color))
+    limit = args.max_diagnostics
+    if limit is None and args.format == "text":
+        limit = DEFAULT_MAX_DIAGNOSTICS
     kwargs = {} if args.ambiguity_budget is None else {"ambiguity_budget": args.ambiguity_budget}
     objects: list[dict[str, Any]] = []
     reports = []
@@ -60,18 +66,31 @@ def run(args: argparse.Namespace) -> int:
         if args.format == "sarif":
             reports.append(report)
         elif args.format == "json":
-            objects.append(report.to_json(args.strict))
+            objects.append(report.to_json(args.strict, limit))
         else:
-            if i:
-                print()
-            print(render_report(report, style, args.strict))
+            sys.stdout.write(("\n" if i else "")
+                             + render_report(report, style, args.strict, limit) + "\n")
     if args.format == "sarif":
         from ..sarif import to_sarif
 
-        json.dump(to_sarif(reports, unreadable), sys.stdout, indent=2, ensure_ascii=False)
-        sys.stdout.write("\n")
+        sys.stdout.write(json.dumps(to_sarif(reports, unreadable), indent=2,
+                                    ensure_ascii=False) + "\n")  # one write
     elif args.format == "json":
         out = objects[0] if len(args.files) == 1 else objects
-        json.dump(out, sys.stdout, indent=2, ensure_ascii=False)
-        sys.stdout.write("\n")
+        sys.stdout.write(_json_text(out) + "\n")  # serialised once, written once
     return status
+
+
+def _json_text(x: Any, level: int = 0) -> str:
+    """JSON indented like `json.dumps(x, indent=2)`, except that each diagnostic is one line,
+    written by the C encoder (json.dumps with an indent is pure Python: 50,000 diagnostics
+    took seconds)."""
+    pad = "  " * (level + 1)
+    if isinstance(x, dict) and x and "code" not in x:
+        items = [f"{pad}{json.dumps(k, ensure_ascii=False)}: {_json_text(v, level + 1)}"
+                 for k, v in x.items()]
+        return "{\n" + ",\n".join(items) + "\n" + "  " * level + "}"
+    if isinstance(x, list) and x and any(isinstance(v, dict | list) for v in x):
+        return "[\n" + ",\n".join(pad + _json_text(v, level + 1) for v in x) + "\n" + \
+            "  " * level + "]"
+    return json.dumps(x, ensure_ascii=False)

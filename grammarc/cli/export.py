@@ -8,7 +8,7 @@ from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
-from .common import add_colour_option, use_colour
+from .common import add_colour_option, output_problem, use_colour
 
 __all__ = ["add_parser", "run"]
 
@@ -51,9 +51,17 @@ def run(args: Any) -> int:
     from .. import __version__
     from ..driver import check_text
     from ..export import DIGITS, export_hgd
-    from ..render import Style, render_diagnostic
+    from ..render import DEFAULT_MAX_DIAGNOSTICS, Style, render_diagnostics
 
     db = Path(args.db)
+    if args.output != "-":
+        why = output_problem(args.output, "the learned machine")
+        if why is None and _is_database_file(Path(args.output), db):
+            why = (f"{args.output} is the database (or one of its files): refusing to "
+                   f"overwrite it; give another -o")
+        if why is not None:
+            print(f"grammarc export: error: {why}", file=sys.stderr)
+            return 2
     try:
         with Store.read(db) as store:
             info, state, episodes = store.info, store.state(), store.episodes
@@ -79,8 +87,10 @@ def run(args: Any) -> int:
     report = check_text(text, out_name)
     if not report.ok:
         style = Style(use_colour(args.color, sys.stderr))
-        for d in report.errors:
-            print(render_diagnostic(d, report.source, style), file=sys.stderr)
+        for block in render_diagnostics(report.errors, report.source, style,
+                                        DEFAULT_MAX_DIAGNOSTICS, "they are all in the learned "
+                                        "machine, which was not written"):
+            print(block, file=sys.stderr)
         print(f"grammarc: error: the machine learned in {db} does not pass the check "
               f"({len(report.errors)} error(s) above); nothing was written", file=sys.stderr)
         return 1
@@ -88,10 +98,6 @@ def run(args: Any) -> int:
         sys.stdout.write(text)
         return 0
     out = Path(args.output)
-    if _is_database_file(out, db):
-        print(f"grammarc: error: {out} is the database (or one of its files): refusing to "
-              f"overwrite it; give another -o", file=sys.stderr)
-        return 2
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
     try:
         tmp.write_text(text, encoding="utf-8")

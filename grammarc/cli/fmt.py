@@ -66,13 +66,12 @@ def run(args: argparse.Namespace) -> int:
             continue
         name = "<stdin>" if path == "-" else path
         sink = Sink()
-        source = decode(data, name, sink)
-        result = None if source is None else format_source(source)
+        source = decode(data, name, sink)  # after E000: the text up to the problem
+        result = None if sink.items else format_source(source)
         if result is None or result.text is None:
             diagnostics = sink.items if result is None else result.diagnostics
-            shown = source if source is not None else _raw_source(name, data)
             for d in diagnostics:
-                print(render_diagnostic(d, shown, style), file=sys.stderr)
+                print(render_diagnostic(d, source, style), file=sys.stderr)
             print(f"grammarc: {name}: not formatted: it has syntax errors", file=sys.stderr)
             status = max(status, 1)
             continue
@@ -104,12 +103,6 @@ def run(args: argparse.Namespace) -> int:
         if would_change:
             status = max(status, 1)
     return status
-
-
-def _raw_source(name: str, data: bytes) -> Any:
-    from ..source import Source
-
-    return Source(name, data[:1 << 20].decode("utf-8", "replace"))
 
 
 def _write(path: Path, text: str) -> None:

@@ -44,8 +44,9 @@ def test_ambiguity_shows_both_derivations_from_where_they_part() -> None:
 
 def test_cycle_shows_the_alternative_that_closes_it() -> None:
     text = PRIMS + "command go { S -> e1 A  A -> e2 S | e2 }\n"
-    _, related = one(text, "W503")
-    assert related == [("e1 A", "in the cycle"), ("e2 S", "closes the cycle back to `S`")]
+    d, related = one(text, "W503")
+    assert text[d.span.start:d.span.end] == "e1 A"  # the caret: where the loop starts
+    assert related == [("e2 S", "closes the cycle back to `S`")]
 
 
 def test_a_primitive_without_actions_shows_the_use_that_needs_it() -> None:
