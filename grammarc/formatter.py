@@ -318,7 +318,8 @@ class _Formatter:
                     j += 1
                 units.append(self.production(list(range(start, j))))
             else:
-                while self.toks[j].text not in ("action", "}"):
+                while self.toks[j].text != "}" and not (  # `action` may name a state in [...]
+                        self.toks[j].text == "action" and not self.inside[j]):
                     j += 1
                 units.append(_Unit("action", list(range(start, j))))
         close = j

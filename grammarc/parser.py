@@ -150,7 +150,7 @@ class _Slice:
 
 _item_rx = re.compile(
     SKIP + r"""(?:"(?:[^"\\\n]|\\.)*+"|(\b(?:machine|settings|states|primitive|command)\b)"""
-    r"""|[A-Za-z_0-9]++|.)""", re.S)
+    r"""|[A-Za-z_0-9]++|[^"#A-Za-z_0-9\s]++|.)""", re.S)  # punctuation by runs
 
 
 def _resync(text: str, pos: int) -> int:

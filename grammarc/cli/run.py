@@ -514,9 +514,9 @@ def _run_single(args: argparse.Namespace, machine: Machine, scenario: Scenario |
         else:
             print(f"grammarc: {what}", file=sys.stderr)
         return 143 if isinstance(exc, _Terminated) else 130
-    except StoreError as exc:
+    except StoreError as exc:  # refused or damaged: 1; the file system's problem: 2
         print(f"grammarc: error: {exc}", file=sys.stderr)
-        return 2
+        return 1 if isinstance(exc, StoreRefusedError) else 2
     except HlsaError as exc:
         print(f"grammarc: error: {exc}", file=sys.stderr)
         return 1

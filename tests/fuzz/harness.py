@@ -448,9 +448,13 @@ def target_database(case: tuple[bytes, str, str]) -> bool:
             if status not in _CLI_OK or "Traceback" in err or "internal error" in err:
                 raise Crash(f"grammarc {args[0]} exited {status}: {err.strip()[-600:]}")
             accepted = accepted and status == 0
-        if accepted and not verify(db).ok:  # what verify refuses, the commands refuse
-            raise Crash(f"every command accepted a database that verify refuses: "
-                        f"{verify(db).problems[:3]}")
+        if accepted:  # what verify refuses, the commands refuse (judged before the run wrote)
+            original = Path(tmp) / "original.db"
+            original.write_bytes(data)
+            found = verify(original)
+            if not found.ok:
+                raise Crash(f"every command accepted a database that verify refuses: "
+                            f"{found.problems[:3]}")
         return accepted
 
 

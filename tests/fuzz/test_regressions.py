@@ -29,6 +29,7 @@ HGD = {
     "lone_cr_line_ends.hgd": ["E102"],
     "byte_order_mark.hgd": ["E102"],
     "only_a_comment_with_trailing_blanks.hgd": ["E106", "E107"],  # grammarc fmt refused it
+    "action_as_a_state_name_in_a_prior.hgd": ["E104"],  # grammarc fmt crashed on it
 }
 MACHINE = {
     "nested_1000_deep.json": "nested_1000_deep.json:1:548: not a machine: arrays or objects "
@@ -127,14 +128,12 @@ def _state_header(edit: Callable[[list[dict]], None]) -> Callable[[sqlite3.Conne
 
 def _state_array(name: str, value: float) -> Callable[[sqlite3.Connection], None]:
     def change(conn: sqlite3.Connection) -> None:
-        import numpy as np
         from hlsa import LearningState
 
         blob = conn.execute("SELECT state FROM snapshot").fetchone()[0]
         state = LearningState.from_bytes(blob)
         getattr(state, name).flat[0] = value
         conn.execute("UPDATE snapshot SET state = ?", (state.to_bytes(),))
-        assert np is not None
     return change
 
 
@@ -213,6 +212,15 @@ DAMAGE = [
     ("a table whose name is not UTF-8", _bad_table_name, "is damaged", "LER"),
     ("a table dropped", _sql("DROP TABLE runs"), "incomplete learning database (no table runs)",
      "LER"),
+    ("a log row deleted", _sql("DELETE FROM episodes WHERE idx = 2"),
+     "table episodes: 5 rows, but the snapshot holds 6 episodes", "LER"),
+    ("a log row renumbered", _sql("UPDATE episodes SET idx = 9 WHERE idx = 5"),
+     "table episodes, column idx: the log must hold episodes 0, 1, 2, ...", "LER"),
+    ("a log row too many", _sql("INSERT INTO episodes SELECT 6, believed, reported, true_state, "
+                                "task, derivation, actions, outcomes, aborted, action_costs, "
+                                "production_costs, wall_time, finished FROM episodes "
+                                "WHERE idx = 5"),
+     "table episodes: 7 rows, but the snapshot holds 6 episodes", "LER"),
 ]
 
 

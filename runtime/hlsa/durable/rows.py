@@ -52,12 +52,12 @@ class Bad(Exception):
 
 
 def damaged(path: Path, table: str | None, row: str | None, column: str | None,
-            problem: str) -> StoreDamagedError:
-    """`FILE is damaged: table T, row R, column C: problem; ...`."""
+            problem: str, advice: str = _ADVICE) -> StoreDamagedError:
+    """`FILE is damaged: table T, row R, column C: problem; advice`."""
     where = ", ".join(x for x in (table and f"table {table}", row and f"row {row}",
                                   column and f"column {column}") if x)
     return StoreDamagedError(f"{path} is damaged: {where + ': ' if where else ''}{problem}; "
-                             f"{_ADVICE}", table=table, row=row, column=column,
+                             f"{advice}", table=table, row=row, column=column,
                              problem=problem)
 
 

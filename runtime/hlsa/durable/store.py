@@ -37,6 +37,7 @@ to continue that run, give the same machine, command, options, seed and backend;
 
 from __future__ import annotations
 
+import json
 import os
 import sqlite3
 from collections.abc import Iterator
@@ -247,6 +248,8 @@ class Store:
                     stored = _read_meta(conn, p, tables or _TABLES)
                     info = _info(p, stored)
                     _refuse_other_runs(p, stored, given)
+                    if tables:  # an existing database: all of it sound before any write
+                        _check_sound(conn, p)
                     _check_resumable(conn, p, layout)  # a damaged snapshot: nothing written
                     conn.execute("INSERT INTO runs (started, episodes_at_start, "
                                  "backend_options, note) VALUES (?, ?, ?, ?)",
@@ -278,14 +281,11 @@ class Store:
         conn = None
         try:
             with _sqlite(p, "read"):
-                uri = p.absolute().as_uri()
-                try:  # rw (never creates): a WAL reader may have to make the -shm file
-                    conn = _connect(uri + "?mode=rw", uri=True)
-                except sqlite3.OperationalError:
-                    conn = _connect(uri + "?mode=ro", uri=True)
+                conn = _connect_reading(p)
                 conn.execute("BEGIN")
                 tables = table_names(conn)
                 stored = _read_meta(conn, p, tables)
+                _check_sound(conn, p)
                 conn.execute("COMMIT")
                 store = cls(conn, p, _info(p, stored), None, None)
             return store
@@ -492,6 +492,10 @@ def _sqlite(path: Path, what: str) -> Iterator[None]:
             raise StoreError(f"{path} is busy (another program holds it): {msg}") from None
         if any(word in msg for word in _FILE_SYSTEM):
             raise StoreError(f"{path}: cannot {what} the learning database: {msg}") from None
+        if what == "write":  # the transaction was rolled back
+            raise damaged(path, None, None, None, f"SQLite says: {msg}",
+                          advice="the episode in flight was not stored; restore the file "
+                                 "from a copy, or use another database file") from None
         if "not a database" in msg:
             raise StoreRefusedError(f"{path} is not a usable learning database ({msg}); it was not "
                                     f"changed: use another database file") from None
@@ -513,7 +517,7 @@ def _put_back(p: Path, before: str, lock: _Lock) -> None:
     for suffix in ("-wal", "-shm", "-journal"):
         with suppress(FileNotFoundError, OSError):
             p.with_name(p.name + suffix).unlink()
-    if lock.made and before == "absent":
+    if lock.made:
         with suppress(OSError):
             lock.path.unlink()
 
@@ -568,6 +572,10 @@ def _read_meta(conn: sqlite3.Connection, p: Path, tables: set[str]) -> dict[str,
         raise StoreRefusedError(f"{p} is an SQLite database but not a learning database (its "
                                 f"tables: {listed[:200]}); it was not changed: use another "
                                 f"database file")
+    if _format_of(conn) != FORMAT:  # another program's table `meta`: not damage
+        raise StoreRefusedError(f"{p} is an SQLite database but not a learning database (its "
+                                f"table meta is not hlsa's); it was not changed: use another "
+                                f"database file")
     meta = meta_values(conn, p)
     if meta.get("format") != FORMAT:
         raise StoreRefusedError(f"{p} is not a learning database (format "
@@ -586,6 +594,20 @@ def _read_meta(conn: sqlite3.Connection, p: Path, tables: set[str]) -> dict[str,
     return meta
 
 
+def _format_of(conn: sqlite3.Connection) -> Any:
+    """The `format` value of table meta, or None where there is no such JSON value."""
+    try:
+        row = conn.execute("SELECT value FROM meta WHERE key = 'format'").fetchone()
+    except sqlite3.OperationalError:  # a table meta of other columns
+        return None
+    if row is None or not isinstance(row[0], bytes):
+        return None
+    try:
+        return json.loads(row[0])
+    except (ValueError, RecursionError):  # not JSON, not UTF-8, nested too deeply
+        return None
+
+
 def _info(p: Path, meta: dict[str, Any]) -> StoreInfo:
     return store_info(p, meta)
 
@@ -598,6 +620,39 @@ def _snapshot_episodes(conn: sqlite3.Connection, p: Path | None = None) -> int:
         raise damaged(p or Path("the database"), "snapshot", "1", "episodes",
                       "not a whole number of episodes")
     return row[0]
+
+
+def _connect_reading(p: Path) -> sqlite3.Connection:
+    """A connection that only reads `p`. Where a journal (-wal) was left by a run that was
+    killed, read-only, so that the file and its journal stay as they are (a read-write
+    connection would fold the journal into the file at close); else read-write without
+    creating, which removes at close the side files SQLite makes to read."""
+    uri = p.absolute().as_uri()
+    if p.with_name(p.name + "-wal").exists():
+        conn = _connect(uri + "?mode=ro", uri=True)
+        try:
+            conn.execute("SELECT count(*) FROM sqlite_master").fetchone()
+            return conn
+        except sqlite3.OperationalError:  # SQLite cannot read it so here
+            conn.close()
+    return _connect(uri + "?mode=rw", uri=True)
+
+
+def _check_sound(conn: sqlite3.Connection, p: Path) -> None:
+    """StoreDamagedError unless SQLite's own check passes and the log holds exactly the
+    snapshot's episodes, numbered 0, 1, 2, ...: a database with a damaged page or a missing
+    log row is never learned on, logged or exported as if it were sound."""
+    report = [_str(r[0]) for r in conn.execute("PRAGMA quick_check(3)").fetchall()]
+    if report != ["ok"]:
+        raise damaged(p, None, None, None, "SQLite's check of the file: " + "; ".join(report))
+    count, low, high = conn.execute("SELECT count(*), min(idx), max(idx) FROM episodes").fetchone()
+    held = _snapshot_episodes(conn, p)
+    if count != held:
+        raise damaged(p, "episodes", None, None,
+                      f"{count:,} rows, but the snapshot holds {held:,} episodes")
+    if count and (low != 0 or high != count - 1):
+        raise damaged(p, "episodes", None, "idx", "the log must hold episodes 0, 1, 2, ... "
+                      "with none missing")
 
 
 def _connect(target: str, uri: bool = False) -> sqlite3.Connection:

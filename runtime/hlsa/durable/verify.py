@@ -3,8 +3,9 @@
 `verify(path)` reads the database without a lock and without writing, and
 collects every problem it finds (up to a limit), each named by table, row
 and column: what `grammarc log --db FILE --verify` prints. A database that
-passes can be resumed, logged and exported; one that does not is refused by
-all three with the first of these problems.
+passes can be resumed, logged and exported. Those three check the whole file
+with SQLite, the snapshot and the numbering of the log before they use it
+(damage there is refused), and each log row as they read it.
 
 >>> import tempfile, pathlib
 >>> from hlsa.model.machine import EXAMPLE, Machine
@@ -72,17 +73,13 @@ class Verified:
 def verify(path: str | Path) -> Verified:
     """Check the database at `path`; StoreError only when it cannot be opened at all (no
     such file, not SQLite, not a learning database), else every problem in the result."""
-    from .store import _check_file, _connect, _sqlite
+    from .store import _check_file, _connect_reading, _sqlite
 
     p = Path(path)
     _check_file(p, must_exist=True)
     out = Verified(str(p))
-    uri = p.absolute().as_uri()
     with _sqlite(p, "verify"):
-        try:  # as Store.read: rw never creates, and cleans SQLite's side files up at close
-            conn = _connect(uri + "?mode=rw", uri=True)
-        except sqlite3.OperationalError:
-            conn = _connect(uri + "?mode=ro", uri=True)
+        conn = _connect_reading(p)
     try:
         with _sqlite(p, "verify"):
             _verify(conn, p, out)
@@ -124,7 +121,7 @@ def _verify(conn: sqlite3.Connection, p: Path, out: Verified) -> None:
         except (MachineError, RecursionError):
             return
     layout = Layout.of(machine)
-    snap = None
+    snap, snap_damaged = None, False
     try:
         snap = snapshot_row(conn, p)
         if snap is not None:
@@ -135,6 +132,7 @@ def _verify(conn: sqlite3.Connection, p: Path, out: Verified) -> None:
                 raise damaged(p, "snapshot", "1", "rng", str(exc)) from None
     except StoreDamagedError as exc:
         out.add(place(exc))
+        snap_damaged = True
     expected = 0
     for row in conn.execute(f"SELECT {LOG_SELECT} FROM episodes ORDER BY idx"):
         try:
@@ -148,7 +146,7 @@ def _verify(conn: sqlite3.Connection, p: Path, out: Verified) -> None:
         expected = (row[0] + 1) if type(row[0]) is int else expected + 1
         out.episodes += 1
     held = snap.episodes if snap is not None else 0
-    if out.episodes != held:
+    if out.episodes != held and not snap_damaged:  # else what it holds is not known
         out.add(f"table episodes: {out.episodes} rows, but the snapshot holds {held} episodes")
     try:
         runs = run_rows(conn, p)
