@@ -34,6 +34,7 @@ from .errors import (
     StoreDamagedError,
     StoreError,
     StoreRefusedError,
+    StudyDamagedError,
     StudyError,
     StudyRefusedError,
 )
@@ -84,6 +85,7 @@ __all__ = [
     "StoreInfo",
     "StoreRefusedError",
     "Study",
+    "StudyDamagedError",
     "StudyError",
     "StudyRefusedError",
     "StudyResult",

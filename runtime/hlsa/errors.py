@@ -18,6 +18,7 @@ __all__ = [
     "StoreDamagedError",
     "StoreError",
     "StoreRefusedError",
+    "StudyDamagedError",
     "StudyError",
     "StudyRefusedError",
 ]
@@ -62,7 +63,20 @@ class StudyError(HlsaError):
 
 
 class StudyRefusedError(StudyError):
-    """A results database of another study (or not one at all); it is left unchanged."""
+    """A results database of another study (or not one at all, or damaged); it is left
+    unchanged."""
+
+
+class StudyDamagedError(StudyRefusedError):
+    """A results database whose contents are damaged or were edited: `table`, `row` and
+    `column` say where (each may be None when the damage is not in one cell), `problem`
+    what is wrong there."""
+
+    def __init__(self, message: str, *, table: str | None = None, row: str | None = None,
+                 column: str | None = None, problem: str | None = None) -> None:
+        super().__init__(message)
+        self.table, self.row, self.column = table, row, column
+        self.problem = problem or message
 
 
 class StoreDamagedError(StoreRefusedError):

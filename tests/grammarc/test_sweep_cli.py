@@ -1,9 +1,9 @@
 """`grammarc sweep`: tables, CSV, JSON, plots, study files, resuming, and errors without tracebacks.
 
 Exit status: 0 every point done; 1 some points failed, or a machine or a
-scenario with errors, or a database of another study; 2 the sweep cannot run
-(unknown keys, bad values, bad metrics, a malformed study file, an output
-that cannot be written, Ray missing); 130/143 interrupted.
+scenario with errors, or a database of another study or a damaged one; 2 the
+sweep cannot run (unknown keys, bad values, bad metrics, a malformed study
+file, an output that cannot be written, Ray missing); 130/143 interrupted.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import sqlite3
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -320,3 +321,137 @@ def test_the_papers_confidence_sweep_in_docs_gives_the_pages_numbers(
         got = [m["mean"] for m in rows[confidence].values()]
         want = [c.strip() for c in cells[1:]]
         assert [str(g) if isinstance(g, int) else f"{g:.3f}" for g in got] == want
+
+
+# -- a damaged results database ------------------------------------------------------------
+
+#: A tiny study of two points, with the default metrics.
+TINY = [str(SPEC), "--scenario", str(ON), "--replicas", "4", "--episodes", "6",
+        "--grid", "f_q=0.9,1", "--workers", "1"]
+
+
+@pytest.fixture(scope="module")
+def tiny_db(tmp_path_factory: pytest.TempPathFactory) -> bytes:
+    """The bytes of the results database of TINY, both points done."""
+    db = tmp_path_factory.mktemp("tiny") / "s.db"
+    assert main(["sweep", *TINY, "--db", str(db)]) == 0
+    assert _done(db) == 2
+    return db.read_bytes()
+
+
+def _edit(db: Path, sql: str, *params: Any) -> None:
+    conn = sqlite3.connect(db)
+    conn.execute("PRAGMA ignore_check_constraints = ON")   # as a hand edit might
+    conn.execute(sql, params)
+    conn.commit()
+    conn.close()
+
+
+def _first_result(db: Path) -> tuple[str, dict[str, Any]]:
+    conn = sqlite3.connect(db)
+    key, text = conn.execute("SELECT key, result FROM points ORDER BY idx LIMIT 1").fetchone()
+    conn.close()
+    return key, json.loads(text)
+
+
+def _set_first_result(db: Path, text: str) -> str:
+    key, _ = _first_result(db)
+    _edit(db, "UPDATE points SET result = ? WHERE key = ?", text, key)
+    return key
+
+
+def _truncated(db: Path) -> str:
+    data = db.read_bytes()
+    db.write_bytes(data[:len(data) - 4196])
+    return "SQLite says: database disk image is malformed"
+
+
+def _bad_json(db: Path) -> str:
+    key, values = _first_result(db)
+    _set_first_result(db, json.dumps(values)[:40])
+    return f"row key={key}, column result: not JSON (Unterminated string"
+
+
+def _no_metric(db: Path) -> str:
+    key, values = _first_result(db)
+    del values["q(a11, lights_on)"]
+    _set_first_result(db, json.dumps(values))
+    return f"row key={key}, column result: no value of metric 'q(a11, lights_on)'"
+
+
+def _a_string(db: Path) -> str:
+    _, values = _first_result(db)
+    values["regret"]["value"] = "4.3"
+    _set_first_result(db, json.dumps(values))
+    return "regret: the value '4.3' is not a number"
+
+
+def _infinite(db: Path) -> str:
+    _, values = _first_result(db)
+    _set_first_result(db, json.dumps(values).replace('"value": 0.5', '"value": 1e999', 1))
+    return "the value inf is not a finite number"
+
+
+def _not_a_point(db: Path) -> str:
+    key, _ = _first_result(db)
+    _edit(db, "UPDATE points SET key = 'ffffffffffffffffffffffff' WHERE key = ?", key)
+    return ("row key=ffffffffffffffffffffffff, column key: 'ffffffffffffffffffffffff' is not a "
+            "point of this study")
+
+
+def _bad_identity(db: Path) -> str:
+    _edit(db, "UPDATE meta SET value = '{\"seeds\": [0' WHERE key = 'identity'")
+    return "table meta, row 'identity', column value: not JSON"
+
+
+def _bad_status(db: Path) -> str:
+    key, _ = _first_result(db)
+    _edit(db, "UPDATE points SET status = 'dome' WHERE key = ?", key)
+    return f"row key={key}, column status: 'dome' is neither 'done' nor 'failed'"
+
+
+@pytest.mark.parametrize("damage", [_truncated, _bad_json, _no_metric, _a_string, _infinite,
+                                    _not_a_point, _bad_identity, _bad_status],
+                         ids=lambda f: f.__name__.strip("_"))
+def test_a_damaged_database_is_refused_with_where_and_what_to_do(
+        capsys: pytest.CaptureFixture[str], tmp_path: Path, tiny_db: bytes,
+        damage: Callable[[Path], str]) -> None:
+    db = tmp_path / "s.db"
+    db.write_bytes(tiny_db)
+    where = damage(db)
+    before = db.read_bytes()
+    code, out, err = sweep(capsys, *TINY, "--db", str(db))
+    assert code == 1, err
+    assert "internal error" not in err and out == ""
+    assert f"grammarc: error: {db} is damaged" in err
+    assert where in err
+    assert "it was not changed" in err
+    assert db.read_bytes() == before
+
+
+def test_random_damage_never_crashes_the_sweep(capsys: pytest.CaptureFixture[str],
+                                               tmp_path: Path, tiny_db: bytes) -> None:
+    """A byte flipped anywhere in a results database (120 places and masks, a fixed seed):
+    the sweep refuses the file (exit 1, the file unchanged) with a clear message, or runs on
+    (exit 0) when the byte is in unused space or changed nothing the checks can tell."""
+    import random
+
+    rng = random.Random(1)
+    db = tmp_path / "s.db"
+    outcomes: dict[int, int] = {}
+    for _ in range(120):
+        data = bytearray(tiny_db)
+        at = rng.randrange(len(data))
+        data[at] ^= rng.randrange(1, 256)
+        db.write_bytes(bytes(data))
+        for side in (tmp_path / "s.db-wal", tmp_path / "s.db-shm"):
+            side.unlink(missing_ok=True)
+        code, _, err = sweep(capsys, *TINY, "--db", str(db))
+        assert code in (0, 1, 2), (at, err)
+        assert "internal error" not in err, (at, err)
+        if code == 1:
+            assert "is damaged" in err or "is not a study database" in err \
+                or "holds another study" in err, (at, err)
+            assert db.read_bytes() == bytes(data), at
+        outcomes[code] = outcomes.get(code, 0) + 1
+    assert outcomes.get(1, 0) > 10, outcomes

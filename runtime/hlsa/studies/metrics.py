@@ -93,6 +93,11 @@ class Metric:
         """Whether the value is a property of the mean trajectory (no spread over replicas)."""
         return self.name == "reach"
 
+    @property
+    def fraction(self) -> bool:
+        """Whether its values are fractions of replicas or probabilities (in [0, 1])."""
+        return self.name not in ("regret", "reach")
+
 
 def parse_metrics(texts: Sequence[str], layout: Layout, command: int) -> list[Metric]:
     """Every column of the given metric expressions, in order, each once."""

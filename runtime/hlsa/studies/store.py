@@ -8,22 +8,35 @@ computes only the others (and the failed ones again). A database of another
 study (another machine, scenario, grid, seeds, metrics, ...) is refused and
 left as it is; so is a file that is not a study database. One study at a
 time: it holds an exclusive lock on the side file `FILE.lock` while open.
+
+The file is read as untrusted data (a disk can truncate it, a bit can flip,
+someone can edit it): every cell of `meta` and `points` is checked (its
+SQLite type, UTF-8, JSON, the structure and finite values of a point's
+result, every metric there, the point among the study's), and anything wrong
+raises `StudyDamagedError` naming the table, the row and the column, before
+anything is written.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
 import json
+import math
 import os
+import re
 import sqlite3
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .._version import __version__
-from ..errors import StudyError, StudyRefusedError
+from ..errors import StudyDamagedError, StudyError, StudyRefusedError
+
+if TYPE_CHECKING:
+    from .metrics import Metric
+    from .points import Point
 
 __all__ = ["FORMAT", "VERSION", "PointRecord", "StudyStore"]
 
@@ -125,13 +138,32 @@ class _Lock:
             self.fd = None
 
 
+#: Words of SQLite's messages about the file system rather than the file's contents.
+_FILE_SYSTEM = ("unable to open", "readonly", "read-only", "disk I/O", "out of memory",
+                "disk is full", "permission", "access")
+
+
 @contextmanager
 def _sqlite(path: Path) -> Iterator[None]:
+    """sqlite3 errors as StudyErrors that name the file: the file system's problems (busy,
+    no access, disk full) as StudyError; a file that is not SQLite as StudyRefusedError;
+    everything else SQLite says about the file (malformed, a table or column missing) as
+    StudyDamagedError."""
     try:
         yield
+    except UnicodeDecodeError:  # sqlite3 could not decode SQLite's message (damaged names)
+        raise _damaged(path, "sqlite_master", None, None,
+                       "SQLite's own record of the tables is damaged") from None
     except sqlite3.DatabaseError as exc:
-        raise StudyRefusedError(f"{path} is not a study database (or it is damaged): "
-                                f"{exc}") from None
+        msg = str(exc)
+        if "locked" in msg or "busy" in msg:
+            raise StudyError(f"{path} is busy (another program holds it): {msg}") from None
+        if any(word in msg for word in _FILE_SYSTEM):
+            raise StudyError(f"{path}: cannot use the study database: {msg}") from None
+        if "not a database" in msg:
+            raise StudyRefusedError(f"{path} is not a study database ({msg}); it was not "
+                                    f"changed: use another database file") from None
+        raise _damaged(path, None, None, None, f"SQLite says: {msg}") from None
 
 
 class StudyStore:
@@ -155,12 +187,13 @@ class StudyStore:
         try:
             with _sqlite(p):
                 conn = sqlite3.connect(str(p), timeout=10.0, isolation_level=None)
-                tables = {r[0] for r in conn.execute(
-                    "SELECT name FROM sqlite_master WHERE type = 'table'")}
+                conn.text_factory = bytes  # text is decoded, and checked, here
+                tables = {_str(r[0]) for r in conn.execute(
+                    "SELECT CAST(name AS BLOB) FROM sqlite_master WHERE type = 'table'")}
                 if tables:
                     _refuse_other(p, conn, tables, identity)
-                mode = conn.execute("PRAGMA journal_mode=WAL").fetchone()[0]
-                if str(mode).lower() != "wal":
+                mode = _str(conn.execute("PRAGMA journal_mode=WAL").fetchone()[0])
+                if mode.lower() != "wal":
                     raise StudyError(f"{p}: SQLite cannot use its WAL journal here (journal "
                                      f"mode {mode}); use a local file system")
                 conn.execute("PRAGMA synchronous=FULL")
@@ -197,16 +230,28 @@ class StudyStore:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def records(self) -> list[PointRecord]:
-        """Every finished point (done or failed), in point order."""
+    def records(self, points: Sequence[Point] | None = None,
+                metrics: Sequence[Metric] | None = None) -> list[PointRecord]:
+        """Every finished point (done or failed), in point order, each cell checked
+        (StudyDamagedError); with the study's `points` and `metrics`, also that each row is
+        one of its points and holds a value of each metric, and nothing else."""
+        by_key = None if points is None else {pt.key: pt for pt in points}
         with _sqlite(self.path):
             rows = self._conn.execute(
-                "SELECT key, idx, config, scenario, seed, status, result, error, attempts, "
-                "tasks, seconds FROM points ORDER BY idx").fetchall()
-        return [PointRecord(k, int(i), c, int(sc), int(sd), st,
-                            None if res is None else json.loads(res), err, int(a), int(t),
-                            float(s))
-                for k, i, c, sc, sd, st, res, err, a, t, s in rows]
+                "SELECT rowid, " + ", ".join(f"{c}, typeof({c})" for c in _COLUMNS)
+                + " FROM points ORDER BY idx, rowid").fetchall()
+        out: list[PointRecord] = []
+        seen: set[str] = set()
+        for row in rows:
+            try:
+                rec = _record(row[1:], by_key, metrics)
+                if rec.key in seen:
+                    raise _Bad("key", "a second row of the same point")
+            except _Bad as bad:
+                raise _row_damaged(self.path, row, bad) from None
+            seen.add(rec.key)
+            out.append(rec)
+        return out
 
     def put(self, record: PointRecord) -> None:
         """Write a finished point (replacing an earlier failure of it), atomically."""
@@ -225,13 +270,10 @@ def _refuse_other(p: Path, conn: sqlite3.Connection, tables: set[str],
     if not {"meta", "points"} <= tables:
         raise StudyRefusedError(f"{p} is not a study database (it has tables "
                                 f"{', '.join(sorted(tables))}); it was not changed")
-    meta = dict(conn.execute("SELECT key, value FROM meta").fetchall())
+    meta = _meta(p, conn)
     if meta.get("format") != FORMAT:
         raise StudyRefusedError(f"{p} is not a study database; it was not changed")
-    if meta.get("version") != str(VERSION):
-        raise StudyRefusedError(f"{p} is a study database of version {meta.get('version')}, "
-                                f"which this runtime (version {VERSION}) does not read")
-    stored = json.loads(meta.get("identity", "{}"))
+    stored = _meta_checked(p, meta)
     if stored == json.loads(dumps(identity)):
         return
     lines = []
@@ -243,6 +285,251 @@ def _refuse_other(p: Path, conn: sqlite3.Connection, tables: set[str],
                             + "\n".join(lines)
                             + "\nto continue that study, give the same study; to start a new "
                               "one, use another database file")
+
+
+# -- reading untrusted rows -----------------------------------------------------------------
+
+_ADVICE = "it was not changed; restore it from a copy, or start a new results file"
+#: The columns of `points` a record is read from, in `PointRecord`'s order.
+_COLUMNS = ("key", "idx", "config", "scenario", "seed", "status", "result", "error",
+            "attempts", "tasks", "seconds")
+#: Rounding a mean or spread of fractions may take past [0, 1] (and 1/2).
+_SLACK = 1e-9
+
+
+class _Bad(Exception):
+    """A problem with one cell (or row), before the table and row are known."""
+
+    def __init__(self, column: str | None, problem: str) -> None:
+        super().__init__(problem)
+        self.column, self.problem = column, problem
+
+
+def _damaged(path: Path, table: str | None, row: str | None, column: str | None,
+             problem: str, advice: str = _ADVICE) -> StudyDamagedError:
+    """`FILE is damaged: table T, row R, column C: problem; what to do`."""
+    where = ", ".join(x for x in (table and f"table {table}", row and f"row {row}",
+                                  column and f"column {column}") if x)
+    return StudyDamagedError(f"{path} is damaged: {where + ': ' if where else ''}{problem}; "
+                             f"{advice}", table=table, row=row, column=column,
+                             problem=problem)
+
+
+def _row_damaged(path: Path, row: Sequence[Any], bad: _Bad) -> StudyDamagedError:
+    """The damage of one `points` row, named by its key when that is readable."""
+    rowid, key, key_kind = row[0], row[1], row[2]
+    name = f"rowid={rowid}"
+    if _str(key_kind) == "text" and isinstance(key, bytes) and re.fullmatch(rb"[0-9a-f]{24}",
+                                                                          key):
+        name = f"key={key.decode('ascii')}"
+    advice = (f"it was not changed; delete that row to compute the point again (DELETE FROM "
+              f"points WHERE rowid = {rowid}), restore the file from a copy, or start a new "
+              f"results file")
+    return _damaged(path, "points", name, bad.column, bad.problem, advice)
+
+
+def _meta(path: Path, conn: sqlite3.Connection) -> dict[str, str]:
+    """Every `meta` row as text, each key once."""
+    with _sqlite(path):
+        rows = conn.execute("SELECT rowid, key, typeof(key), value, typeof(value) FROM meta "
+                            "ORDER BY rowid").fetchall()
+    out: dict[str, str] = {}
+    for rowid, key, key_kind, value, value_kind in rows:
+        try:
+            name = _text(key, key_kind, "key")
+        except _Bad as bad:
+            raise _damaged(path, "meta", f"rowid={rowid}", bad.column, bad.problem) from None
+        if name in out:
+            raise _damaged(path, "meta", repr(name), "key", "a second row of the same key")
+        try:
+            out[name] = _text(value, value_kind, "value")
+        except _Bad as bad:
+            raise _damaged(path, "meta", repr(name), bad.column, bad.problem) from None
+    return out
+
+
+def _meta_checked(path: Path, meta: dict[str, str]) -> dict[str, Any]:
+    """The identity a study database's `meta` holds, every row it must have checked."""
+    for key in ("version", "identity", "definition", "created", "hlsa_version"):
+        if key not in meta:
+            raise _damaged(path, "meta", None, None, f"no row {key!r}")
+    version = meta["version"]
+    if not version.isdigit():
+        raise _damaged(path, "meta", "'version'", "value",
+                       f"{_describe(version)} is not a version number")
+    if version != str(VERSION):
+        raise StudyRefusedError(f"{path} is a study database of version {version}, which "
+                                f"this runtime (version {VERSION}) does not read")
+    data = {}
+    for key in ("identity", "definition"):
+        try:
+            data[key] = _json_text(meta[key], "value")
+        except _Bad as bad:
+            raise _damaged(path, "meta", repr(key), bad.column, bad.problem) from None
+        if not isinstance(data[key], dict):
+            raise _damaged(path, "meta", repr(key), "value",
+                           f"{_describe(data[key])} is not a JSON object")
+    return data["identity"]
+
+
+def _record(cells: Sequence[Any], by_key: dict[str, Point] | None,
+            metrics: Sequence[Metric] | None) -> PointRecord:
+    """One `points` row (each cell followed by its `typeof`) as a checked record."""
+    cell = dict(zip(_COLUMNS, zip(cells[0::2], cells[1::2], strict=True), strict=True))
+
+    def get(column: str) -> tuple[Any, str]:
+        value, kind = cell[column]
+        return value, _str(kind)
+
+    key = _text(*get("key"), "key")
+    index = _integer(*get("idx"), "idx", 0)
+    config = _text(*get("config"), "config")
+    scenario = _integer(*get("scenario"), "scenario", 0)
+    seed = _integer(*get("seed"), "seed", 0)
+    point = None
+    if by_key is not None:
+        point = by_key.get(key)
+        if point is None:
+            raise _Bad("key", f"{_describe(key)} is not a point of this study")
+        for column, got, want in (("idx", index, point.index), ("config", config, point.config),
+                                  ("scenario", scenario, point.scenario),
+                                  ("seed", seed, point.seed)):
+            if got != want:
+                raise _Bad(column, f"{_describe(got)} is not that point's ({_describe(want)})")
+    elif not isinstance(_json_text(config, "config"), dict):
+        raise _Bad("config", f"{_describe(config)} is not a configuration (a JSON object)")
+    status = _text(*get("status"), "status")
+    if status not in ("done", "failed"):
+        raise _Bad("status", f"{_describe(status)} is neither 'done' nor 'failed'")
+    result, result_kind = get("result")
+    error, error_kind = get("error")
+    values: dict[str, dict[str, Any]] | None = None
+    message: str | None = None
+    if status == "done":
+        if error_kind != "null":
+            raise _Bad("error", "a done point has no error (it holds one)")
+        values = _values(_json_text(_text(result, result_kind, "result"), "result"),
+                         metrics, point.episodes if point is not None else None)
+    else:
+        if result_kind != "null":
+            raise _Bad("result", "a failed point has no result (it holds one)")
+        message = _text(error, error_kind, "error")
+    attempts = _integer(*get("attempts"), "attempts", 1)
+    tasks = _integer(*get("tasks"), "tasks", 1)
+    seconds = _real(*get("seconds"), "seconds")
+    return PointRecord(key, index, config, scenario, seed, status, values, message, attempts,
+                       tasks, seconds)
+
+
+def _values(data: Any, metrics: Sequence[Metric] | None,
+            episodes: int | None) -> dict[str, dict[str, Any]]:
+    """A done point's result: per metric column its value and spread, checked."""
+    if not isinstance(data, dict):
+        raise _Bad("result", f"{_describe(data)} is not a JSON object of metric values")
+    wanted = None if metrics is None else {m.column: m for m in metrics}
+    if wanted is not None:
+        for column in wanted:
+            if column not in data:
+                raise _Bad("result", f"no value of metric {column!r}")
+    for column, entry in data.items():
+        m = None if wanted is None else wanted.get(column)
+        if wanted is not None and m is None:
+            raise _Bad("result", f"{_describe(column)} is not a metric of this study")
+        where = f"{column}: "
+        if not isinstance(entry, dict) or set(entry) != {"value", "sd"}:
+            raise _Bad("result", f"{where}{_describe(entry)} is not "
+                                 f'{{"value": ..., "sd": ...}}')
+        value, sd = entry["value"], entry["sd"]
+        if value is not None:
+            _finite(value, f"{where}the value")
+        if sd is not None:
+            _finite(sd, f"{where}the spread")
+            if value is None:
+                raise _Bad("result", f"{where}a spread ({sd!r}) without a value")
+            if sd < 0:
+                raise _Bad("result", f"{where}the spread {sd!r} is negative")
+        if m is None:
+            continue
+        if m.curve:
+            if value is not None and (type(value) is not int or value < 0
+                                      or (episodes is not None and value > episodes)):
+                raise _Bad("result", f"{where}{value!r} is not an episode of the run (0 to "
+                                     f"{episodes if episodes is not None else 'its last'})")
+            if sd is not None:
+                raise _Bad("result", f"{where}a spread ({sd!r}) where there is none")
+        elif m.fraction:
+            if value is not None and not -_SLACK <= value <= 1 + _SLACK:
+                raise _Bad("result", f"{where}the value {value!r} is not in [0, 1]")
+            if sd is not None and sd > 0.5 + _SLACK:
+                raise _Bad("result", f"{where}the spread {sd!r} is above 1/2 (a spread of "
+                                     f"values in [0, 1])")
+    return data
+
+
+def _finite(x: Any, what: str) -> None:
+    if type(x) not in (int, float):
+        raise _Bad("result", f"{what} {_describe(x)} is not a number")
+    if not math.isfinite(x):
+        raise _Bad("result", f"{what} {x!r} is not a finite number")
+
+
+# -- cells ----------------------------------------------------------------------------------
+
+def _text(value: Any, kind: Any, column: str) -> str:
+    kind = _str(kind)
+    if kind != "text" or not isinstance(value, bytes):
+        raise _Bad(column, f"holds {_kind(kind)}, not text")
+    try:
+        return value.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise _Bad(column, f"text that is not UTF-8 (byte 0x{value[exc.start]:02x} at byte "
+                           f"{exc.start})") from None
+
+
+def _json_text(text: str, column: str) -> Any:
+    try:
+        return json.loads(text)
+    except RecursionError:
+        raise _Bad(column, "JSON nested too deeply") from None
+    except json.JSONDecodeError as exc:
+        raise _Bad(column, f"not JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") \
+            from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise _Bad(column, f"JSON that cannot be read ({str(exc)[:80]})") from None
+
+
+def _integer(value: Any, kind: Any, column: str, minimum: int) -> int:
+    kind = _str(kind)
+    if kind != "integer" or type(value) is not int:
+        raise _Bad(column, f"holds {_kind(kind)}, not a whole number")
+    if value < minimum:
+        raise _Bad(column, f"{value} is below {minimum}")
+    return value
+
+
+def _real(value: Any, kind: Any, column: str) -> float:
+    kind = _str(kind)
+    if kind not in ("real", "integer") or type(value) not in (int, float):
+        raise _Bad(column, f"holds {_kind(kind)}, not a number")
+    x = float(value)
+    if not math.isfinite(x) or x < 0:
+        raise _Bad(column, f"{x!r} is not a finite number of seconds")
+    return x
+
+
+def _str(x: Any) -> str:
+    """Text SQLite returned (bytes, with text_factory = bytes) as str."""
+    return x.decode("utf-8", "replace") if isinstance(x, bytes) else str(x)
+
+
+def _kind(kind: str) -> str:
+    return {"null": "NULL", "integer": "an integer", "real": "a real number", "text": "text",
+            "blob": "a blob"}.get(kind, kind)
+
+
+def _describe(x: Any) -> str:
+    text = json.dumps(x, ensure_ascii=True, default=str) if not isinstance(x, str) else repr(x)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _short(value: Any, limit: int = 160) -> str:

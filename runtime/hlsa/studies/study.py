@@ -199,14 +199,15 @@ class Study:
         - `engine`: "local" (worker processes, `workers` of them, default every
           core), "ray" (Ray tasks; `address` joins a cluster), or an engine object;
         - `db`: the results database (created, or resumed when it holds this study;
-          StudyRefusedError when it holds another);
+          StudyRefusedError, the file unchanged, when it holds another or is not one;
+          StudyDamagedError when any of it is damaged);
         - `progress(done, total)`: after each point of this session;
         - `on_record(record)`: each finished (or failed) point.
         """
         eng = make_engine(engine, workers, address)
         store = StudyStore.open(db, self.identity(), self.definition()) if db else None
         try:
-            existing = store.records() if store is not None else []
+            existing = store.records(self.points, self.metrics) if store is not None else []
             records = {r.key: r for r in existing}
             done = {r.key for r in existing if r.done}
             todo = [p for p in self.points if p.key not in done]
