@@ -427,6 +427,7 @@ def test_a_damaged_database_is_refused_with_where_and_what_to_do(
     assert where in err
     assert "it was not changed" in err
     assert db.read_bytes() == before
+    assert list(tmp_path.iterdir()) == [db]     # no lock file left either
 
 
 def test_random_damage_never_crashes_the_sweep(capsys: pytest.CaptureFixture[str],
@@ -444,8 +445,8 @@ def test_random_damage_never_crashes_the_sweep(capsys: pytest.CaptureFixture[str
         at = rng.randrange(len(data))
         data[at] ^= rng.randrange(1, 256)
         db.write_bytes(bytes(data))
-        for side in (tmp_path / "s.db-wal", tmp_path / "s.db-shm"):
-            side.unlink(missing_ok=True)
+        for side in ("s.db-wal", "s.db-shm", "s.db.lock"):
+            (tmp_path / side).unlink(missing_ok=True)
         code, _, err = sweep(capsys, *TINY, "--db", str(db))
         assert code in (0, 1, 2), (at, err)
         assert "internal error" not in err, (at, err)
@@ -453,5 +454,6 @@ def test_random_damage_never_crashes_the_sweep(capsys: pytest.CaptureFixture[str
             assert "is damaged" in err or "is not a study database" in err \
                 or "holds another study" in err, (at, err)
             assert db.read_bytes() == bytes(data), at
+            assert list(tmp_path.iterdir()) == [db], at
         outcomes[code] = outcomes.get(code, 0) + 1
     assert outcomes.get(1, 0) > 10, outcomes

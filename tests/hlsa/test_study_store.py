@@ -186,9 +186,8 @@ def test_a_damaged_point_is_refused_naming_its_cell(tmp_path: Path, sql: str,
     db = study_db(tmp_path)
     edit(db, sql, *params)
     before = db.read_bytes()
-    with StudyStore.open(db, IDENTITY, {}) as store, \
-            pytest.raises(StudyDamagedError) as caught:
-        store.records(POINTS, METRICS)
+    with pytest.raises(StudyDamagedError) as caught:
+        StudyStore.open(db, IDENTITY, {}, points=POINTS, metrics=METRICS)
     exc = caught.value
     assert (exc.table, exc.row, column) == ("points", row, exc.column)
     assert problem in exc.problem
@@ -225,12 +224,32 @@ def test_damaged_meta_rows_are_refused(tmp_path: Path, sql: str, row: str | None
     assert db.read_bytes() == before
 
 
+def test_records_read_while_open_are_checked_too(tmp_path: Path) -> None:
+    db = study_db(tmp_path)
+    with StudyStore.open(db, IDENTITY, {}, points=POINTS, metrics=METRICS) as store:
+        edit(db, "UPDATE points SET result = ? WHERE idx = 0", result_with(regret=None))
+        assert len(store.records()) == 2    # without the study's metrics: any metrics
+        with pytest.raises(StudyDamagedError, match="no value of metric 'regret'"):
+            store.records(POINTS, METRICS)
+
+
 def test_a_truncated_database_is_refused(tmp_path: Path) -> None:
     db = study_db(tmp_path)
     data = db.read_bytes()
     db.write_bytes(data[:len(data) // 2])
     with pytest.raises(StudyDamagedError, match=r"is damaged: SQLite says: database disk "
-                                                r"image is malformed; it was not changed"), \
-            StudyStore.open(db, IDENTITY, {}) as store:
-        store.records(POINTS, METRICS)
+                                                r"image is malformed; it was not changed"):
+        StudyStore.open(db, IDENTITY, {})
     assert db.read_bytes() == data[:len(data) // 2]
+
+
+def test_a_refused_database_leaves_no_lock_file(tmp_path: Path) -> None:
+    db = study_db(tmp_path)
+    (tmp_path / "s.db.lock").unlink()
+    edit(db, "UPDATE points SET result = '{' WHERE idx = 0")
+    with pytest.raises(StudyDamagedError, match="column result: not JSON"):
+        StudyStore.open(db, IDENTITY, {}, points=POINTS, metrics=METRICS)
+    other = {**IDENTITY, "seeds": [5]}
+    with pytest.raises(StudyRefusedError, match="holds another study"):
+        StudyStore.open(db, other, {})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.db"]

@@ -7,14 +7,15 @@ study killed at any moment keeps every point finished before, and a rerun
 computes only the others (and the failed ones again). A database of another
 study (another machine, scenario, grid, seeds, metrics, ...) is refused and
 left as it is; so is a file that is not a study database. One study at a
-time: it holds an exclusive lock on the side file `FILE.lock` while open.
+time: it holds an exclusive lock on the side file `FILE.lock` while open
+(a refused file gets none left beside it).
 
 The file is read as untrusted data (a disk can truncate it, a bit can flip,
 someone can edit it): every cell of `meta` and `points` is checked (its
 SQLite type, UTF-8, JSON, the structure and finite values of a point's
 result, every metric there, the point among the study's), and anything wrong
-raises `StudyDamagedError` naming the table, the row and the column, before
-anything is written.
+raises `StudyDamagedError` naming the table, the row and the column; `open`
+checks it all before it writes anything.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import os
 import re
 import sqlite3
 from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -100,7 +101,9 @@ class _Lock:
     """An exclusive advisory lock on `FILE.lock`, dropped by the OS if the process dies."""
 
     def __init__(self, db: Path) -> None:
-        path = db.with_name(db.name + ".lock")
+        self.path = path = db.with_name(db.name + ".lock")
+        #: Whether this lock made the lock file (so that a refused database leaves none).
+        self.made = not path.exists()
         try:
             self.fd: int | None = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
@@ -136,6 +139,13 @@ class _Lock:
         if self.fd is not None:
             os.close(self.fd)
             self.fd = None
+
+    def discard(self) -> None:
+        """Release, and remove the lock file if this lock made it."""
+        if self.made and self.fd is not None:
+            with suppress(OSError):
+                self.path.unlink()
+        self.release()
 
 
 #: Words of SQLite's messages about the file system rather than the file's contents.
@@ -173,16 +183,20 @@ class StudyStore:
         self._conn, self.path, self._lock = conn, path, lock
 
     @classmethod
-    def open(cls, path: str | Path, identity: dict[str, Any],
-             definition: dict[str, Any]) -> StudyStore:
+    def open(cls, path: str | Path, identity: dict[str, Any], definition: dict[str, Any],
+             *, points: Sequence[Point] | None = None,
+             metrics: Sequence[Metric] | None = None) -> StudyStore:
         """Open or create the database of the study with this identity; StudyRefusedError
-        (the file unchanged) if it holds another study or is not a study database."""
+        if it holds another study or is not a study database, StudyDamagedError if it is
+        damaged (checked with the study's `points` and `metrics` as `records` does, when
+        given). A refused file is left unchanged, and no lock file or new file remains."""
         p = Path(path)
         if p.is_dir():
             raise StudyError(f"{p} is a directory, not a study database")
         if not p.parent.exists():
             raise StudyError(f"cannot create {p}: folder {p.parent} does not exist")
         lock = _Lock(p)
+        existed = p.exists()
         conn = None
         try:
             with _sqlite(p):
@@ -190,8 +204,9 @@ class StudyStore:
                 conn.text_factory = bytes  # text is decoded, and checked, here
                 tables = {_str(r[0]) for r in conn.execute(
                     "SELECT CAST(name AS BLOB) FROM sqlite_master WHERE type = 'table'")}
-                if tables:
+                if tables:  # everything is read, and checked, before anything is written
                     _refuse_other(p, conn, tables, identity)
+                    _read_records(conn, p, points, metrics)
                 mode = _str(conn.execute("PRAGMA journal_mode=WAL").fetchone()[0])
                 if mode.lower() != "wal":
                     raise StudyError(f"{p}: SQLite cannot use its WAL journal here (journal "
@@ -215,7 +230,11 @@ class StudyStore:
                 if conn.in_transaction:
                     conn.execute("ROLLBACK")
                 conn.close()
-            lock.release()
+            if not existed:  # the file this call made, and SQLite's side files
+                for made in (p, *(p.with_name(p.name + s) for s in ("-wal", "-shm"))):
+                    with suppress(OSError):
+                        made.unlink()
+            lock.discard()
             raise
 
     def close(self) -> None:
@@ -235,23 +254,7 @@ class StudyStore:
         """Every finished point (done or failed), in point order, each cell checked
         (StudyDamagedError); with the study's `points` and `metrics`, also that each row is
         one of its points and holds a value of each metric, and nothing else."""
-        by_key = None if points is None else {pt.key: pt for pt in points}
-        with _sqlite(self.path):
-            rows = self._conn.execute(
-                "SELECT rowid, " + ", ".join(f"{c}, typeof({c})" for c in _COLUMNS)
-                + " FROM points ORDER BY idx, rowid").fetchall()
-        out: list[PointRecord] = []
-        seen: set[str] = set()
-        for row in rows:
-            try:
-                rec = _record(row[1:], by_key, metrics)
-                if rec.key in seen:
-                    raise _Bad("key", "a second row of the same point")
-            except _Bad as bad:
-                raise _row_damaged(self.path, row, bad) from None
-            seen.add(rec.key)
-            out.append(rec)
-        return out
+        return _read_records(self._conn, self.path, points, metrics)
 
     def put(self, record: PointRecord) -> None:
         """Write a finished point (replacing an earlier failure of it), atomically."""
@@ -326,6 +329,27 @@ def _row_damaged(path: Path, row: Sequence[Any], bad: _Bad) -> StudyDamagedError
               f"points WHERE rowid = {rowid}), restore the file from a copy, or start a new "
               f"results file")
     return _damaged(path, "points", name, bad.column, bad.problem, advice)
+
+
+def _read_records(conn: sqlite3.Connection, path: Path, points: Sequence[Point] | None,
+                  metrics: Sequence[Metric] | None) -> list[PointRecord]:
+    """Every row of `points`, checked (see `StudyStore.records`)."""
+    by_key = None if points is None else {pt.key: pt for pt in points}
+    with _sqlite(path):
+        rows = conn.execute("SELECT rowid, " + ", ".join(f"{c}, typeof({c})" for c in _COLUMNS)
+                            + " FROM points ORDER BY idx, rowid").fetchall()
+    out: list[PointRecord] = []
+    seen: set[str] = set()
+    for row in rows:
+        try:
+            rec = _record(row[1:], by_key, metrics)
+            if rec.key in seen:
+                raise _Bad("key", "a second row of the same point")
+        except _Bad as bad:
+            raise _row_damaged(path, row, bad) from None
+        seen.add(rec.key)
+        out.append(rec)
+    return out
 
 
 def _meta(path: Path, conn: sqlite3.Connection) -> dict[str, str]:

@@ -205,7 +205,8 @@ class Study:
         - `on_record(record)`: each finished (or failed) point.
         """
         eng = make_engine(engine, workers, address)
-        store = StudyStore.open(db, self.identity(), self.definition()) if db else None
+        store = StudyStore.open(db, self.identity(), self.definition(), points=self.points,
+                                metrics=self.metrics) if db else None
         try:
             existing = store.records(self.points, self.metrics) if store is not None else []
             records = {r.key: r for r in existing}
