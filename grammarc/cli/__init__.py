@@ -1,10 +1,13 @@
 """The `grammarc` command line: one module per subcommand, imports deferred to the handler.
 
-Exit status: 0 success; 1 the inputs have problems (errors in a machine, an
-invalid scenario or machine file; with --strict, warnings); 2 the command could
-not run (bad arguments, unreadable files); 3 an environment backend failed
-during a run (the learning state is left as it was after the last completed
-episode).
+Exit status (per subcommand: the table of docs/cli.md): 0 success; 1 the
+inputs have problems (errors in a machine, an invalid scenario or machine file,
+a refused or damaged database; with --strict, warnings; `sweep`: some points
+failed); 2 the command could not run (bad arguments, unreadable files, a
+missing optional dependency, a database in use); 3 an environment backend
+failed during a run (the learning state is left as it was after the last
+completed episode); 70 an internal error, a bug in grammarc; 130 interrupted
+(Ctrl-C); 143 terminated (SIGTERM) during a single-learner run or a sweep.
 """
 
 from __future__ import annotations

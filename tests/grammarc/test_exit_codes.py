@@ -27,8 +27,11 @@ SPECS = ROOT / "specs"
 PAPER = str(SPECS / "grab_strut.hgd")
 LIGHTS = str(SPECS / "grab_strut_lights_on.toml")
 PEER = ROOT / "examples" / "robot_peer.py"
-SUBCOMMANDS = ("check", "compile", "tasks", "run", "export", "log", "fmt", "graph", "schema",
-               "lsp")
+SUBCOMMANDS = ("check", "compile", "tasks", "run", "sweep", "export", "log", "fmt", "graph",
+               "schema", "lsp")
+#: A tiny study: one point of two replicas, three episodes, one metric, one worker.
+SWEEP = ["sweep", PAPER, "--scenario", LIGHTS, "--replicas", "2", "--episodes", "3",
+         "--metric", "at_optimum(lights_on)", "--workers", "1"]
 BAD = "primitive e { action a cost 0.1 }\ncommand go { S -> e X }\n"
 WARN = ("primitive e { action a cost 0.1 }\nprimitive f { action b cost 0.1 }\n"
         "command go { S -> e }\n")
@@ -74,6 +77,20 @@ def damaged(tmp: Path) -> Path:
     db.write_bytes(learned(tmp).read_bytes())
     conn = sqlite3.connect(db)
     conn.execute("UPDATE meta SET value = '{' WHERE key = 'options'")
+    conn.commit()
+    conn.close()
+    return db
+
+
+def damaged_study(tmp: Path) -> Path:
+    """The results database of SWEEP, its one point's result cut short."""
+    import sqlite3
+
+    db = tmp / "study.db"
+    assert status_of([*SWEEP, "--db", str(db)]) == 0
+    (tmp / "study.db.lock").unlink()
+    conn = sqlite3.connect(db)
+    conn.execute("UPDATE points SET result = substr(result, 1, 10)")
     conn.commit()
     conn.close()
     return db
@@ -137,6 +154,16 @@ CASES: list[tuple[str, int, str, Case]] = [
         "run", PAPER, "--backend", "process", "--backend-arg",
         peer("--fault", "exit", "--fault-at", "3"), "--episodes", "20", "--db",
         str(t / "new.db")]),
+    ("sweep", 0, "a tiny study", lambda t: [*SWEEP, "--db", str(t / "s.db"), "--csv",
+                                            str(t / "s.csv")]),
+    ("sweep", 1, "errors in the machine", lambda t: ["sweep", write(t, "bad.hgd", BAD),
+                                                     "--scenario", LIGHTS]),
+    ("sweep", 1, "a point that fails", lambda t: [*SWEEP, "--grid", "max_derivation=1"]),
+    ("sweep", 1, "a damaged results database", lambda t: [*SWEEP, "--db",
+                                                          str(damaged_study(t))]),
+    ("sweep", 2, "an unknown key", lambda t: [*SWEEP, "--grid", "f_rr=0.9"]),
+    ("sweep", 2, "--csv in no directory", lambda t: [*SWEEP, "--csv", str(t / "no" / "s.csv")]),
+    ("sweep", 2, "a malformed study file", lambda t: ["sweep", write(t, "s.toml", "[study\n")]),
     ("export", 0, "a learned database", lambda t: ["export", "--db", str(learned(t)), "-o",
                                                    str(t / "l.hgd")]),
     ("export", 1, "a damaged database", lambda t: ["export", "--db", str(damaged(t)), "-o",
@@ -211,9 +238,10 @@ def test_interrupts_and_bugs(sub: str, raised: type[BaseException], expected: in
     def boom(args: object) -> int:
         raise raised("boom")
 
-    monkeypatch.setattr(module, "run", boom)
+    monkeypatch.setattr(module, "sweep" if sub == "sweep" else "run", boom)  # the handler
     args = {"check": ["check", PAPER], "compile": ["compile", PAPER], "tasks": ["tasks", PAPER],
-            "run": ["run", PAPER, "--scenario", LIGHTS], "export": ["export", "--db", "x.db"],
+            "run": ["run", PAPER, "--scenario", LIGHTS],
+            "sweep": ["sweep", PAPER, "--scenario", LIGHTS], "export": ["export", "--db", "x.db"],
             "log": ["log", "--db", "x.db"], "fmt": ["fmt", PAPER], "graph": ["graph", PAPER],
             "schema": ["schema", "machine"], "lsp": ["lsp"]}[sub]
     assert expected in table() and sub in table()[expected]
@@ -250,6 +278,50 @@ def test_sigterm_stops_a_durable_run_with_143(tmp_path: Path) -> None:
             proc.wait()
     assert proc.returncode == 143, err
     assert "terminated: " in err and "run the same command again to resume" in err
+
+
+def _done_points(db: Path) -> int:
+    import sqlite3
+
+    try:
+        conn = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5.0)
+    except sqlite3.Error:
+        return 0
+    try:
+        return int(conn.execute("SELECT count(*) FROM points WHERE status = 'done'")
+                   .fetchone()[0])
+    except sqlite3.Error:
+        return 0
+    finally:
+        conn.close()
+
+
+def test_sigterm_stops_a_sweep_with_143(tmp_path: Path) -> None:
+    assert "sweep" in table()[143]
+    db = tmp_path / "s.db"
+    cmd = [sys.executable, "-m", "grammarc", "sweep", PAPER, "--scenario", LIGHTS, "--replicas",
+           "5", "--episodes", "50", "--seeds", "0..999", "--metric", "at_optimum(lights_on)",
+           "--workers", "1", "--db", str(db)]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True, env={
+                                **os.environ, "PYTHONPATH": os.pathsep.join(
+                                    [str(ROOT), str(ROOT / "runtime")])})
+    try:
+        deadline = time.monotonic() + 60
+        while (db.exists() and _done_points(db)) < 1 and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert proc.poll() is None, "the sweep ended before it could be stopped"
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 143, err
+    assert f"terminated: {db} keeps the points finished so far" in err
+    assert "Traceback" not in err
+    assert {p.name for p in tmp_path.iterdir()} == {"s.db", "s.db.lock"}  # closed cleanly
+    assert 1 <= _done_points(db) < 1000
 
 
 def test_lsp_ends_with_0_when_the_editor_goes_away(tmp_path: Path) -> None:
