@@ -7,7 +7,7 @@ failed); 2 the command could not run (bad arguments, unreadable files, a
 missing optional dependency, a database in use); 3 an environment backend
 failed during a run (the learning state is left as it was after the last
 completed episode); 70 an internal error, a bug in grammarc; 130 interrupted
-(Ctrl-C); 143 terminated (SIGTERM) during a single-learner run or a sweep.
+(Ctrl-C); 143 terminated (SIGTERM) during a run or a sweep.
 """
 
 from __future__ import annotations

@@ -335,7 +335,8 @@ def run(args: argparse.Namespace) -> int:
 def _run_vectorised(args: argparse.Namespace, machine: Machine, scenario: Scenario) -> int:
     """Many replicas at once against the built-in simulator (hlsa.simulate). The trace and
     the plot are written next to their names and renamed when the run succeeded: a failed
-    run leaves no file behind, and never a half-written one."""
+    or interrupted run (Ctrl-C, SIGTERM) leaves no file behind, and never a half-written
+    one."""
     from hlsa import HlsaError, Layout, plot_run, simulate
 
     from .progress import ProgressBar
@@ -347,18 +348,19 @@ def _run_vectorised(args: argparse.Namespace, machine: Machine, scenario: Scenar
             return _usage(f"--plot: command {command} has no conflicting subset, so there is "
                           f"nothing to draw")
     made: dict[Path, str] = {}  # temporary file -> where it goes when all went well
+    previous_term = _stop_on_sigterm()
     try:
         options = _options(args)
         trace = None
         if args.trace:
             tmp = temporary_twin(args.trace)
+            made[tmp] = args.trace  # before it exists: an interrupt may come at any moment
             try:
                 trace = open(tmp, "w", encoding="utf-8")  # noqa: SIM115 - closed below
             except OSError as exc:
                 print(f"grammarc: error: cannot write {args.trace}: {exc.strerror}",
                       file=sys.stderr)
                 return 2
-            made[tmp] = args.trace
         replicas = 50 if args.replicas is None else args.replicas
         bar = ProgressBar(f"{command}: {replicas} replicas", stream=sys.stderr)
         try:
@@ -377,6 +379,10 @@ def _run_vectorised(args: argparse.Namespace, machine: Machine, scenario: Scenar
         for tmp, final in made.items():
             os.replace(tmp, final)
         made.clear()
+    except KeyboardInterrupt as exc:
+        what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
+        print(f"grammarc: {what}", file=sys.stderr)
+        return 143 if isinstance(exc, _Terminated) else 130
     except HlsaError as exc:
         print(f"grammarc: error: {exc}", file=sys.stderr)
         return 1
@@ -389,6 +395,7 @@ def _run_vectorised(args: argparse.Namespace, machine: Machine, scenario: Scenar
         for tmp in made:
             with contextlib.suppress(OSError):
                 tmp.unlink()
+        _restore_sigterm(previous_term)
     _print_result(result, args.format)
     if args.plot:
         print(f"grammarc: wrote {args.plot}", file=sys.stderr)
@@ -557,7 +564,8 @@ def _on_sigterm(signum: int, frame: object) -> None:
 
 
 def _stop_on_sigterm() -> Any:
-    """Turn SIGTERM into _Terminated while a single-learner run is going (main thread only)."""
+    """Turn SIGTERM into _Terminated while a run or a sweep is going (main thread only);
+    returns the handler to restore."""
     import signal
 
     try:

@@ -280,6 +280,38 @@ def test_sigterm_stops_a_durable_run_with_143(tmp_path: Path) -> None:
     assert "terminated: " in err and "run the same command again to resume" in err
 
 
+@pytest.mark.parametrize(("sig", "expected", "said"), [(signal.SIGTERM, 143, "terminated"),
+                                                       (signal.SIGINT, 130, "interrupted")],
+                         ids=["SIGTERM", "SIGINT"])
+def test_a_signal_stops_a_vectorised_run_leaving_no_file(tmp_path: Path, sig: signal.Signals,
+                                                         expected: int, said: str) -> None:
+    """Stopped mid-run, a vectorised run with a trace and a plot leaves nothing behind: not
+    the trace being written next to its name, not the plot."""
+    assert "run" in table()[expected]
+    cmd = [sys.executable, "-m", "grammarc", "run", PAPER, "--scenario", LIGHTS, "--episodes",
+           "100000", "--trace", "t.jsonl", "--plot", "p.png"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(
+                                [str(ROOT), str(ROOT / "runtime")])})
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if any(p.stat().st_size > 0 for p in tmp_path.glob(".t.jsonl.*.tmp")):
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the run ended before it could be stopped"
+        assert files(tmp_path), "the trace was not being written"
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == expected, err
+    assert f"grammarc: {said}" in err and "Traceback" not in err
+    assert files(tmp_path) == set()
+
+
 def _done_points(db: Path) -> int:
     import sqlite3
 
