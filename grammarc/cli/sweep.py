@@ -11,11 +11,13 @@ plot. The study file format and the metrics are in docs/sweep.md.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .common import add_colour_option, natural, positive
+from .common import add_colour_option, natural, positive, temporary_twin
 
 if TYPE_CHECKING:
     from hlsa import Machine, Scenario, Study, StudyResult
@@ -328,8 +330,6 @@ def _run(args: argparse.Namespace, study: Study) -> int:
 def _report(args: argparse.Namespace, study: Study, result: StudyResult) -> int:
     import json
 
-    from hlsa import HlsaError
-
     if args.format == "json":
         json.dump(result.to_json(args.sort), sys.stdout, indent=1, ensure_ascii=False)
         sys.stdout.write("\n")
@@ -338,22 +338,9 @@ def _report(args: argparse.Namespace, study: Study, result: StudyResult) -> int:
         if result.rows:
             print(result.format_table(args.sort, args.top or 20, _shown(study)))
     sys.stdout.flush()
-    try:
-        if args.csv:
-            result.write_csv(args.csv, args.sort)
-            print(f"grammarc: wrote {args.csv}", file=sys.stderr)
-        if args.json:
-            result.write_json(args.json, args.sort)
-            print(f"grammarc: wrote {args.json}", file=sys.stderr)
-        if args.plot:
-            from hlsa.studies.plot import plot_study
-
-            plot_study(result, args.plot, _shown(study), args.plot_by)
-            print(f"grammarc: wrote {args.plot}", file=sys.stderr)
-    except OSError as exc:
-        return _error(f"cannot write {exc.filename}: {exc.strerror}", 2)
-    except HlsaError as exc:
-        return _error(str(exc), 1)
+    status = _write_outputs(args, study, result)
+    if status is not None:
+        return status
     failed = result.failures
     if failed:
         print(f"grammarc: {len(failed)} of {result.total} points failed (twice each):",
@@ -365,6 +352,62 @@ def _report(args: argparse.Namespace, study: Study, result: StudyResult) -> int:
                   f"{rec.error}", file=sys.stderr)
         return 1
     return 0
+
+
+def _write_outputs(args: argparse.Namespace, study: Study, result: StudyResult) -> int | None:
+    """Write --csv, --json and --plot next to their names, then rename them all: an error,
+    Ctrl-C or SIGTERM on the way leaves none of them (and no temporary file). None when all
+    went well, else the exit status after saying why."""
+    from hlsa import HlsaError
+
+    from .run import _restore_sigterm, _stop_on_sigterm, _Terminated
+
+    made: dict[Path, str] = {}  # temporary file -> where it goes when all went well
+    previous = _stop_on_sigterm()
+    try:
+        if args.csv:
+            tmp = _made_for(made, args.csv)
+            result.write_csv(tmp, args.sort)
+        if args.json:
+            tmp = _made_for(made, args.json)
+            result.write_json(tmp, args.sort)
+        if args.plot:
+            from hlsa.studies.plot import plot_study
+
+            tmp = _made_for(made, args.plot, Path(args.plot).suffix)
+            plot_study(result, tmp, _shown(study), args.plot_by)
+        for tmp, final in made.items():
+            os.replace(tmp, final)
+        written = list(made.values())
+        made.clear()
+    except KeyboardInterrupt as exc:
+        what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
+        again = (f"; {args.db} holds the points: run the same command again to write them"
+                 if args.db else "")
+        print(f"grammarc: {what} while writing the outputs: none was written{again}",
+              file=sys.stderr)
+        return 143 if isinstance(exc, _Terminated) else 130
+    except OSError as exc:
+        final = made.get(Path(exc.filename)) if exc.filename else None
+        return _error(f"cannot write {final or exc.filename or 'an output file'}: "
+                      f"{exc.strerror or exc}", 2)
+    except HlsaError as exc:
+        return _error(str(exc), 1)
+    finally:
+        for tmp in made:
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+        _restore_sigterm(previous)
+    for final in written:
+        print(f"grammarc: wrote {final}", file=sys.stderr)
+    return None
+
+
+def _made_for(made: dict[Path, str], path: str, suffix: str = "") -> Path:
+    """The temporary twin of `path`, registered in `made` before it exists."""
+    tmp = temporary_twin(path, suffix)
+    made[tmp] = path
+    return tmp
 
 
 def _shown(study: Study) -> list[str] | None:

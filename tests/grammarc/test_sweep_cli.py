@@ -457,3 +457,36 @@ def test_random_damage_never_crashes_the_sweep(capsys: pytest.CaptureFixture[str
             assert list(tmp_path.iterdir()) == [db], at
         outcomes[code] = outcomes.get(code, 0) + 1
     assert outcomes.get(1, 0) > 10, outcomes
+
+
+@pytest.mark.parametrize(("raised", "expected", "said"), [
+    ("interrupt", 130, "grammarc: interrupted while writing the outputs: none was written"),
+    ("sigterm", 143, "grammarc: terminated while writing the outputs: none was written"),
+    ("oserror", 2, "cannot write "),
+])
+def test_stopped_while_writing_its_outputs_a_sweep_leaves_none(
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, tmp_path: Path,
+        tiny_db: bytes, raised: str, expected: int, said: str) -> None:
+    """The CSV is written, then the JSON fails (Ctrl-C, SIGTERM, a full disk): neither is
+    left, nor a temporary file; the database keeps the points."""
+    from hlsa.studies.result import StudyResult
+
+    from grammarc.cli.run import _Terminated
+
+    def fail(self: StudyResult, path: str | Path, sort: str | None = None) -> None:
+        Path(path).write_text("{half", encoding="utf-8")
+        if raised == "oserror":
+            raise OSError(28, "No space left on device", str(path))
+        raise _Terminated() if raised == "sigterm" else KeyboardInterrupt()
+
+    monkeypatch.setattr(StudyResult, "write_json", fail)
+    db = tmp_path / "s.db"
+    db.write_bytes(tiny_db)
+    code, _, err = sweep(capsys, *TINY, "--db", str(db), "--csv", str(tmp_path / "s.csv"),
+                         "--json", str(tmp_path / "s.json"))
+    assert code == expected, err
+    assert said in err
+    if raised == "oserror":
+        assert f"cannot write {tmp_path / 's.json'}: No space left on device" in err
+    assert {p.name for p in tmp_path.iterdir()} == {"s.db", "s.db.lock"}
+    assert _done(db) == 2
