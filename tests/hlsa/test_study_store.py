@@ -148,6 +148,8 @@ K0 = POINTS[0].key
     ("UPDATE points SET result = ? WHERE idx = 0",
      [result_with(regret={"value": 3.5, "sd": -1})],
      f"key={K0}", "result", "regret: the spread -1 is negative"),
+    ("UPDATE points SET result = replace(result, '3.5', ?) WHERE idx = 0", ["1" * 400],
+     f"key={K0}", "result", "regret: the value 111111111111... (400 digits) is too large"),
     ("UPDATE points SET result = replace(result, '3.5', 'NaN') WHERE idx = 0", [],
      f"key={K0}", "result", "regret: the value nan is not a finite number"),
     ("UPDATE points SET result = ? WHERE idx = 0",

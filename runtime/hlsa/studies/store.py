@@ -26,6 +26,7 @@ import math
 import os
 import re
 import sqlite3
+import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from .._version import __version__
-from ..errors import StudyDamagedError, StudyError, StudyRefusedError
+from ..errors import StudyDamagedError, StudyError, StudyRefusedError, short
 
 if TYPE_CHECKING:
     from .metrics import Metric
@@ -298,6 +299,8 @@ _COLUMNS = ("key", "idx", "config", "scenario", "seed", "status", "result", "err
             "attempts", "tasks", "seconds")
 #: Rounding a mean or spread of fractions may take past [0, 1] (and 1/2).
 _SLACK = 1e-9
+#: The largest integer a float holds (approximately): beyond it arithmetic overflows.
+_LARGEST = int(sys.float_info.max)
 
 
 class _Bad(Exception):
@@ -469,30 +472,33 @@ def _values(data: Any, metrics: Sequence[Metric] | None,
         if sd is not None:
             _finite(sd, f"{where}the spread")
             if value is None:
-                raise _Bad("result", f"{where}a spread ({sd!r}) without a value")
+                raise _Bad("result", f"{where}a spread ({short(sd)}) without a value")
             if sd < 0:
-                raise _Bad("result", f"{where}the spread {sd!r} is negative")
+                raise _Bad("result", f"{where}the spread {short(sd)} is negative")
         if m is None:
             continue
         if m.curve:
             if value is not None and (type(value) is not int or value < 0
                                       or (episodes is not None and value > episodes)):
-                raise _Bad("result", f"{where}{value!r} is not an episode of the run (0 to "
+                raise _Bad("result", f"{where}{short(value)} is not an episode of the run (0 to "
                                      f"{episodes if episodes is not None else 'its last'})")
             if sd is not None:
-                raise _Bad("result", f"{where}a spread ({sd!r}) where there is none")
+                raise _Bad("result", f"{where}a spread ({short(sd)}) where there is none")
         elif m.fraction:
             if value is not None and not -_SLACK <= value <= 1 + _SLACK:
-                raise _Bad("result", f"{where}the value {value!r} is not in [0, 1]")
+                raise _Bad("result", f"{where}the value {short(value)} is not in [0, 1]")
             if sd is not None and sd > 0.5 + _SLACK:
-                raise _Bad("result", f"{where}the spread {sd!r} is above 1/2 (a spread of "
+                raise _Bad("result", f"{where}the spread {short(sd)} is above 1/2 (a spread of "
                                      f"values in [0, 1])")
     return data
 
 
 def _finite(x: Any, what: str) -> None:
+    """A JSON number that is a finite float (an integer too large for one is not)."""
     if type(x) not in (int, float):
         raise _Bad("result", f"{what} {_describe(x)} is not a number")
+    if type(x) is int and abs(x) > _LARGEST:
+        raise _Bad("result", f"{what} {short(x)} is too large a number")
     if not math.isfinite(x):
         raise _Bad("result", f"{what} {x!r} is not a finite number")
 
