@@ -255,3 +255,20 @@ def test_a_refused_database_leaves_no_lock_file(tmp_path: Path) -> None:
     with pytest.raises(StudyRefusedError, match="holds another study"):
         StudyStore.open(db, other, {})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.db"]
+
+
+def test_a_damaged_page_that_no_query_reads_is_refused(tmp_path: Path) -> None:
+    """The index of the points' keys zeroed: reading the rows would not notice, writing
+    the next point would use it; SQLite's check of the file refuses it first."""
+    db = study_db(tmp_path)
+    conn = sqlite3.connect(db)
+    page = conn.execute("PRAGMA page_size").fetchone()[0]
+    root = conn.execute("SELECT rootpage FROM sqlite_master WHERE type = 'index' AND "
+                        "tbl_name = 'points'").fetchone()[0]
+    conn.close()
+    data = bytearray(db.read_bytes())
+    data[(root - 1) * page:root * page] = bytes(page)
+    db.write_bytes(bytes(data))
+    with pytest.raises(StudyDamagedError, match=r"is damaged: SQLite's check of the file: "):
+        StudyStore.open(db, IDENTITY, {}, points=POINTS, metrics=METRICS)
+    assert db.read_bytes() == bytes(data)

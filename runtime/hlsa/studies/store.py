@@ -13,9 +13,9 @@ time: it holds an exclusive lock on the side file `FILE.lock` while open
 The file is read as untrusted data (a disk can truncate it, a bit can flip,
 someone can edit it): every cell of `meta` and `points` is checked (its
 SQLite type, UTF-8, JSON, the structure and finite values of a point's
-result, every metric there, the point among the study's), and anything wrong
-raises `StudyDamagedError` naming the table, the row and the column; `open`
-checks it all before it writes anything.
+result, every metric there, the point among the study's), SQLite checks the
+pages, and anything wrong raises `StudyDamagedError` naming the table, the
+row and the column; `open` checks it all before it writes anything.
 """
 
 from __future__ import annotations
@@ -207,7 +207,8 @@ class StudyStore:
                     "SELECT CAST(name AS BLOB) FROM sqlite_master WHERE type = 'table'")}
                 if tables:  # everything is read, and checked, before anything is written
                     _refuse_other(p, conn, tables, identity)
-                    _read_records(conn, p, points, metrics)
+                    _read_records(conn, p, points, metrics)  # first: it says where
+                    _check_sound(conn, p)
                 mode = _str(conn.execute("PRAGMA journal_mode=WAL").fetchone()[0])
                 if mode.lower() != "wal":
                     raise StudyError(f"{p}: SQLite cannot use its WAL journal here (journal "
@@ -332,6 +333,16 @@ def _row_damaged(path: Path, row: Sequence[Any], bad: _Bad) -> StudyDamagedError
               f"points WHERE rowid = {rowid}), restore the file from a copy, or start a new "
               f"results file")
     return _damaged(path, "points", name, bad.column, bad.problem, advice)
+
+
+def _check_sound(conn: sqlite3.Connection, path: Path) -> None:
+    """StudyDamagedError unless SQLite's own check of the file passes (pages no query reads,
+    such as an index's, included)."""
+    with _sqlite(path):
+        report = [_str(r[0]) for r in conn.execute("PRAGMA quick_check(3)").fetchall()]
+    if report != ["ok"]:
+        raise _damaged(path, None, None, None, "SQLite's check of the file: "
+                       + "; ".join(report))
 
 
 def _read_records(conn: sqlite3.Connection, path: Path, points: Sequence[Point] | None,
