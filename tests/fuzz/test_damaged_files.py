@@ -151,3 +151,29 @@ def test_an_empty_database_file_is_left_as_it_was(tmp_path: Path) -> None:
     assert status == 2, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["empty.db"]
     assert db.read_bytes() == b""
+
+
+def test_files_over_the_limits_are_refused_without_being_read(tmp_path: Path) -> None:
+    """A machine JSON over 256 MiB and a scenario over 64 MiB (sparse files here) are
+    refused from their size, by the API and by the command line."""
+    import hlsa
+    import hlsa.model.machine as machine_module
+    import hlsa.simulation.scenario as scenario_module
+
+    machine = tmp_path / "huge.json"
+    with open(machine, "wb") as f:
+        f.truncate(machine_module.MAX_BYTES + 1)
+    scenario = tmp_path / "huge.toml"
+    with open(scenario, "wb") as f:
+        f.truncate(scenario_module.MAX_BYTES + 1)
+    with pytest.raises(hlsa.MachineError, match="more than the 256 MiB a compiled machine"):
+        hlsa.Machine.load(machine)
+    with pytest.raises(hlsa.MachineError, match="more than the 256 MiB"):
+        hlsa.Machine.loads(b" " * (machine_module.MAX_BYTES + 1))
+    paper = hlsa.Machine.load(ROOT / "tests" / "hlsa" / "data" / "grab_strut.machine.json")
+    with pytest.raises(hlsa.ScenarioError, match="more than the 64 MiB a scenario may have"):
+        hlsa.Scenario.load(scenario, paper)
+    for args in (["run", str(machine), "--scenario", LIGHTS_ON],
+                 ["run", PAPER, "--scenario", str(scenario)]):
+        status, err = cli(args)
+        assert status == 1 and "MiB, more than the" in err, err

@@ -43,6 +43,14 @@ __all__ = [
 
 FORMAT = "hlsa-machine"
 VERSION = 1
+#: The largest machine JSON read (a machine compiled from the largest `.hgd`, 64 MiB, is
+#: smaller): a file beyond it is refused before it is read.
+MAX_BYTES = 256 * 2**20
+
+
+def _too_large(name: str, size: int) -> str:
+    return (f"{name}: {size / 2**20:,.0f} MiB, more than the {MAX_BYTES // 2**20} MiB a "
+            f"compiled machine may have")
 #: Probabilities of one subset must sum to 1 within this (they were exact in the source).
 SUM_TOLERANCE = 1e-9
 
@@ -155,7 +163,11 @@ class Machine(_Model):
         """Read and validate a machine file; `MachineError` says what is wrong."""
         p = Path(path)
         try:
-            data = p.read_bytes()
+            with open(p, "rb") as f:
+                size = os.fstat(f.fileno()).st_size
+                if size > MAX_BYTES:  # refused without reading it
+                    raise MachineError(_too_large(str(p), size))
+                data = f.read(MAX_BYTES + 1)  # (a pipe has no size)
         except OSError as exc:
             raise MachineError(f"{p}: cannot read the machine file: {exc.strerror}") from None
         return cls.loads(data, name=str(p))
@@ -163,7 +175,10 @@ class Machine(_Model):
     @classmethod
     def loads(cls, text: str | bytes, name: str = "<machine>") -> Machine:
         """Parse and validate machine JSON text (UTF-8; a leading byte-order mark is
-        ignored). Whatever the text, the result is a machine or a MachineError."""
+        ignored; at most MAX_BYTES). Whatever the text, the result is a machine or a
+        MachineError."""
+        if len(text) > MAX_BYTES:
+            raise MachineError(_too_large(name, len(text)))
         try:
             if isinstance(text, bytes | bytearray):
                 text = bytes(text).decode("utf-8")

@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import difflib
 import math
+import os
 import re
 import tomllib
 from dataclasses import dataclass
@@ -72,6 +73,8 @@ __all__ = ["OUTCOMES", "Rule", "Scenario", "Switch"]
 _SCENARIO_KEYS = ("episodes", "initial_state", "switches")
 #: Most episodes a scenario may ask for.
 MAX_EPISODES = 10**9
+#: The largest scenario file read, as the compiler's limit for `.hgd` files.
+MAX_BYTES = 64 * 2**20
 _SWITCH_KEYS = ("at", "to", "observed")
 _TOP_KEYS = ("scenario", "reliability", "transitions", "when")
 _WHEN_KEYS = ("after", "outcome", "reliability")
@@ -99,6 +102,11 @@ class Rule:
     outcome: int
     actions: tuple[int, ...]
     reliability: np.ndarray
+
+
+def _too_large(name: str, size: int) -> str:
+    return (f"{name}: {size / 2**20:,.0f} MiB, more than the {MAX_BYTES // 2**20} MiB a "
+            f"scenario may have")
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,17 +141,27 @@ class Scenario:
         """Read and validate a scenario file for `machine`."""
         p = Path(path)
         try:
-            text = p.read_text(encoding="utf-8")
+            with open(p, "rb") as f:
+                size = os.fstat(f.fileno()).st_size
+                if size > MAX_BYTES:  # refused without reading it
+                    raise ScenarioError(_too_large(str(p), size))
+                data = f.read(MAX_BYTES + 1)  # (a pipe has no size)
         except OSError as exc:
             raise ScenarioError(f"{p}: cannot read the scenario file: {exc.strerror}") from None
+        if len(data) > MAX_BYTES:
+            raise ScenarioError(_too_large(str(p), len(data)))
+        try:
+            text = data.decode("utf-8")
         except UnicodeDecodeError as exc:
             raise ScenarioError(f"{p}: not UTF-8 text ({exc.reason})") from None
         return cls.parse(text, machine, str(p))
 
     @classmethod
     def parse(cls, text: str, machine: Machine | Layout, name: str = "<scenario>") -> Scenario:
-        """Validate scenario TOML text; ScenarioError lists every `name:line: problem`.
-        A leading byte-order mark is ignored."""
+        """Validate scenario TOML text (at most MAX_BYTES characters); ScenarioError lists
+        every `name:line: problem`. A leading byte-order mark is ignored."""
+        if len(text) > MAX_BYTES:
+            raise ScenarioError(_too_large(name, len(text)))
         text = text.removeprefix("\ufeff")
         try:
             data = tomllib.loads(text)
