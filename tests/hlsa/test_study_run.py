@@ -237,3 +237,32 @@ def test_ray_is_imported_only_by_the_ray_engine() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_a_study_stopped_before_its_first_point_leaves_no_database(
+        paper: hlsa.Machine, lights_on: hlsa.Scenario, tmp_path: Path) -> None:
+    st = study(paper, lights_on)
+    db = tmp_path / "study.db"
+
+    def stop(done: int, total: int) -> None:
+        if done == 0:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        st.run(workers=1, db=db, progress=stop)
+    assert list(tmp_path.iterdir()) == []  # no database, lock or journal made for nothing
+    db.write_bytes(b"")  # an empty file is a new database: put back empty
+    with pytest.raises(KeyboardInterrupt):
+        st.run(workers=1, db=db, progress=stop)
+    assert [p.name for p in tmp_path.iterdir()] == ["study.db"] and db.read_bytes() == b""
+    db.unlink()
+
+    def stop_after_one(done: int, total: int) -> None:
+        if done == 1:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        st.run(workers=1, db=db, progress=stop_after_one)
+    assert db.exists()  # a point was learned: it is kept, and the rerun resumes from it
+    result = st.run(workers=1, db=db)
+    assert result.resumed == 1 and result.done == 8

@@ -149,6 +149,19 @@ class _Lock:
         self.release()
 
 
+def _put_back(p: Path, was_empty: bool) -> None:
+    """The database file as it was before `open` made it (none, or empty), without SQLite's
+    side files."""
+    with suppress(OSError):
+        if was_empty:
+            os.truncate(p, 0)
+        else:
+            p.unlink()
+    for suffix in ("-wal", "-shm"):
+        with suppress(OSError):
+            p.with_name(p.name + suffix).unlink()
+
+
 #: Words of SQLite's messages about the file system rather than the file's contents.
 _FILE_SYSTEM = ("unable to open", "readonly", "read-only", "disk I/O", "out of memory",
                 "disk is full", "permission", "access")
@@ -180,8 +193,12 @@ def _sqlite(path: Path) -> Iterator[None]:
 class StudyStore:
     """An open study database (make one with `StudyStore.open`; close it after)."""
 
-    def __init__(self, conn: sqlite3.Connection, path: Path, lock: _Lock) -> None:
+    def __init__(self, conn: sqlite3.Connection, path: Path, lock: _Lock,
+                 made: bool = False, was_empty: bool = False) -> None:
         self._conn, self.path, self._lock = conn, path, lock
+        #: Whether `open` made this database (from no file, or an empty one), and the
+        #: points written since.
+        self.made, self.was_empty, self.written = made, was_empty, 0
 
     @classmethod
     def open(cls, path: str | Path, identity: dict[str, Any], definition: dict[str, Any],
@@ -198,6 +215,7 @@ class StudyStore:
             raise StudyError(f"cannot create {p}: folder {p.parent} does not exist")
         lock = _Lock(p)
         existed = p.exists()
+        was_empty = existed and p.stat().st_size == 0  # a new study, put back empty on failure
         conn = None
         try:
             with _sqlite(p):
@@ -226,16 +244,14 @@ class StudyStore:
                                      meta.items())
                     conn.execute(f"PRAGMA application_id = {APPLICATION_ID}")
                     conn.execute("COMMIT")
-            return cls(conn, p, lock)
+            return cls(conn, p, lock, made=not existed or was_empty, was_empty=was_empty)
         except BaseException:
             if conn is not None:
                 if conn.in_transaction:
                     conn.execute("ROLLBACK")
                 conn.close()
-            if not existed:  # the file this call made, and SQLite's side files
-                for made in (p, *(p.with_name(p.name + s) for s in ("-wal", "-shm"))):
-                    with suppress(OSError):
-                        made.unlink()
+            if not existed or was_empty:  # the file this call made, and SQLite's side files
+                _put_back(p, was_empty)
             lock.discard()
             raise
 
@@ -244,6 +260,22 @@ class StudyStore:
             self._conn.close()
         finally:
             self._lock.release()
+
+    def abandon(self) -> bool:
+        """Close; if `open` made the file and no point was written, remove it with SQLite's
+        side files (a study that failed before its first point leaves nothing). True if
+        so."""
+        empty = self.made and not self.written
+        try:
+            self._conn.close()
+            if empty:
+                _put_back(self.path, self.was_empty)
+        finally:
+            if empty:
+                self._lock.discard()  # its lock file too, if this run made it
+            else:
+                self._lock.release()
+        return empty
 
     def __enter__(self) -> StudyStore:
         return self
@@ -268,6 +300,7 @@ class StudyStore:
                 (record.key, record.index, record.config, record.scenario, record.seed,
                  record.status, None if record.values is None else dumps(record.values),
                  record.error, record.attempts, record.tasks, record.seconds, now()))
+        self.written += 1
 
 
 def _refuse_other(p: Path, conn: sqlite3.Connection, tables: set[str],

@@ -205,6 +205,7 @@ class Study:
         - `on_record(record)`: each finished (or failed) point.
         """
         eng = make_engine(engine, workers, address)
+        finished = False
         store = StudyStore.open(db, self.identity(), self.definition(), points=self.points,
                                 metrics=self.metrics) if db else None
         try:
@@ -232,9 +233,13 @@ class Study:
                     on_record(rec)
 
             stats = execute(eng, ctx, todo, self.task_replicas, record) if todo else Execution()
+            finished = True
         finally:
             if store is not None:
-                store.close()
+                if finished:
+                    store.close()
+                else:  # failed or stopped: a database made for nothing is not left behind
+                    store.abandon()
         ordered = [records[p.key] for p in self.points if p.key in records]
         return StudyResult(self, ordered, stats, resumed=len(done & {p.key for p in self.points}))
 
