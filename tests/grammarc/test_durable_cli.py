@@ -230,12 +230,18 @@ def test_backend_retries(tmp_path: Path, robot: str, capsys: pytest.CaptureFixtu
     assert status == 3 and "add --db FILE to keep it" in err
 
 
+def _hear_ctrl_c() -> None:
+    """In the child: SIGINT as a terminal delivers it, even where the tests run in the
+    background (a shell makes background jobs ignore SIGINT, and Python keeps that)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow
 def test_ctrl_c_stops_at_once_and_the_database_resumes(tmp_path: Path) -> None:
     db = tmp_path / "run.db"
     cmd = [sys.executable, "-m", "grammarc", *durable(db, 1200)]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, preexec_fn=_hear_ctrl_c)
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline:

@@ -280,6 +280,12 @@ def test_sigterm_stops_a_durable_run_with_143(tmp_path: Path) -> None:
     assert "terminated: " in err and "run the same command again to resume" in err
 
 
+def _hear_ctrl_c() -> None:
+    """In the child: SIGINT as a terminal delivers it, even where the tests run in the
+    background (a shell makes background jobs ignore SIGINT, and Python keeps that)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize(("sig", "expected", "said"), [(signal.SIGTERM, 143, "terminated"),
                                                        (signal.SIGINT, 130, "interrupted")],
                          ids=["SIGTERM", "SIGINT"])
@@ -292,7 +298,8 @@ def test_a_signal_stops_a_vectorised_run_leaving_no_file(tmp_path: Path, sig: si
            "100000", "--trace", "t.jsonl", "--plot", "p.png"]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(
-                                [str(ROOT), str(ROOT / "runtime")])})
+                                [str(ROOT), str(ROOT / "runtime")])},
+                            preexec_fn=_hear_ctrl_c)
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and proc.poll() is None:
