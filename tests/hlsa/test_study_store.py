@@ -272,3 +272,35 @@ def test_a_damaged_page_that_no_query_reads_is_refused(tmp_path: Path) -> None:
     with pytest.raises(StudyDamagedError, match=r"is damaged: SQLite's check of the file: "):
         StudyStore.open(db, IDENTITY, {}, points=POINTS, metrics=METRICS)
     assert db.read_bytes() == bytes(data)
+
+
+def test_a_killed_studys_journal_is_left_as_it_is_when_refused(tmp_path: Path) -> None:
+    """A study killed mid-way leaves SQLite's journal (-wal); another study refused on that
+    file changes no byte of it or of its journal."""
+    import hashlib
+    import subprocess
+    import sys
+
+    db = tmp_path / "s.db"
+    code = f"""
+import os
+from hlsa.studies.store import PointRecord, StudyStore
+store = StudyStore.open({str(db)!r}, {IDENTITY!r}, {{}})
+for i in range(5):
+    store.put(PointRecord(f"k{{i}}", i, '{{"f_R":0.9}}', 0, i, "done",
+                          {{"at_optimum(s)": {{"value": 0.25, "sd": 0.1}}}}, None, 1, 1, 0.5))
+os._exit(0)  # as if killed: no checkpoint, no close
+"""
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=tmp_path)
+    wal = tmp_path / "s.db-wal"
+    assert wal.exists()
+
+    def digest() -> tuple[str, str]:
+        return tuple(hashlib.sha256(f.read_bytes()).hexdigest() for f in (db, wal))
+
+    before = digest()
+    with pytest.raises(StudyRefusedError, match="holds another study"):
+        StudyStore.open(db, {**IDENTITY, "seeds": [7]}, {})
+    assert wal.exists() and digest() == before
+    with StudyStore.open(db, IDENTITY, {}) as store:  # the same study resumes from it
+        assert len(store.records()) == 5

@@ -215,6 +215,12 @@ class StudyStore:
             raise StudyError(f"cannot create {p}: folder {p.parent} does not exist")
         lock = _Lock(p)
         existed = p.exists()
+        if existed and p.with_name(p.name + "-wal").exists():
+            try:  # a killed study's journal: judged read-only, so a refusal changes no byte
+                _look(p, identity, points, metrics)
+            except BaseException:
+                lock.discard()
+                raise
         was_empty = existed and p.stat().st_size == 0  # a new study, put back empty on failure
         conn = None
         try:
@@ -301,6 +307,25 @@ class StudyStore:
                  record.status, None if record.values is None else dumps(record.values),
                  record.error, record.attempts, record.tasks, record.seconds, now()))
         self.written += 1
+
+
+def _look(p: Path, identity: dict[str, Any], points: Sequence[Point] | None,
+          metrics: Sequence[Metric] | None) -> None:
+    """The checks of `open` on a read-only connection (a read-write one would fold the
+    journal of a killed study into the file when it closes, even to refuse it)."""
+    with _sqlite(p):
+        conn = sqlite3.connect(p.absolute().as_uri() + "?mode=ro", uri=True, timeout=10.0,
+                               isolation_level=None)
+        try:
+            conn.text_factory = bytes
+            tables = {_str(r[0]) for r in conn.execute(
+                "SELECT CAST(name AS BLOB) FROM sqlite_master WHERE type = 'table'")}
+            if tables:
+                _refuse_other(p, conn, tables, identity)
+                _read_records(conn, p, points, metrics)
+                _check_sound(conn, p)
+        finally:
+            conn.close()
 
 
 def _refuse_other(p: Path, conn: sqlite3.Connection, tables: set[str],
