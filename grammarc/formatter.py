@@ -28,6 +28,7 @@ command go {
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from .diagnostics import Diagnostic, Sink
@@ -70,8 +71,9 @@ def format_source(source: Source) -> FormatResult:
         return FormatResult(source, None, sorted(sink.items, key=lambda d: d.span.start))
     text = source.text
     newline = "\r\n" if "\r\n" in text[:text.find("\n") + 1] else "\n"
-    out = _Formatter(text).run()
-    _verify(text, out)
+    formatter = _Formatter(text)
+    out = formatter.run()
+    _verify(formatter.every, out)
     if newline != "\n":
         out = out.replace("\n", newline)
     return FormatResult(source, out)
@@ -89,12 +91,13 @@ def format_text(text: str, name: str = "<text>") -> str:
     return result.text
 
 
-def _verify(before: str, after: str) -> None:
-    def key(text: str) -> list[tuple[str, str]]:  # a comment's trailing blanks are not kept
-        return [(t.kind, t.text.rstrip() if t.kind == "comment" else t.text)
-                for t in tokenize(text)]
+def _verify(before: list[Tok], after: str) -> None:
+    """FormatError unless `after` holds the tokens `before` (the original's) did."""
+    def key(tokens: Iterable[Tok]) -> list[tuple[str, str]]:  # a comment's trailing blanks
+        return [(t.kind, t.text.rstrip() if t.kind == "comment" else t.text)  # are not kept
+                for t in tokens]
 
-    if key(before) != key(after):
+    if key(before) != key(tokenize(after)):
         raise FormatError("the formatter changed the tokens of the file; this is a bug in "
                           "grammarc, please report it with the file")
 
@@ -122,7 +125,7 @@ class _Unit:
 class _Formatter:
     def __init__(self, text: str) -> None:
         self.text = text
-        every = list(tokenize(text))
+        self.every = every = list(tokenize(text))
         self.toks: list[Tok] = [t for t in every if t.kind != "comment"]
         n = len(self.toks)
         self.lead: list[list[Tok]] = [[] for _ in range(n)]
