@@ -224,3 +224,18 @@ def test_cli_bad_input(tmp_path: Path) -> None:
     empty.mkdir()
     status, _, err = cli("fmt", str(empty))
     assert status == 2 and "no .hgd files" in err
+
+
+def test_a_formatter_that_changed_a_token_is_caught(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The formatter checks its result's tokens against the original's: a layout bug that
+    changed one is an error, never a silently different file."""
+    from grammarc import formatter
+    from grammarc.source import Source
+
+    text = "primitive e { action a cost 0.1 }\ncommand go { S -> e }\n"
+    assert formatter.format_source(Source("x.hgd", text)).text is not None
+    real = formatter._Formatter.run
+    monkeypatch.setattr(formatter._Formatter, "run",
+                        lambda self: real(self).replace("0.1", "0.2"))
+    with pytest.raises(formatter.FormatError, match="changed the tokens"):
+        formatter.format_source(Source("x.hgd", text))
