@@ -5,12 +5,13 @@ from __future__ import annotations
 import argparse
 import io
 import os
+import stat
 import sys
 from pathlib import Path
 from typing import Any, TextIO
 
 __all__ = ["PipeGuard", "add_colour_option", "natural", "output_problem", "positive",
-           "read_error", "temporary_twin", "use_colour"]
+           "put_in_place", "read_error", "temporary_twin", "use_colour"]
 
 
 class PipeGuard:
@@ -121,7 +122,21 @@ def output_problem(path: str, what: str) -> str | None:
     return None
 
 
-def temporary_twin(path: str, suffix: str = "") -> Path:
-    """A hidden file next to `path` to write first and rename onto it when all went well."""
-    p = Path(path)
-    return p.with_name(f".{p.name}.{os.getpid()}.tmp{suffix}")
+def temporary_twin(path: str, suffix: str = "") -> Path | None:
+    """A hidden file to write first and rename onto `path` when all went well
+    (`put_in_place`), next to the file itself where `path` is a symbolic link; None where
+    `path` is not a regular file to replace (a FIFO, /dev/stdout): that one is written
+    directly."""
+    try:
+        if not stat.S_ISREG(os.stat(path).st_mode):  # follows links: /dev/stdout is a pipe
+            return None
+    except OSError:  # no such file yet (or a link to none): made by the rename
+        pass
+    real = Path(os.path.realpath(path))
+    return real.with_name(f".{real.name}.{os.getpid()}.tmp{suffix}")
+
+
+def put_in_place(tmp: Path, path: str) -> None:
+    """Rename the twin `tmp` onto `path` (onto the file a symbolic link `path` points to,
+    keeping the link)."""
+    os.replace(tmp, os.path.realpath(path))

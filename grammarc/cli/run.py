@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -22,6 +21,7 @@ from .common import (
     natural,
     output_problem,
     positive,
+    put_in_place,
     read_error,
     temporary_twin,
 )
@@ -354,9 +354,10 @@ def _run_vectorised(args: argparse.Namespace, machine: Machine, scenario: Scenar
         trace = None
         if args.trace:
             tmp = temporary_twin(args.trace)
-            made[tmp] = args.trace  # before it exists: an interrupt may come at any moment
+            if tmp is not None:  # before it exists: an interrupt may come at any moment
+                made[tmp] = args.trace
             try:
-                trace = open(tmp, "w", encoding="utf-8")  # noqa: SIM115 - closed below
+                trace = open(tmp or args.trace, "w", encoding="utf-8")  # noqa: SIM115
             except OSError as exc:
                 print(f"grammarc: error: cannot write {args.trace}: {exc.strerror}",
                       file=sys.stderr)
@@ -374,10 +375,11 @@ def _run_vectorised(args: argparse.Namespace, machine: Machine, scenario: Scenar
                 trace.close()
         if args.plot:
             tmp = temporary_twin(args.plot, Path(args.plot).suffix)
-            made[tmp] = args.plot
-            plot_run(result, tmp)
+            if tmp is not None:
+                made[tmp] = args.plot
+            plot_run(result, tmp or args.plot)
         for tmp, final in made.items():
-            os.replace(tmp, final)
+            put_in_place(tmp, final)
         made.clear()
     except KeyboardInterrupt as exc:
         what = "terminated" if isinstance(exc, _Terminated) else "interrupted"

@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .common import add_colour_option, natural, positive, temporary_twin
+from .common import add_colour_option, natural, positive, put_in_place, temporary_twin
 
 if TYPE_CHECKING:
     from hlsa import Machine, Scenario, Study, StudyResult
@@ -377,8 +376,8 @@ def _write_outputs(args: argparse.Namespace, study: Study, result: StudyResult) 
             tmp = _made_for(made, args.plot, Path(args.plot).suffix)
             plot_study(result, tmp, _shown(study), args.plot_by)
         for tmp, final in made.items():
-            os.replace(tmp, final)
-        written = list(made.values())
+            put_in_place(tmp, final)
+        written = [x for x in (args.csv, args.json, args.plot) if x]
         made.clear()
     except KeyboardInterrupt as exc:
         what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
@@ -404,8 +403,11 @@ def _write_outputs(args: argparse.Namespace, study: Study, result: StudyResult) 
 
 
 def _made_for(made: dict[Path, str], path: str, suffix: str = "") -> Path:
-    """The temporary twin of `path`, registered in `made` before it exists."""
+    """The temporary twin of `path`, registered in `made` before it exists (`path` itself
+    where it is not a regular file to replace, such as a FIFO)."""
     tmp = temporary_twin(path, suffix)
+    if tmp is None:
+        return Path(path)
     made[tmp] = path
     return tmp
 

@@ -104,3 +104,30 @@ def test_compile_to_a_directory_leaves_nothing(tmp_path: Path,
     assert main(["compile", PAPER, "-o", str(tmp_path)]) == 2
     assert "it is a directory" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_outputs_through_a_link_or_into_a_fifo(tmp_path: Path) -> None:
+    """An output path that is a symbolic link keeps the link (the file it points to is
+    written); one that is a FIFO (or /dev/stdout) is written directly, not replaced."""
+    import threading
+
+    real = tmp_path / "real"
+    real.mkdir()
+    (real / "t.jsonl").write_text("old\n")
+    link = tmp_path / "link.jsonl"
+    link.symlink_to(real / "t.jsonl")
+    assert main(["run", PAPER, "--scenario", LIGHTS, "--episodes", "3", "--replicas", "2",
+                 "--trace", str(link)]) == 0
+    assert link.is_symlink() and (real / "t.jsonl").read_text().startswith('{"episode": 0')
+    assert sorted(p.name for p in real.iterdir()) == ["t.jsonl"]  # no twin left
+
+    fifo = tmp_path / "trace.fifo"
+    os.mkfifo(fifo)
+    got: list[bytes] = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()))
+    reader.start()
+    assert main(["run", PAPER, "--scenario", LIGHTS, "--episodes", "3", "--replicas", "2",
+                 "--trace", str(fifo)]) == 0
+    reader.join(10)
+    assert got == [(real / "t.jsonl").read_bytes()]  # the same run, the same trace
+    assert fifo.exists() and not fifo.is_file()
