@@ -177,3 +177,34 @@ def test_files_over_the_limits_are_refused_without_being_read(tmp_path: Path) ->
                  ["run", PAPER, "--scenario", str(scenario)]):
         status, err = cli(args)
         assert status == 1 and "MiB, more than the" in err, err
+
+
+def test_refusing_a_killed_runs_database_changes_nothing(tmp_path: Path) -> None:
+    """A database a killed run left with its journal, refused (another seed), keeps every
+    byte of the file and of the journal (the lock file holds whoever holds the lock)."""
+    db = tmp_path / "learn.db"
+    code = f"""
+import os
+from hlsa import Machine
+from hlsa.durable.store import Store
+from hlsa.model.machine import EXAMPLE
+store = Store.open({str(db)!r}, Machine.model_validate(EXAMPLE), seed=1)
+learner = store.learner()
+for _ in range(30):
+    store.commit(learner, learner.run_episode(lambda e, a: True))
+os._exit(0)  # as if killed: no checkpoint, no close
+"""
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=tmp_path)
+    assert (tmp_path / "learn.db-wal").exists()
+    before = {k: v for k, v in _digest(tmp_path).items() if not k.endswith(("-shm", ".lock"))}
+    import hlsa
+    from hlsa.durable.store import Store
+    from hlsa.model.machine import EXAMPLE
+
+    machine = hlsa.Machine.model_validate(EXAMPLE)
+    with pytest.raises(hlsa.StoreRefusedError, match="seed"):
+        Store.open(db, machine, seed=2)
+    after = {k: v for k, v in _digest(tmp_path).items() if not k.endswith(("-shm", ".lock"))}
+    assert after == before
+    with Store.open(db, machine, seed=1) as store:  # the same run resumes from it
+        assert store.episodes == 30

@@ -227,6 +227,8 @@ class Store:
         before = "absent" if not p.exists() else ("empty" if p.stat().st_size == 0 else None)
         try:
             _check_file(p, must_exist=False)  # it may have appeared while we waited
+            if before is None and p.with_name(p.name + "-wal").exists():
+                _look(p, layout, identity(m, cmd, opts, seed, backend))
             with _sqlite(p, "open"):
                 conn = _connect(str(p))
                 given = identity(m, cmd, opts, seed, backend)
@@ -620,6 +622,24 @@ def _snapshot_episodes(conn: sqlite3.Connection, p: Path | None = None) -> int:
         raise damaged(p or Path("the database"), "snapshot", "1", "episodes",
                       "not a whole number of episodes")
     return row[0]
+
+
+def _look(p: Path, layout: Layout, given: dict[str, Any]) -> None:
+    """The checks `open` makes of an existing database, on a read-only connection: where a
+    killed run left its journal (-wal), a read-write connection would fold it into the file
+    when it closes, even to refuse the file."""
+    with _sqlite(p, "open"):
+        conn = _connect_reading(p)
+        try:
+            tables = table_names(conn)
+            if tables:
+                stored = _read_meta(conn, p, tables)
+                _info(p, stored)
+                _refuse_other_runs(p, stored, given)
+                _check_sound(conn, p)
+                _check_resumable(conn, p, layout)
+        finally:
+            conn.close()
 
 
 def _connect_reading(p: Path) -> sqlite3.Connection:
