@@ -516,7 +516,10 @@ def _run_single(args: argparse.Namespace, machine: Machine, scenario: Scenario |
         return 3
     except KeyboardInterrupt as exc:
         what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
-        if store is not None:
+        if store is not None and store.made_from is not None and not store.episodes:
+            print(f"grammarc: {what}: nothing was learned, so {args.db} was not kept",
+                  file=sys.stderr)
+        elif store is not None:
             print(f"grammarc: {what}: {args.db} holds {store.episodes} completed "
                   f"episodes (the one in flight was not learned); run the same command again "
                   f"to resume", file=sys.stderr)

@@ -311,8 +311,11 @@ def _run(args: argparse.Namespace, study: Study) -> int:
             bar.close()
     except KeyboardInterrupt as exc:
         what = "terminated" if isinstance(exc, _Terminated) else "interrupted"
+        kept = args.db and Path(args.db).is_file() and Path(args.db).stat().st_size > 0
         where = (f"{args.db} keeps the points finished so far; run the same command again to "
-                 f"compute the others") if args.db else "add --db FILE to keep finished points"
+                 f"compute the others") if kept else (
+            f"no point was finished, so {args.db} was not kept" if args.db
+            else "add --db FILE to keep finished points")
         print(f"grammarc: {what}: {where}", file=sys.stderr)
         return 143 if isinstance(exc, _Terminated) else 130
     except StudyRefusedError as exc:

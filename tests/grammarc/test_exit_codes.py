@@ -381,3 +381,29 @@ def test_lsp_without_its_extra_ends_with_2(monkeypatch: pytest.MonkeyPatch,
     monkeypatch.setitem(sys.modules, "pygls", None)
     assert status_of(["lsp"]) == 2
     assert "needs the lsp extra" in capsys.readouterr().err
+
+
+def test_sigterm_before_a_sweeps_first_point_keeps_no_database(tmp_path: Path) -> None:
+    db = tmp_path / "s.db"
+    cmd = [sys.executable, "-m", "grammarc", "sweep", PAPER, "--scenario", LIGHTS, "--replicas",
+           "2000", "--episodes", "100000", "--metric", "at_optimum(lights_on)", "--workers",
+           "1", "--db", str(db)]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True, env={
+                                **os.environ, "PYTHONPATH": os.pathsep.join(
+                                    [str(ROOT), str(ROOT / "runtime")])})
+    try:
+        deadline = time.monotonic() + 60
+        while not db.exists() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        time.sleep(0.5)
+        assert proc.poll() is None and _done_points(db) == 0
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 143, err
+    assert f"terminated: no point was finished, so {db} was not kept" in err, err
+    assert list(tmp_path.iterdir()) == []
