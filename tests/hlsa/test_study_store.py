@@ -304,3 +304,18 @@ os._exit(0)  # as if killed: no checkpoint, no close
     assert wal.exists() and digest() == before
     with StudyStore.open(db, IDENTITY, {}) as store:  # the same study resumes from it
         assert len(store.records()) == 5
+
+
+def test_another_programs_meta_and_points_tables_are_not_damage(tmp_path: Path) -> None:
+    db = tmp_path / "other.db"
+    with sqlite3.connect(db) as conn:
+        conn.execute("CREATE TABLE meta (name TEXT, number INTEGER)")
+        conn.execute("CREATE TABLE points (x REAL, y REAL)")
+        conn.execute("INSERT INTO meta VALUES ('format', 7)")
+    conn.close()
+    before = db.read_bytes()
+    with pytest.raises(StudyRefusedError, match="is not a study database") as info:
+        StudyStore.open(db, IDENTITY, {})
+    assert "damaged" not in str(info.value)
+    assert db.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.db"]

@@ -333,6 +333,9 @@ def _refuse_other(p: Path, conn: sqlite3.Connection, tables: set[str],
     if not {"meta", "points"} <= tables:
         raise StudyRefusedError(f"{p} is not a study database (it has tables "
                                 f"{', '.join(sorted(tables))}); it was not changed")
+    if _format_of(conn) != FORMAT:  # another program's tables `meta` and `points`
+        raise StudyRefusedError(f"{p} is not a study database (its table meta is not "
+                                f"hlsa's); it was not changed")
     meta = _meta(p, conn)
     if meta.get("format") != FORMAT:
         raise StudyRefusedError(f"{p} is not a study database; it was not changed")
@@ -422,6 +425,20 @@ def _read_records(conn: sqlite3.Connection, path: Path, points: Sequence[Point] 
         seen.add(rec.key)
         out.append(rec)
     return out
+
+
+def _format_of(conn: sqlite3.Connection) -> str | None:
+    """The `format` row of table meta as text, or None where there is no such row."""
+    try:
+        row = conn.execute("SELECT value FROM meta WHERE key = 'format'").fetchone()
+    except sqlite3.OperationalError:  # a table meta of other columns
+        return None
+    if row is None or not isinstance(row[0], bytes):
+        return None
+    try:
+        return row[0].decode("utf-8")
+    except UnicodeDecodeError:
+        return None
 
 
 def _meta(path: Path, conn: sqlite3.Connection) -> dict[str, str]:
