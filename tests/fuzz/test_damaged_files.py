@@ -208,3 +208,25 @@ os._exit(0)  # as if killed: no checkpoint, no close
     assert after == before
     with Store.open(db, machine, seed=1) as store:  # the same run resumes from it
         assert store.episodes == 30
+
+
+def test_a_schema_with_a_word_of_the_file_system_is_damage(learned_small: Path) -> None:
+    """SQLite's error code decides: an edited schema whose message holds the word `access`
+    is damage (exit 1), not a problem of the disk (exit 2)."""
+    with sqlite3.connect(learned_small) as conn:
+        conn.execute("PRAGMA writable_schema = ON")
+        conn.execute("UPDATE sqlite_master SET sql = 'CREATE TABLE runs (x) access' "
+                     "WHERE name = 'runs'")
+    conn.close()
+    for args in (["log", "--db", str(learned_small)], ["export", "--db", str(learned_small)]):
+        status, err = cli(args)
+        assert status == 1 and "is damaged" in err and "access" in err, err
+
+
+@pytest.fixture
+def learned_small(tmp_path: Path) -> Path:
+    db = tmp_path / "learn.db"
+    status, err = cli(["run", PAPER, "--scenario", LIGHTS_ON, "--db", str(db), "--episodes",
+                       "4"])
+    assert status == 0, err
+    return db

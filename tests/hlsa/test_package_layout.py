@@ -146,7 +146,9 @@ def test_the_cycle_finder_finds_cycles() -> None:
 
 def test_every_module_lives_in_a_subpackage() -> None:
     top = {p.stem for p in RUNTIME.glob("*.py")}
-    assert top <= {"__init__", "errors", "rng", "_version", "_compat"}, sorted(top)
+    # beside the subpackages: what every one of them may use (errors, seeds, what an sqlite3
+    # error is about for both stores), the version, and the old module paths
+    assert top <= {"__init__", "errors", "rng", "_sqlite", "_version", "_compat"}, sorted(top)
     dirs = {p.name for p in RUNTIME.iterdir() if (p / "__init__.py").exists()}
     assert dirs == SUBPACKAGES
 

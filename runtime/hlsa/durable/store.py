@@ -45,6 +45,7 @@ from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any
 
+from .._sqlite import problem_of
 from .._version import __version__
 from ..engines.learner import EpisodeRecord, Learner
 from ..engines.saved import differences, dumps, identity, now
@@ -490,23 +491,19 @@ def _sqlite(path: Path, what: str) -> Iterator[None]:
                       "SQLite's own record of the tables is damaged") from None
     except sqlite3.Error as exc:
         msg = str(exc)
-        if "locked" in msg or "busy" in msg:
+        kind = problem_of(exc)
+        if kind == "busy":
             raise StoreError(f"{path} is busy (another program holds it): {msg}") from None
-        if any(word in msg for word in _FILE_SYSTEM):
+        if kind == "file system":
             raise StoreError(f"{path}: cannot {what} the learning database: {msg}") from None
         if what == "write":  # the transaction was rolled back
             raise damaged(path, None, None, None, f"SQLite says: {msg}",
                           advice="the episode in flight was not stored; restore the file "
                                  "from a copy, or use another database file") from None
-        if "not a database" in msg:
+        if kind == "not a database":
             raise StoreRefusedError(f"{path} is not a usable learning database ({msg}); it was not "
                                     f"changed: use another database file") from None
         raise damaged(path, None, None, None, f"SQLite says: {msg}") from None
-
-
-#: Words of SQLite errors that are about the file system, not about the file's contents.
-_FILE_SYSTEM = ("unable to open", "readonly", "read-only", "disk I/O", "out of memory",
-                "disk is full", "permission", "access")
 
 
 def _put_back(p: Path, before: str, lock: _Lock) -> None:

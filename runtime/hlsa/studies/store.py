@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .._sqlite import problem_of
 from .._version import __version__
 from ..errors import StudyDamagedError, StudyError, StudyRefusedError, short
 
@@ -162,11 +163,6 @@ def _put_back(p: Path, was_empty: bool) -> None:
             p.with_name(p.name + suffix).unlink()
 
 
-#: Words of SQLite's messages about the file system rather than the file's contents.
-_FILE_SYSTEM = ("unable to open", "readonly", "read-only", "disk I/O", "out of memory",
-                "disk is full", "permission", "access")
-
-
 @contextmanager
 def _sqlite(path: Path) -> Iterator[None]:
     """sqlite3 errors as StudyErrors that name the file: the file system's problems (busy,
@@ -180,11 +176,12 @@ def _sqlite(path: Path) -> Iterator[None]:
                        "SQLite's own record of the tables is damaged") from None
     except sqlite3.DatabaseError as exc:
         msg = str(exc)
-        if "locked" in msg or "busy" in msg:
+        kind = problem_of(exc)
+        if kind == "busy":
             raise StudyError(f"{path} is busy (another program holds it): {msg}") from None
-        if any(word in msg for word in _FILE_SYSTEM):
+        if kind == "file system":
             raise StudyError(f"{path}: cannot use the study database: {msg}") from None
-        if "not a database" in msg:
+        if kind == "not a database":
             raise StudyRefusedError(f"{path} is not a study database ({msg}); it was not "
                                     f"changed: use another database file") from None
         raise _damaged(path, None, None, None, f"SQLite says: {msg}") from None
