@@ -393,3 +393,26 @@ def test_load_refuses_what_does_not_fit(tmp_path: Path) -> None:
     ep.discard()
     with pytest.raises(StoreError, match="cannot save"):
         learner.save(tmp_path / "no" / "dir" / "x.learner")
+
+
+def test_a_lock_file_removed_while_it_was_locked_is_taken_again(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run that locks a lock file another run just removed (it had made it for a database
+    it refused) would hold a lock nobody else sees: it locks the file at the path instead."""
+    from hlsa.durable import store as store_module
+
+    real = store_module._lock_fd
+    calls = []
+
+    def removed_first(fd: int) -> None:
+        calls.append(fd)
+        if len(calls) == 1:
+            (tmp_path / "x.db.lock").unlink()
+        real(fd)
+
+    monkeypatch.setattr(store_module, "_lock_fd", removed_first)
+    lock = store_module._Lock(tmp_path / "x.db")
+    try:
+        assert len(calls) == 2 and store_module._names(lock.path, lock.fd)
+    finally:
+        lock.release()

@@ -319,3 +319,24 @@ def test_another_programs_meta_and_points_tables_are_not_damage(tmp_path: Path) 
     assert "damaged" not in str(info.value)
     assert db.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["other.db"]
+
+
+def test_a_study_lock_file_removed_while_it_was_locked_is_taken_again(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from hlsa.studies import store as store_module
+
+    real = store_module._Lock._take
+    calls = []
+
+    def removed_first(self: store_module._Lock, db: Path) -> None:
+        calls.append(db)
+        if len(calls) == 1:
+            self.path.unlink()
+        real(self, db)
+
+    monkeypatch.setattr(store_module._Lock, "_take", removed_first)
+    lock = store_module._Lock(tmp_path / "s.db")
+    try:
+        assert len(calls) == 2 and store_module._names(lock.path, lock.fd)
+    finally:
+        lock.release()

@@ -128,12 +128,29 @@ class _Lock:
 
     def __init__(self, db: Path) -> None:
         self.path = db.with_name(db.name + ".lock")
-        self.made = not self.path.exists()
+        for _ in range(100):  # a lock file removed while we locked it is not a lock: again
+            self.made = not self.path.exists()
+            try:
+                self.fd: int | None = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise StoreError(f"{db}: cannot create the lock file {self.path.name}: "
+                                 f"{exc.strerror}") from None
+            self._take(db)
+            if _names(self.path, self.fd):
+                break
+            self.release()
+        else:
+            raise StoreError(f"{db}: its lock file {self.path.name} keeps being removed by "
+                             f"another program")
         try:
-            self.fd: int | None = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise StoreError(f"{db}: cannot create the lock file {self.path.name}: "
-                             f"{exc.strerror}") from None
+            os.ftruncate(self.fd, 0)
+            os.lseek(self.fd, 0, os.SEEK_SET)
+            os.write(self.fd, str(os.getpid()).encode("ascii"))
+        except OSError:
+            pass  # the pid is only informative
+
+    def _take(self, db: Path) -> None:
+        assert self.fd is not None
         try:
             _lock_fd(self.fd)
         except OSError:
@@ -149,17 +166,20 @@ class _Lock:
             raise StoreError(f"{db} is in use by another run{holder}: one run at a time "
                              f"may learn into a database; wait for it to finish or stop it") \
                 from None
-        try:
-            os.ftruncate(self.fd, 0)
-            os.lseek(self.fd, 0, os.SEEK_SET)
-            os.write(self.fd, str(os.getpid()).encode("ascii"))
-        except OSError:
-            pass  # the pid is only informative
 
     def release(self) -> None:
         if self.fd is not None:
             os.close(self.fd)  # closing drops the lock
             self.fd = None
+
+
+def _names(path: Path, fd: int) -> bool:
+    """Whether `path` still names the open file `fd` (not removed or replaced since)."""
+    try:
+        a, b = os.stat(path), os.fstat(fd)
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
 
 
 def _lock_fd(fd: int) -> None:

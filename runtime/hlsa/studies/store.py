@@ -99,18 +99,40 @@ def now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds").replace("+00:00", "Z")
 
 
+def _names(path: Path, fd: int) -> bool:
+    """Whether `path` still names the open file `fd` (not removed or replaced since)."""
+    try:
+        a, b = os.stat(path), os.fstat(fd)
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
 class _Lock:
     """An exclusive advisory lock on `FILE.lock`, dropped by the OS if the process dies."""
 
     def __init__(self, db: Path) -> None:
         self.path = path = db.with_name(db.name + ".lock")
-        #: Whether this lock made the lock file (so that a refused database leaves none).
-        self.made = not path.exists()
-        try:
-            self.fd: int | None = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise StudyError(f"{db}: cannot create the lock file {path.name}: "
-                             f"{exc.strerror}") from None
+        for _ in range(100):  # a lock file removed while we locked it is not a lock: again
+            #: Whether this lock made the lock file (so that a refused database leaves none).
+            self.made = not path.exists()
+            try:
+                self.fd: int | None = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise StudyError(f"{db}: cannot create the lock file {path.name}: "
+                                 f"{exc.strerror}") from None
+            self._take(db)
+            if _names(path, self.fd):
+                break
+            self.release()
+        else:
+            raise StudyError(f"{db}: its lock file {self.path.name} keeps being removed by "
+                             f"another program")
+        os.ftruncate(self.fd, 0)
+        os.write(self.fd, str(os.getpid()).encode("ascii"))
+
+    def _take(self, db: Path) -> None:
+        assert self.fd is not None
         try:
             import fcntl
 
@@ -124,8 +146,6 @@ class _Lock:
                 self._busy(db)
         except OSError:
             self._busy(db)
-        os.ftruncate(self.fd, 0)
-        os.write(self.fd, str(os.getpid()).encode("ascii"))
 
     def _busy(self, db: Path) -> None:
         assert self.fd is not None
