@@ -66,6 +66,10 @@ class Names:
             return folded
         pool = self.pool if len(self.pool) <= _SMALL else self._close(name)
         cutoff = 0.5 if len(name) <= 3 else 0.6
+        n = len(name)  # difflib's ratio is at most 2 min(n, m) / (n + m): others cannot pass
+        pool = [c for c in pool if 2 * min(n, len(c)) >= cutoff * (n + len(c))]
+        if not pool:  # (and difflib is not handed a name of megabytes to index)
+            return None
         found = difflib.get_close_matches(name, pool, n=1, cutoff=cutoff)
         return found[0] if found else None
 
