@@ -212,6 +212,10 @@ DAMAGE = [
     ("a table whose name is not UTF-8", _bad_table_name, "is damaged", "LER"),
     ("a table dropped", _sql("DROP TABLE runs"), "incomplete learning database (no table runs)",
      "LER"),
+    ("a production cost of 400 digits in the log",
+     _sql("UPDATE episodes SET production_costs = replace(production_costs, '0.5', ?) "
+          "WHERE idx = 1", "9" * 400),
+     "table episodes, row idx=1, column production_costs:", "L"),
     ("a log row deleted", _sql("DELETE FROM episodes WHERE idx = 2"),
      "table episodes: 5 rows, but the snapshot holds 6 episodes", "LER"),
     ("a log row renumbered", _sql("UPDATE episodes SET idx = 9 WHERE idx = 5"),

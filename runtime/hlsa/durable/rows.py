@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..errors import MachineError, OptionsError, StoreDamagedError
+from ..errors import MachineError, OptionsError, StoreDamagedError, short
 from ..learning.options import Options
 from ..model.layout import Layout
 from ..model.machine import Machine
@@ -108,7 +108,10 @@ def _real(value: Any, kind: str, column: str) -> float:
     kind = _k(kind)
     if kind not in ("real", "integer") or type(value) not in (int, float):
         raise Bad(column, f"holds {_kind(kind)}, not a number")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond any float
+        raise Bad(column, f"{short(value)} is not a finite number of seconds") from None
     if not math.isfinite(x) or x < 0:
         raise Bad(column, f"{x!r} is not a finite number of seconds")
     return x
@@ -357,7 +360,11 @@ def _entry(row: tuple[Any, ...], states: set[str], actions: set[str],
 
 
 def _finite(x: Any) -> bool:
-    return type(x) in (int, float) and math.isfinite(x)
+    """A JSON number that is a finite float (an integer beyond any float is not)."""
+    try:
+        return type(x) in (int, float) and math.isfinite(x)
+    except OverflowError:
+        return False
 
 
 def run_rows(conn: sqlite3.Connection, path: Path) -> list[dict[str, Any]]:
