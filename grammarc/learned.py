@@ -119,9 +119,10 @@ def _table(data: Any, key: str, path: str | Path) -> dict[str, Any]:
 
 
 def _unit(v: Any, path: str | Path) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or not (
-            0 <= v <= 1):
-        raise LearnedError(f"{path}: {v!r} is not a probability")
+    if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v <= 1 or not (
+            math.isfinite(v)):  # in [0, 1] first: an integer beyond any float is not
+        shown = repr(v) if len(repr(v)) <= 40 else repr(v)[:37] + "..."
+        raise LearnedError(f"{path}: {shown} is not a probability")
     return float(v)
 
 

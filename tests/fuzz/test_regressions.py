@@ -267,3 +267,38 @@ def test_a_damaged_database_is_said_to_be(what: str, change: Callable[[sqlite3.C
     status, found = cli(["log", "--db", str(db), "--verify"])  # finds it too
     assert status == 1, found
     assert db.read_bytes() == before  # never changed
+
+
+def test_integers_beyond_any_float_where_a_number_is_read(tmp_path: Path) -> None:
+    """A number of 400 digits in a study file, a run report or a policy's parameters is
+    refused with its place, not an OverflowError."""
+    import contextlib
+    import io
+    import re
+
+    from hlsa import OptionsError
+    from hlsa.baselines.policies import EpsilonGreedy
+
+    from grammarc.cli import main
+
+    huge = "9" * 400
+    study = tmp_path / "study.toml"
+    study.write_text(f'[study]\nspec = "{PAPER}"\nscenarios = ["{LIGHTS_ON}"]\nreplicas = 2\n'
+                     f'episodes = 3\n[grid]\n"prior.a31" = [{huge}]\n', encoding="utf-8")
+    status, err = cli(["sweep", str(study)])
+    assert status == 2 and "prior.a31=999999999999... (400 digits): a number too large" in err
+
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["run", PAPER, "--scenario", LIGHTS_ON, "--replicas", "3", "--episodes",
+                     "3", "--format", "json"]) == 0
+    text, n = re.subn(r'("S -> A": )0\.[0-9]+', lambda m: m.group(1) + huge, out.getvalue(),
+                      count=1)
+    assert n == 1
+    report = tmp_path / "run.json"
+    report.write_text(text, encoding="utf-8")
+    status, err = cli(["graph", PAPER, "--run", str(report)])
+    assert status == 1 and "is not a probability" in err, err
+
+    with pytest.raises(OptionsError, match="must be a number"):
+        EpsilonGreedy._params({next(iter(EpsilonGreedy.defaults)): int(huge)})

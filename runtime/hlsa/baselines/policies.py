@@ -44,7 +44,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import OptionsError
+from ..errors import OptionsError, short
 
 __all__ = ["POLICIES", "UCB1", "EpsilonGreedy", "Policy", "ThompsonSampling", "make_policy"]
 
@@ -102,9 +102,12 @@ class Policy:
                 known = ", ".join(cls.defaults) or "none"
                 raise OptionsError(f"policy {cls.name} has no parameter {key!r} "
                                    f"(its parameters: {known})")
-            if isinstance(value, bool) or not isinstance(value, int | float) \
-                    or not math.isfinite(value):
-                raise OptionsError(f"{cls.name}: {key} must be a number, not {value!r}")
+            try:  # an integer beyond any float is not a usable number either
+                finite = math.isfinite(value)
+            except (OverflowError, TypeError):
+                finite = False
+            if isinstance(value, bool) or not isinstance(value, int | float) or not finite:
+                raise OptionsError(f"{cls.name}: {key} must be a number, not {short(value)}")
             out[key] = float(value)
         cls._check(out)
         return out

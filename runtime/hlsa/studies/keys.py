@@ -39,7 +39,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal, Union
 
-from ..errors import HlsaError, MachineError, StudyError
+from ..errors import HlsaError, MachineError, StudyError, short
 from ..learning.options import Options
 from ..model.layout import Layout
 from ..model.machine import Machine
@@ -63,6 +63,14 @@ def option_fields() -> dict[str, Any]:
     except Exception:  # an unresolvable annotation: convert from text, let Options check
         hints = {}
     return {f.name: hints.get(f.name, f.type) for f in dataclasses.fields(Options)}
+
+
+def _finite(x: float) -> bool:
+    """A finite number (an integer beyond any float, as a study file may hold, is not)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
 
 
 @dataclass(frozen=True)
@@ -95,6 +103,8 @@ class Key:
             value = _convert(self.type_hint, raw)
         except ValueError as exc:
             raise StudyError(f"{self.name}={_show(raw)}: {exc}") from None
+        except OverflowError:  # an integer beyond any float
+            raise StudyError(f"{self.name}={_show(raw)}: a number too large") from None
         self.check(value, raw)
         return value
 
@@ -107,9 +117,9 @@ class Key:
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 problem = f"{self.name} must be a positive whole number"
         elif self.fields == ("prior",):
-            if not (math.isfinite(value) and 0.0 <= value <= 1.0):
+            if not (_finite(value) and 0.0 <= value <= 1.0):
                 problem = "a prior (initial reliability estimate) lies in [0, 1]"
-        elif not (math.isfinite(value) and value >= 0.0):
+        elif not (_finite(value) and value >= 0.0):
             problem = "a confidence is a number of observations, 0 or more"
         if problem is not None:
             raise StudyError(f"{self.name}={_show(value if raw is None else raw)}: {problem}")
@@ -179,7 +189,9 @@ def _machine_key(text: str, field: str, rest: str, lay: Layout) -> Key:
 # -- values ----------------------------------------------------------------------------
 
 def _show(raw: Any) -> str:
-    return raw if isinstance(raw, str) else repr(raw)
+    """The value as written, cut to a readable length."""
+    text = raw if isinstance(raw, str) else short(raw)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _numeric(tp: Any) -> type | None:
