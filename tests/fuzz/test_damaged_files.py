@@ -30,6 +30,25 @@ def _digest(folder: Path) -> dict[str, str]:
             if p.is_file()}
 
 
+def _killed_run(db: Path) -> Path:
+    """`db` as a run of 30 episodes (seed 1) killed before it closed leaves it: with the
+    journal (-wal) SQLite had not yet folded into the file."""
+    code = f"""
+import os
+from hlsa import Machine
+from hlsa.durable.store import Store
+from hlsa.model.machine import EXAMPLE
+store = Store.open({str(db)!r}, Machine.model_validate(EXAMPLE), seed=1)
+learner = store.learner()
+for _ in range(30):
+    store.commit(learner, learner.run_episode(lambda e, a: True))
+os._exit(0)  # as if killed: no checkpoint, no close
+"""
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=db.parent)
+    assert db.with_name(db.name + "-wal").exists()
+    return db
+
+
 @pytest.fixture(scope="module")
 def long_run(tmp_path_factory: pytest.TempPathFactory) -> bytes:
     """A database of 150 episodes: a log over many pages."""
@@ -104,20 +123,7 @@ def test_another_programs_meta_table_is_not_damage(tmp_path: Path) -> None:
 def test_reading_after_a_killed_run_changes_nothing(tmp_path: Path) -> None:
     """A run killed mid-way leaves SQLite's journal: verify, log and export read it as it is
     (a read-write reader would fold the journal into the file when it closes)."""
-    db = tmp_path / "learn.db"
-    code = f"""
-import os
-from hlsa import Machine
-from hlsa.durable.store import Store
-from hlsa.model.machine import EXAMPLE
-store = Store.open({str(db)!r}, Machine.model_validate(EXAMPLE), seed=1)
-learner = store.learner()
-for _ in range(30):
-    store.commit(learner, learner.run_episode(lambda e, a: True))
-os._exit(0)  # as if killed: no checkpoint, no close
-"""
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=tmp_path)
-    assert (tmp_path / "learn.db-wal").exists()
+    db = _killed_run(tmp_path / "learn.db")
     before = {k: v for k, v in _digest(tmp_path).items() if not k.endswith("-shm")}
     result = verify(db)
     assert result.ok and result.episodes == 30, result.problems
@@ -182,20 +188,7 @@ def test_files_over_the_limits_are_refused_without_being_read(tmp_path: Path) ->
 def test_refusing_a_killed_runs_database_changes_nothing(tmp_path: Path) -> None:
     """A database a killed run left with its journal, refused (another seed), keeps every
     byte of the file and of the journal (the lock file holds whoever holds the lock)."""
-    db = tmp_path / "learn.db"
-    code = f"""
-import os
-from hlsa import Machine
-from hlsa.durable.store import Store
-from hlsa.model.machine import EXAMPLE
-store = Store.open({str(db)!r}, Machine.model_validate(EXAMPLE), seed=1)
-learner = store.learner()
-for _ in range(30):
-    store.commit(learner, learner.run_episode(lambda e, a: True))
-os._exit(0)  # as if killed: no checkpoint, no close
-"""
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=tmp_path)
-    assert (tmp_path / "learn.db-wal").exists()
+    db = _killed_run(tmp_path / "learn.db")
     before = {k: v for k, v in _digest(tmp_path).items() if not k.endswith(("-shm", ".lock"))}
     import hlsa
     from hlsa.durable.store import Store
