@@ -761,6 +761,20 @@ def fuzz(kind: str, seed: int, *, count: int | None = None, seconds: float | Non
     warm = next(stream)  # the first call pays for imports and caches: not timed
     with contextlib.suppress(Exception):
         target(warm)
+    gc.collect()
+    gc.freeze()  # what lives already (a test session's heap) is not scanned by the
+    try:         # collections an input's work triggers: its time is the input's own
+        _fuzz_loop(kind, rng, stream, target, tally, start, count, seconds, keep)
+    finally:
+        gc.unfreeze()
+    tally.seconds = time.perf_counter() - start
+    return tally
+
+
+def _fuzz_loop(kind: str, rng: random.Random, stream: Any, target: Any, tally: Tally,
+               start: float, count: int | None, seconds: float | None, keep: int) -> None:
+    import gc
+
     while (count is None or tally.inputs < count) and (
             seconds is None or time.perf_counter() - start < seconds):
         try:
@@ -794,8 +808,6 @@ def fuzz(kind: str, seed: int, *, count: int | None = None, seconds: float | Non
                 tally.slow += 1
                 tally.slow_inputs = sorted([*tally.slow_inputs, (again, as_bytes(kind, item))],
                                            reverse=True)[:5]
-    tally.seconds = time.perf_counter() - start
-    return tally
 
 
 def save_findings(tally: Tally, folder: Path) -> list[Path]:
