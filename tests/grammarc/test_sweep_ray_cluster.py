@@ -1,7 +1,8 @@
 """`grammarc sweep --engine ray --address`: a real Ray head node on 127.0.0.1, joined.
 
 The head node is started with `ray start --head --block` (its own process
-group and temporary folder) once for the module and stopped at the end: its
+group and temporary folder, and an authentication token that the sweeps get too)
+once for the module and stopped at the end: its
 `ray start` process is sent SIGTERM, which stops the node's processes, and
 the group is killed should anything outlive it.
 """
@@ -11,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -35,6 +37,11 @@ ARGS = [str(ROOT / "specs" / "grab_strut.hgd"), "--scenario",
         "json"]
 
 
+#: Ray's token authentication (on by default in recent versions): the head node and every
+#: process joining it share this token; older versions ignore it
+ENV = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -55,7 +62,7 @@ def head() -> Iterator[str]:
     assert ray_cli, "the ray command is not installed"
     port = _free_port()
     temp = tempfile.mkdtemp(prefix="ray-head-")   # short: Ray's sockets live under it
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    env = ENV
     proc = subprocess.Popen([ray_cli, "start", "--head", "--block", "--node-ip-address",
                              "127.0.0.1", "--port", str(port), "--num-cpus", "2",
                              "--include-dashboard", "false", "--disable-usage-stats",
@@ -89,7 +96,7 @@ def head() -> Iterator[str]:
 def _sweep(*extra: str) -> dict[str, Any]:
     out = subprocess.run([sys.executable, "-m", "grammarc", "sweep", *ARGS, *extra], cwd=ROOT,
                          capture_output=True, text=True, timeout=240,
-                         env={**os.environ, "RAY_USAGE_STATS_ENABLED": "0"})
+                         env=ENV)
     assert out.returncode == 0, out.stderr
     assert "Traceback" not in out.stderr
     data = json.loads(out.stdout)
