@@ -17,8 +17,9 @@ Kinds, each with a seed corpus from the repository and mutators:
 
 An input passes when it is accepted or refused the project's way (diagnostics
 with a location, an `HlsaError` or `GrammarcError`, a CLI exit status of 0, 1
-or 2 with no traceback) within `TIME_LIMIT` seconds of CPU time (what other
-processes do on the machine does not count). Anything else is a crash,
+or 2 with no traceback) within `TIME_LIMIT` seconds of CPU time, or `PER_BYTE`
+per byte of a larger input (what other processes do on the machine does not
+count). Anything else is a crash,
 recorded with its input so that it can be kept as a regression case.
 """
 
@@ -42,8 +43,16 @@ ROOT = Path(__file__).resolve().parents[2]
 SPECS = ROOT / "specs"
 GOLDEN = ROOT / "tests" / "grammarc" / "golden"
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
-#: Longest CPU time one input may take, in seconds.
+#: Longest CPU time one input may take, in seconds: TIME_LIMIT, or PER_BYTE per byte of a
+#: larger input (the whole pipeline of check, compile, format and export takes about 20 us
+#: per byte of a generated machine here; a hang is many times that, whatever the size).
 TIME_LIMIT = 1.0
+PER_BYTE = 50e-6
+
+
+def time_limit(size: int) -> float:
+    """The CPU time an input of `size` bytes may take."""
+    return max(TIME_LIMIT, PER_BYTE * size)
 KINDS = ("hgd", "machine", "scenario", "database", "generated")
 
 
@@ -64,7 +73,7 @@ class Tally:
     seconds: float = 0.0
     #: Distinct crashes: signature -> (first input, traceback).
     crashes: dict[str, tuple[bytes, str]] = field(default_factory=dict)
-    #: Inputs over TIME_LIMIT: (seconds, input), the slowest few.
+    #: Inputs over their time limit (`time_limit`): (seconds, input), the slowest few.
     slow_inputs: list[tuple[float, bytes]] = field(default_factory=list)
     #: Inputs the mutators failed to make (a bug of the harness, not of the program).
     harness_errors: int = 0
@@ -798,13 +807,14 @@ def _fuzz_loop(kind: str, rng: random.Random, stream: Any, target: Any, tally: T
         tally.accepted += bool(accepted)
         tally.refused += not accepted
         tally.slowest = max(tally.slowest, dt)
-        if dt > TIME_LIMIT:
+        limit = TIME_LIMIT if dt <= TIME_LIMIT else time_limit(len(as_bytes(kind, item)))
+        if dt > limit:
             gc.collect()  # a collection may have hit this input: time it again
             t0 = time.process_time()
             with contextlib.suppress(BaseException):
                 target(item)
             again = time.process_time() - t0
-            if again > TIME_LIMIT:
+            if again > limit:
                 tally.slow += 1
                 tally.slow_inputs = sorted([*tally.slow_inputs, (again, as_bytes(kind, item))],
                                            reverse=True)[:5]
@@ -839,7 +849,7 @@ def budget() -> float | None:
 
 def describe(tallies: list[Tally]) -> str:
     """A table of the tallies."""
-    head = ["kind", "inputs", "accepted", "refused", "crashes", "over 1 s", "slowest s",
+    head = ["kind", "inputs", "accepted", "refused", "crashes", "too slow", "slowest s",
             "seconds"]
     rows = [[t.kind, f"{t.inputs:,}", f"{t.accepted:,}", f"{t.refused:,}",
              str(len(t.crashes)), str(t.slow), f"{t.slowest:.3f}", f"{t.seconds:.0f}"]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from .harness import TIME_LIMIT, budget, describe, fuzz, save_findings
+from .harness import PER_BYTE, TIME_LIMIT, budget, describe, fuzz, save_findings
 
 #: kind -> (inputs, at most seconds) in CI.
 CI = {"hgd": (4000, 7.0), "machine": (2500, 4.0), "scenario": (3000, 3.0),
@@ -35,6 +35,7 @@ def test_no_input_crashes_or_hangs(kind: str, tmp_path: Path) -> None:
         kept = save_findings(tally, Path(os.environ.get("GRAMMARC_FUZZ_KEEP", tmp_path)))
         details = "\n\n".join(f"{sig}\n{tb}" for sig, (_, tb) in tally.crashes.items())
         pytest.fail(f"{len(tally.crashes)} distinct crashes and {tally.slow} inputs over "
-                    f"{TIME_LIMIT:g} s among {tally.inputs:,} {kind} inputs (seed {seed}); "
+                    f"{TIME_LIMIT:g} s (or {PER_BYTE * 1e6:g} us per byte) among "
+                    f"{tally.inputs:,} {kind} inputs (seed {seed}); "
                     f"kept in {sorted(map(str, kept))}\n{details}")
     assert tally.inputs > 0
