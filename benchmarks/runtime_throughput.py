@@ -10,7 +10,10 @@ generated layered machines of growing size (`hlsa.simulation.generate`: about
 about 11 productions and 15 executions whatever the size), at 10,000
 replicas. Each runs `hlsa.simulate` as `grammarc run` does without a plot
 (the per-episode metrics recorded), and, on the generated machines, also with
-every trajectory recorded. The pure-Python reference, written below, is a
+every trajectory recorded; each on the numpy engine and, when numba is
+installed, on the compiled engine (`engine="compiled"`, over all the
+machine's cores; its kernels are loaded, or compiled once, before the clock
+starts, and the load is reported apart). The pure-Python reference, written below, is a
 straightforward implementation of the paper's semantics run one replica after
 the other (its rate does not depend on the replica count: it runs a few
 hundred replicas and the table extrapolates). Each configuration runs in its
@@ -20,6 +23,7 @@ the engine's working arrays' bytes per replica, and the cost of start-up and
 summary (a run's time beyond its episodes, in episodes).
 
     python benchmarks/runtime_throughput.py [--out FILE] [--replicas 50,1000,...] [--quick]
+                                            [--repeat K]
 
 Prints a table and writes JSON (default benchmarks/results/runtime_throughput.json).
 """
@@ -263,32 +267,40 @@ class PurePython:
 # -- workers (one configuration per subprocess) --------------------------------------
 
 
-def worker(kind: str, name: str, replicas: int, episodes: int, record: str) -> dict[str, Any]:
+def worker(kind: str, name: str, replicas: int, episodes: int, record: str,
+           engine: str = "numpy") -> dict[str, Any]:
     import hlsa
     import numpy as np
     from hlsa.engines._kernel import Engine
+    from hlsa.engines.compiled import CompiledEngine
 
     machine, scenario, opts, default_T, desc = setup(name)
     T = episodes or default_T
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     lay = hlsa.Layout.of(machine)
     out: dict[str, Any] = {"kind": kind, "machine": name, "description": desc,
-                           "replicas": replicas, "episodes": T}
+                           "replicas": replicas, "episodes": T, "engine": engine}
     if kind == "vectorized":
         rec: Any = True if record == "all" else ("metrics",) if record == "metrics" else False
+        if engine != "numpy":        # the kernels' load (or first compilation), apart
+            t0 = time.perf_counter()
+            hlsa.simulate(machine, scenario, replicas=2, episodes=1, seed=0, options=opts,
+                          record=rec, engine=engine)
+            out["load_seconds"] = time.perf_counter() - t0
         t0 = time.perf_counter()
         run = hlsa.simulate(machine, scenario, replicas=replicas, episodes=T, seed=0,
-                            options=opts, record=rec)
+                            options=opts, record=rec, engine=engine)
         seconds = time.perf_counter() - t0
         # the same start-up and summary with 1 episode: what a run costs beyond its episodes
         t1 = time.perf_counter()
         hlsa.simulate(machine, scenario, replicas=replicas, episodes=1, seed=0, options=opts,
-                      record=rec)
+                      record=rec, engine=engine)
         one = time.perf_counter() - t1
         per = (seconds - one) / (T - 1)
         st = hlsa.LearningState.initial(lay, min(replicas, 1000))
-        eng = Engine(lay, 0, opts, st, np.random.default_rng(0),
-                     hlsa.BatchSimulator(scenario, st.n_replicas, 0))
+        sim = hlsa.BatchSimulator(scenario, st.n_replicas, 0)
+        eng: Any = (Engine(lay, 0, opts, st, np.random.default_rng(0), sim) if engine == "numpy"
+                    else CompiledEngine(lay, 0, opts, st, np.random.SeedSequence(0), sim))
         n = st.n_replicas
         out.update(seconds=seconds, per_episode=per, overhead_episodes=(one - per) / per,
                    state_bytes_per_replica=sum(a.nbytes for a in st.arrays().values()) / n,
@@ -314,11 +326,26 @@ def worker(kind: str, name: str, replicas: int, episodes: int, record: str) -> d
     return out
 
 
+#: each configuration runs this many times (in its own process each time), the fastest kept:
+#: these machines are noisy, and a slow spell must not decide a ratio (`--repeat`)
+REPEAT = {"times": 1}
+
+
 def run_worker(kind: str, name: str, replicas: int, episodes: int = 0,
-               record: str = "metrics") -> dict[str, Any]:
+               record: str = "metrics", engine: str = "numpy") -> dict[str, Any]:
+    runs = [_run_worker(kind, name, replicas, episodes, record, engine)
+            for _ in range(REPEAT["times"])]
+    best = max(runs, key=lambda r: r["episodes_per_second"])
+    best["repeats"] = len(runs)
+    return best
+
+
+def _run_worker(kind: str, name: str, replicas: int, episodes: int,
+                record: str, engine: str) -> dict[str, Any]:
     out = subprocess.run([sys.executable, __file__, "--worker", kind, "--machine", name,
                           "--replicas", str(replicas), "--episodes", str(episodes),
-                          "--record", record], capture_output=True, text=True, check=True)
+                          "--record", record, "--engine", engine], capture_output=True,
+                         text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -330,20 +357,27 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=0, help=argparse.SUPPRESS)
     ap.add_argument("--py-replicas", type=int, default=PY_REPLICAS,
                     help="replicas actually run by pure Python (its rate is extrapolated)")
+    ap.add_argument("--repeat", type=int, default=1, metavar="K",
+                    help="run every configuration K times, keep the fastest (default 1)")
     ap.add_argument("--quick", action="store_true",
                     help="fewer configurations (paper at 10,000, the smallest layered one)")
     ap.add_argument("--worker", choices=["vectorized", "python"], help=argparse.SUPPRESS)
     ap.add_argument("--machine", default="paper", help=argparse.SUPPRESS)
     ap.add_argument("--record", default="metrics", help=argparse.SUPPRESS)
+    ap.add_argument("--engine", default="numpy", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
         print(json.dumps(worker(args.worker, args.machine, int(args.replicas), args.episodes,
-                                args.record)))
+                                args.record, args.engine)))
         return
+    from hlsa.engines.compiled import available
+
+    compiled = available()
     try:
         sizes = [int(x) for x in args.replicas.split(",")]
     except ValueError:
         ap.error(f"--replicas: not a list of whole numbers: {args.replicas!r}")
+    REPEAT["times"] = max(1, args.repeat)
     if args.quick:
         sizes = [10000]
     print(f"HLSA runtime throughput; {platform.python_version()}, {platform.machine()}")
@@ -361,23 +395,36 @@ def main() -> None:
                "speedup": vec["episodes_per_second"] / py[name]["episodes_per_second"]}
         if name in LAYERED:
             row["vectorized_all_trajectories"] = run_worker("vectorized", name, n, record="all")
+        if compiled:
+            comp = run_worker("vectorized", name, n, engine="compiled")
+            row["compiled"] = comp
+            row["compiled_speedup"] = (comp["episodes_per_second"] /
+                                       py[name]["episodes_per_second"])
+            if name in LAYERED:
+                row["compiled_all_trajectories"] = run_worker("vectorized", name, n,
+                                                              record="all", engine="compiled")
         rows.append(row)
-    head = (f"{'machine':>13} {'replicas':>8} | {'eps/s':>10} {'exec/s':>11} {'speedup':>8} | "
-            f"{'+MiB':>7} {'state B/r':>9} {'work B/r':>8} {'start+end':>9} | "
+    head = (f"{'machine':>13} {'replicas':>8} {'engine':>8} | {'eps/s':>10} {'exec/s':>11} "
+            f"{'speedup':>8} | {'+MiB':>7} {'state B/r':>9} {'work B/r':>8} {'start+end':>9} | "
             f"{'all traj eps/s':>14} | {'python eps/s':>12}")
     print(head)
     print("-" * len(head))
     for row in rows:
-        v, p = row["vectorized"], row["pure_python"]
-        allt = row.get("vectorized_all_trajectories")
-        print(f"{row['machine']:>13} {row['replicas']:>8,} | {v['episodes_per_second']:>10,.0f} "
-              f"{v['executions_per_second']:>11,.0f} {row['speedup']:>7.1f}x | "
-              f"{v['rss_above_imports_mib']:>7.1f} {v['state_bytes_per_replica']:>9,.0f} "
-              f"{v['working_bytes_per_replica']:>8,.0f} {v['overhead_episodes']:>8.1f}e | "
-              f"{(allt['episodes_per_second'] if allt else float('nan')):>14,.0f} | "
-              f"{p['episodes_per_second']:>11,.0f}*")
+        p = row["pure_python"]
+        for v, speedup, allt in _engines(row):
+            print(f"{row['machine']:>13} {row['replicas']:>8,} {v['engine']:>8} | "
+                  f"{v['episodes_per_second']:>10,.0f} {v['executions_per_second']:>11,.0f} "
+                  f"{speedup:>7.1f}x | {v['rss_above_imports_mib']:>7.1f} "
+                  f"{v['state_bytes_per_replica']:>9,.0f} {v['working_bytes_per_replica']:>8,.0f} "
+                  f"{v['overhead_episodes']:>8.1f}e | "
+                  f"{(allt['episodes_per_second'] if allt else float('nan')):>14,.0f} | "
+                  f"{p['episodes_per_second']:>11,.0f}*")
     print("* pure Python runs replicas one after the other: its rate is the same at every size "
           "(extrapolated); start+end: a run's cost beyond its episodes, in episodes")
+    loads = [r["compiled"]["load_seconds"] for r in rows if "compiled" in r]
+    if loads:
+        print(f"  compiled engine: kernels loaded in {min(loads):.2f} to {max(loads):.2f} s per "
+              f"process (before the clock; compiled once per machine, then cached)")
     for name in py:
         d = next(r["vectorized"]["description"] for r in rows if r["machine"] == name)
         print(f"  {name}: {d}")
@@ -389,8 +436,17 @@ def main() -> None:
     print(f"wrote {args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out}")
 
 
+def _engines(row: dict[str, Any]) -> list[tuple[dict[str, Any], float, dict[str, Any] | None]]:
+    """(result, speedup over pure Python, all-trajectories result) per engine of a row."""
+    out = [(row["vectorized"], row["speedup"], row.get("vectorized_all_trajectories"))]
+    if "compiled" in row:
+        out.append((row["compiled"], row["compiled_speedup"],
+                    row.get("compiled_all_trajectories")))
+    return out
+
+
 def _goals(rows: list[dict[str, Any]]) -> None:
-    """The goals of the engine, measured."""
+    """The goals of the engine, measured, per engine."""
     def find(name: str, n: int = 10000) -> dict[str, Any] | None:
         return next((r for r in rows if r["machine"] == name and r["replicas"] == n), None)
 
@@ -400,30 +456,31 @@ def _goals(rows: list[dict[str, Any]]) -> None:
     paper, markov, small = find("paper"), find("paper-markov"), find("layered-155")
     largest = next((r for r in reversed(rows) if r["machine"] in LAYERED), None)
     if small is not None:
-        say(f"layered-155 at 10,000 replicas >= 40x pure Python: {small['speedup']:.1f}x",
-            small["speedup"] >= 40)
-        v = small["vectorized"]
-        twenty = v["per_episode"] * (20 + v["overhead_episodes"] + 1)
-        say(f"a 20-episode run of layered-155 < 2 x 20 episodes' time: {twenty:.2f} s against "
-            f"{40 * v['per_episode']:.2f} s", twenty < 40 * v["per_episode"])
+        for v, speedup, _ in _engines(small):
+            say(f"layered-155 at 10,000 replicas >= 40x pure Python ({v['engine']}): "
+                f"{speedup:.1f}x", speedup >= 40)
+            twenty = v["per_episode"] * (20 + v["overhead_episodes"] + 1)
+            say(f"a 20-episode run of layered-155 < 2 x 20 episodes' time ({v['engine']}): "
+                f"{twenty:.2f} s against {40 * v['per_episode']:.2f} s",
+                twenty < 40 * v["per_episode"])
     if paper is not None:
         eps = paper["vectorized"]["episodes_per_second"]
-        say(f"paper machine at 10,000 replicas no slower than before (about 2.7 M/s): "
+        say(f"paper machine at 10,000 replicas no slower than before (about 2.7 M/s, numpy): "
             f"{eps:,.0f}/s", eps >= 2.7e6)
         if largest is not None:
-            ratio = (paper["vectorized"]["executions_per_second"] /
-                     largest["vectorized"]["executions_per_second"])
-            say(f"executions/s on {largest['machine']} within 2x of the paper's: the paper's "
-                f"is {ratio:.1f}x", ratio <= 2.0)
+            for (v, _, _), (big, _, _) in zip(_engines(paper), _engines(largest), strict=False):
+                ratio = v["executions_per_second"] / big["executions_per_second"]
+                say(f"executions/s on {largest['machine']} within 2x of the paper's "
+                    f"({v['engine']}): the paper's is {ratio:.1f}x", ratio <= 2.0)
     if markov is not None:
         eps = markov["vectorized"]["episodes_per_second"]
-        say(f"paper machine with Markov changes of state >= 2 M episodes/s: {eps:,.0f}/s",
-            eps >= 2e6)
+        say(f"paper machine with Markov changes of state >= 2 M episodes/s (numpy): "
+            f"{eps:,.0f}/s", eps >= 2e6)
     for r in rows:
-        v = r["vectorized"]
-        if v["working_bytes_per_replica"] > v["state_bytes_per_replica"]:
-            print(f"goal: working arrays no larger than the learning state on {r['machine']}: "
-                  "NOT met")
+        for v, _, _ in _engines(r):
+            if v["working_bytes_per_replica"] > v["state_bytes_per_replica"]:
+                print(f"goal: working arrays no larger than the learning state on "
+                      f"{r['machine']} ({v['engine']}): NOT met")
 
 
 if __name__ == "__main__":

@@ -98,6 +98,10 @@ def add_parser(sub: Any) -> None:
                    help="how much evidence makes the detector fire (default 8)")
     p.add_argument("--max-derivation", type=positive, default=10000, metavar="N",
                    help="most productions one task derivation may use (default 10000)")
+    p.add_argument("--engine", choices=["numpy", "compiled"], default="numpy",
+                   help="how the simulator's replicas run: numpy (default) or compiled "
+                        "(numba, the 'compiled' extra: faster on large machines, its own "
+                        "random streams; the paper's scheme only); see docs/runtime.md")
     p.add_argument("--format", choices=["text", "json"], default="text")
     p.add_argument("--plot", metavar="FILE.png",
                    help="draw the production probabilities and J estimates against the episode")
@@ -205,6 +209,9 @@ def _problem(args: argparse.Namespace) -> str | None:
                         f"a durable run keeps its episode log: see `grammarc log --db FILE`")
     elif args.retries:
         return "--retries applies to runs against a backend or with --db"
+    if single and args.engine != "numpy":
+        return ("--engine compiled runs the vectorised simulator's replicas (--scenario "
+                "without --db)")
     if args.trace_replicas is not None:
         if not args.trace:
             return "--trace-replicas goes with --trace FILE"
@@ -296,6 +303,16 @@ def run(args: argparse.Namespace) -> int:
         _options(args)
     except OptionsError as exc:
         return _usage(str(exc))
+    if args.engine == "compiled":
+        from hlsa.engines.compiled import available, covers
+
+        why = covers(_options(args))
+        if why is not None:
+            return _usage(f"--engine compiled: {why}")
+        if not available():
+            print("grammarc: error: --engine compiled needs numba: "
+                  "pip install 'grammarc[compiled]'", file=sys.stderr)
+            return 2
     if args.plot:
         try:
             import matplotlib  # noqa: F401
@@ -368,7 +385,8 @@ def _run_vectorised(args: argparse.Namespace, machine: Machine, scenario: Scenar
             result = simulate(machine, scenario, command=command, episodes=args.episodes,
                               replicas=replicas, seed=args.seed, options=options,
                               trace=trace, trace_replicas=args.trace_replicas or [0],
-                              progress=bar, record=True if args.plot else ("metrics",))
+                              progress=bar, record=True if args.plot else ("metrics",),
+                              engine=args.engine)
         finally:
             bar.close()
             if trace is not None:

@@ -163,3 +163,49 @@ def test_json_related_places(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert (d["line"], d["column"], d["end_line"], d["end_column"]) == (2, 11, 2, 13)
     assert d["related"] == [{"message": "first declared here", "line": 1, "column": 11,
                              "end_line": 1, "end_column": 13}]
+
+
+LIGHTS_ON = ROOT / "specs" / "grab_strut_lights_on.toml"
+
+
+def test_run_on_the_compiled_engine(capsys: pytest.CaptureFixture[str]) -> None:
+    from hlsa.engines.compiled import available
+
+    if not available():
+        pytest.skip("numba is not installed")
+    status, out, err = run(["run", str(PAPER), "--scenario", str(LIGHTS_ON), "--engine",
+                            "compiled", "-n", "60", "-r", "30", "--format", "json"], capsys)
+    assert status == 0, err
+    obj = json.loads(out)
+    assert obj["engine"] == "compiled" and obj["replicas"] == 30 and obj["episodes"] == 60
+    status, out, err = run(["run", str(PAPER), "--scenario", str(LIGHTS_ON), "--engine",
+                            "compiled", "-n", "20", "-r", "5"], capsys)
+    assert status == 0 and "seed 0 (compiled engine)" in out.splitlines()[0]
+    status, out, err = run(["run", str(PAPER), "--scenario", str(LIGHTS_ON), "-n", "20",
+                            "-r", "5", "--format", "json"], capsys)
+    assert status == 0 and json.loads(out)["engine"] == "numpy"
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--scheme", "lri"], "--engine compiled: the compiled engine does not cover scheme 'lri'"),
+    (["--valuation", "task"], "valuation 'task'"),
+    (["--db", "x.db", "-n", "3"], "--engine compiled runs the vectorised simulator's replicas"),
+])
+def test_run_compiled_engine_refuses_what_it_does_not_cover(
+        extra: list[str], words: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    status, _, err = run(["run", str(PAPER), "--scenario", str(LIGHTS_ON), "--engine",
+                            "compiled", *extra], capsys)
+    assert status == 2 and words in err and "Traceback" not in err
+    assert not (tmp_path / "x.db").exists()
+
+
+def test_run_compiled_engine_without_numba(capsys: pytest.CaptureFixture[str],
+                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    from hlsa.engines import compiled
+
+    monkeypatch.setattr(compiled, "available", lambda: False)
+    status, _, err = run(["run", str(PAPER), "--scenario", str(LIGHTS_ON), "--engine",
+                            "compiled", "-n", "5"], capsys)
+    assert status == 2 and "pip install 'grammarc[compiled]'" in err

@@ -19,8 +19,10 @@ def run(paper, lights_on) -> hlsa.RunResult:
 
 def test_json_schema_is_exactly_the_documented_one(run) -> None:
     data = json.loads(json.dumps(run.to_json()))
-    assert list(data) == ["command", "episodes", "replicas", "seed", "options", "final",
-                          "optimal", "at_optimum", "at_optimum_where_used", "preferences"]
+    assert list(data) == ["command", "episodes", "replicas", "seed", "engine", "options",
+                          "final", "optimal", "at_optimum", "at_optimum_where_used",
+                          "preferences"]
+    assert data["engine"] == "numpy"
     pref = data["preferences"]["lights_on"]
     assert list(pref) == ["state", "never_believed", "task", "task_share", "actions", "share",
                           "judged_in", "true_J", "optimum"]

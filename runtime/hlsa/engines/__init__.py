@@ -1,5 +1,5 @@
-"""The two engines of one semantics: the ask/tell `Learner` (the reference, one learner)
-and the vectorised `simulate` (many replicas at once)."""
+"""The engines of one semantics: the ask/tell `Learner` (the reference, one learner) and
+`simulate` (many replicas at once, on the numpy engine or, with numba, the compiled one)."""
 
 from .learner import Episode, EpisodeRecord, Execution, Learner, Step
 from .vectorized import simulate

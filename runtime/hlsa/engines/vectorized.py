@@ -67,6 +67,7 @@ from ._kernel import Engine, TraceRow
 from ._learn import Listeners
 from ._metrics import Metrics
 from ._record import Recorder
+from .compiled import ENGINES, CompiledEngine, covers
 
 __all__ = ["simulate"]
 
@@ -80,7 +81,7 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
              trace: str | Path | IO[str] | None = None, trace_replicas: Sequence[int] = (0,),
              progress: Progress | None = None,
              state: LearningState | None = None,
-             snapshots: Sequence[int] = ()) -> RunResult:
+             snapshots: Sequence[int] = (), engine: str = "numpy") -> RunResult:
     """Run `replicas` independent learners of `command` against `scenario`.
 
     - `scenario`: an `hlsa.Scenario` (its built-in simulator), or a
@@ -99,6 +100,9 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
     - `state`: continue from a learning state with `replicas` replicas.
     - `snapshots`: episode counts k after which to keep a copy of the learning state
       (`RunResult.snapshots[k]`, the state a run of k episodes would end with).
+    - `engine`: "numpy" (the default) or "compiled" (numba, the `compiled` extra: the
+      same semantics one replica at a time in machine code, two to three times faster on large
+      machines, with its own random streams; see docs/runtime.md for what it covers).
     """
     lay = Layout.of(machine)
     opt = Options() if options is None else options
@@ -123,6 +127,10 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
         raise OptionsError(f"episodes must be a positive whole number, not {episodes!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise OptionsError(f"seed must be a non-negative whole number, not {seed!r}")
+    if engine not in ENGINES:
+        raise OptionsError(f"engine must be one of {', '.join(ENGINES)}, not {engine!r}")
+    if engine == "compiled" and (why := covers(opt)) is not None:
+        raise OptionsError(why)
     if state is None:
         state = LearningState.initial(lay, replicas)
     else:
@@ -148,40 +156,50 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
     else:
         env = batch
         truth_r = _true_reliability(batch, lay)
-    rng = np.random.Generator(np.random.PCG64(learn_seq))
-    engine = Engine(lay, c, opt, state, rng, env)
+    runner: Engine | CompiledEngine
+    if engine == "compiled":
+        runner = CompiledEngine(lay, c, opt, state, learn_seq, env)  # type: ignore[arg-type]
+    else:
+        runner = Engine(lay, c, opt, state, np.random.Generator(np.random.PCG64(learn_seq)),
+                        env)
     dependence = env.dependence if isinstance(env, BatchSimulator) else None
     truth = None if truth_r is None else GroundTruth.compute(lay, truth_r, c, dependence)
     traj = Trajectories.empty(lay, c, T, kinds) if kinds else None
-    stats = Recorder(lay, c, state, traj, engine.learn) if traj is not None else None
+    stats = Recorder(lay, c, state, traj, runner.learn) if traj is not None else None
     metrics = None
     if traj is not None and "metrics" in kinds and truth is not None:
         assert traj.at_optimum is not None and traj.prefers_optimum is not None \
             and traj.regret is not None
-        metrics = Metrics(lay, c, state, engine.tab, truth, traj.at_optimum,
+        metrics = Metrics(lay, c, state, runner.tab, truth, traj.at_optimum,
                           traj.prefers_optimum, traj.regret)
         if getattr(env, "true_state", None) is not None or \
                 getattr(env, "shared_state", None) is not None:
-            engine.measure = truth.reliability
-    engine.learn.listener = Listeners(stats, metrics) if metrics is not None else stats
+            runner.measure = truth.reliability
+    if isinstance(runner, CompiledEngine):
+        runner.attach(stats, metrics)
+    else:
+        runner.learn.listener = Listeners(stats, metrics) if metrics is not None else stats
     sink = _open_trace(trace) if trace is not None else None
     stride = max(1, T // 1000)
     kept: dict[int, LearningState] = {}
     try:
         for t in range(T):
-            engine.trace = {r: TraceRow() for r in traced}
-            touched = engine.episode(t)
+            runner.trace = {r: TraceRow() for r in traced}
+            touched = runner.episode(t)
             if stats is not None:
                 stats.record(t, touched, env)
             if metrics is not None:
-                true = _true(env)
-                metrics.record(t, None if true is None else engine.columns(true),
-                               getattr(env, "shared_state", None), engine.run_costs(),
-                               [(ep.s, ep.group.sl) for ep in engine.last])
+                if isinstance(runner, CompiledEngine):
+                    runner.record_metrics(t, metrics)
+                else:
+                    true = _true(env)
+                    metrics.record(t, None if true is None else runner.columns(true),
+                                   getattr(env, "shared_state", None), runner.run_costs(),
+                                   [(ep.s, ep.group.sl) for ep in runner.last])
             if t + 1 in keep:
-                kept[t + 1] = engine.snapshot()
+                kept[t + 1] = runner.snapshot()
             if sink is not None:
-                _write_trace(sink[0], lay, t, engine.trace, engine.beliefs(),
+                _write_trace(sink[0], lay, t, runner.trace, runner.beliefs(),
                              getattr(env, "true_state", None))
             if progress is not None and ((t + 1) % stride == 0 or t + 1 == T):
                 progress(t + 1, T)
@@ -190,19 +208,20 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
             sink[0].close()
         if batch is None:
             env.close()
-    engine.finish()
-    regret = None if metrics is None or engine.measure is None else metrics.cumulative
+    runner.finish()
+    regret = None if metrics is None or runner.measure is None else metrics.cumulative
     final_true = getattr(env, "true_state", None)
     final_true = None if final_true is None else np.asarray(final_true, dtype=np.int64).copy()
     if batch is None:
         return RunResult(layout=lay, command=c, scenario=sc, episodes=T,
                          replicas=replicas, seed=seed, options=opt, state=state, truth=truth,
                          trajectories=traj, final_true=final_true, cumulative_regret=regret,
-                         snapshots=kept)
+                         snapshots=kept, engine=engine)
     return RunResult(layout=lay, command=c, scenario=None, episodes=T, replicas=replicas,
                      seed=seed, options=opt, state=state, truth=truth, trajectories=traj,
                      environment=f"batch environment {type(batch).__name__}",
-                     final_true=final_true, cumulative_regret=regret, snapshots=kept)
+                     final_true=final_true, cumulative_regret=regret, snapshots=kept,
+                     engine=engine)
 
 
 def _kinds(record: bool | Iterable[str]) -> tuple[str, ...]:

@@ -211,7 +211,8 @@ def _header(r: RunResult, what: str, source: str) -> list[str]:
     detect = "" if opt.detect == "none" else \
         f" detect={opt.detect} ph_delta={opt.ph_delta:g} ph_threshold={opt.ph_threshold:g}"
     lines = [
-        f"{r.layout.machine.name} / {r.command_name}: {what}, seed {r.seed}, {source}",
+        f"{r.layout.machine.name} / {r.command_name}: {what}, seed {r.seed}"
+        f"{'' if r.engine == 'numpy' else f' ({r.engine} engine)'}, {source}",
         f"options: scheme={scheme} valuation={opt.valuation} propagation={opt.propagation} "
         f"on_failure={opt.on_failure}",
         f"         f_R={opt.f_R:g} f_q={opt.f_q:g} f_p={opt.f_p:g}{detect} "

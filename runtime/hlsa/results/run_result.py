@@ -21,7 +21,7 @@ Definitions used throughout (and in the text report and plots):
   replica's own estimates, reported as mean and spread over replicas.
 
 `to_json()` gives JSON-ready data of a stable schema: `{"command", "episodes", "replicas", "seed",
-"options", "final": {STATE: {"productions": {X: {"X -> ...": mean_p}},
+"engine", "options", "final": {STATE: {"productions": {X: {"X -> ...": mean_p}},
 "actions": {e: {a: mean_q}}, "reliability": {a: mean_R}}}, "optimal": {STATE:
 {"productions": {X: "X -> ..."}, "actions": {e: a}}}, "at_optimum": {STATE:
 fraction}, "at_optimum_where_used": {STATE: fraction}, "preferences": {STATE:
@@ -150,6 +150,8 @@ class RunResult:
     #: Learning states after the episodes asked for (`simulate(snapshots=...)`), by the
     #: number of episodes run (1 = after the first).
     snapshots: dict[int, LearningState] = field(default_factory=dict)
+    #: The engine that ran (`simulate(engine=...)`): a seed reproduces a run on its engine.
+    engine: str = "numpy"
 
     @classmethod
     def of_learner(cls, learner: Learner, *, seed: int, environment: str,
@@ -430,6 +432,7 @@ class RunResult:
             "episodes": self.episodes,
             "replicas": self.replicas,
             "seed": self.seed,
+            "engine": self.engine,
             "options": self.options.to_dict(),
             "final": self.final(),
             "optimal": self.optimal(),

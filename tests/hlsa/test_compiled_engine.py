@@ -1,0 +1,294 @@
+"""The compiled engine (`simulate(engine="compiled")`): one semantics with the reference.
+
+Every replica's trace is replayed through the reference `Learner` and must give
+the same bits on every array (p and q included: the kernel follows the
+reference's arithmetic operation for operation); the random parts are compared
+statistically with independent learners; the recorded trajectories and metrics
+are checked against independent computations from snapshots; and what the
+engine does not cover is refused with a message.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+import sys
+
+import hlsa
+import numpy as np
+import pytest
+from hlsa import Learner, Options, simulate
+from hlsa.engines import compiled
+from hlsa.simulation.generate import layered
+
+from .conftest import SPECS, act, machine, prod, replay
+from .test_equivalence import ALPHA, _ks_p, _quantities, _welch_p
+
+pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
+
+ARRAYS = ("R", "W_R", "q", "W_q", "p", "W_p", "executions", "successes", "uses", "episodes",
+          "belief")
+
+
+def small(markov: float = 0.0, seed: int = 3, episodes: int = 30):
+    return layered(primitives=8, actions=3, layers=4, width=3, alternatives=3, states=2,
+                   episodes=episodes, markov=markov, seed=seed)
+
+
+def long_loop() -> tuple[hlsa.Machine, hlsa.Scenario]:
+    """A first derivation of about 100 productions (S -> e1 S is taken 99 times in 100);
+    S -> e2 is better, so learning soon makes them short."""
+    m = machine({"e1": [act("a1", 0.1), act("a2", 0.2)], "e2": [act("a3", 0.0)]},
+                {"go": {"S": [prod("e1", "S", p=0.99), prod("e2", p=0.01)]}})
+    text = "[scenario]\nepisodes = 12\n[reliability]\na1 = 0.3\na2 = 0.2\na3 = 0.9\n"
+    return m, hlsa.Scenario.parse(text, m)
+
+
+def replayed(m: hlsa.Machine, sc: hlsa.Scenario, options: Options, N: int, seed: int = 5
+             ) -> tuple[hlsa.RunResult, list[Learner]]:
+    """A compiled run tracing every replica, and the reference learners fed its traces."""
+    out = io.StringIO()
+    run = simulate(m, sc, replicas=N, seed=seed, options=options, trace=out,
+                   trace_replicas=range(N), engine="compiled")
+    learners = [Learner(m, options=options) for _ in range(N)]
+    for line in out.getvalue().splitlines():
+        row = json.loads(line)
+        replay(learners[row["replica"]], None, row["believed"], row["derivation"],
+               list(zip(row["actions"], row["outcomes"], strict=True)))
+    return run, learners
+
+
+def assert_same_bits(run: hlsa.RunResult, learners: list[Learner], what: str) -> None:
+    for r, learner in enumerate(learners):
+        got, want = run.state.replica(r), learner.state
+        for k in ARRAYS:
+            assert np.array_equal(getattr(got, k), getattr(want, k)), (what, k, r)
+
+
+CASES = {
+    "plain": (0.0, Options()),
+    "markov": (0.2, Options(f_q=0.9)),
+    "abort-greedy": (0.0, Options(on_failure="abort", propagation="greedy")),
+    "forgetting": (0.1, Options(f_R=0.8, f_q=0.7, f_p=0.9)),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_replay_gives_the_reference_bits_on_a_generated_machine(case: str) -> None:
+    markov, options = CASES[case]
+    m, sc = small(markov)
+    run, learners = replayed(m, sc, options, 16)
+    assert run.engine == "compiled"
+    assert_same_bits(run, learners, case)
+
+
+def test_replay_gives_the_reference_bits_on_the_paper_machine(paper, lights_off) -> None:
+    """The lights go off unobserved at episode 150: the learners keep believing lights_on."""
+    run, learners = replayed(paper, lights_off, Options(f_R=0.95, f_q=0.95), 8)
+    assert_same_bits(run, learners, "paper")
+    assert run.state.executions.sum() > 0
+
+
+def test_derivations_longer_than_the_scratch(monkeypatch) -> None:
+    """A replica whose derivation outgrows the scratch buffers runs again from its own
+    stream, with twice the room: the same bits as the reference, and as with more room."""
+    m, sc = long_loop()
+    monkeypatch.setattr(compiled, "SCRATCH", 4)
+    run, learners = replayed(m, sc, Options(), 6)
+    assert run.state.uses.sum() > 6 * 40                # long derivations did happen
+    assert_same_bits(run, learners, "long")
+    monkeypatch.setattr(compiled, "SCRATCH", 4096)
+    roomy = simulate(m, sc, replicas=6, seed=5, engine="compiled", record=False)
+    assert roomy.state.equals(run.state)
+
+
+def test_a_seed_reproduces_a_run_whatever_the_threads() -> None:
+    import numba
+
+    m, sc = small(0.2, episodes=25)
+    threads = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = simulate(m, sc, replicas=300, seed=7, engine="compiled")
+    finally:
+        numba.set_num_threads(threads)
+    many = simulate(m, sc, replicas=300, seed=7, engine="compiled")
+    assert one.state.equals(many.state)
+    assert one.trajectories is not None and many.trajectories is not None
+    for name in ("p_mean", "q_mean", "J_mean", "at_optimum", "prefers_optimum", "regret"):
+        assert np.array_equal(getattr(one.trajectories, name),
+                              getattr(many.trajectories, name)), name
+    other = simulate(m, sc, replicas=300, seed=8, engine="compiled", record=False)
+    assert not other.state.equals(many.state)
+
+
+def test_statistically_indistinguishable_from_independent_learners(paper, lights_on) -> None:
+    N, T = 160, 80
+    seq = []
+    for i in range(N):
+        learner = Learner(paper, seed=21_000 + i)
+        learner.run(hlsa.Simulator(lights_on, seed=23_000 + i), T)
+        seq.append(learner.state)
+    a = hlsa.LearningState.stack(seq)
+    b = simulate(paper, lights_on, replicas=N, episodes=T, seed=4, record=False,
+                 engine="compiled").state
+    qa, qb = _quantities(a, 0), _quantities(b, 0)
+    names = [n for n in qa if n in qb]
+    assert names
+    worst = min(min(_welch_p(qa[n], qb[n]), _ks_p(qa[n], qb[n])) * 2 * len(names)
+                for n in names)
+    assert worst >= ALPHA, f"corrected p = {worst:.2g}"
+    # the same comparison rejects a run that learns otherwise (the test can fail)
+    c = simulate(paper, lights_on, replicas=N, episodes=T, seed=4, record=False,
+                 engine="compiled", options=Options(f_q=0.5)).state
+    qc = _quantities(c, 0)
+    worst_c = min(min(_welch_p(qa[n], qc[n]), _ks_p(qa[n], qc[n])) * 2 * len(names)
+                  for n in names if n in qc)
+    assert worst_c < ALPHA
+
+
+def test_trajectories_are_the_means_of_the_snapshots() -> None:
+    m, sc = small(0.3, seed=4, episodes=40)
+    keep = [1, 17, 40]
+    run = simulate(m, sc, replicas=50, seed=2, snapshots=keep, engine="compiled")
+    traj, lay = run.trajectories, run.layout
+    assert traj is not None and traj.p_mean is not None and traj.q_mean is not None
+    prods = lay.command_productions(0)
+    for k in keep:
+        st = run.snapshots[k]
+        np.testing.assert_allclose(traj.p_mean[k - 1], st.p[:, prods.start:prods.stop].mean(-1),
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_allclose(traj.q_mean[k - 1], st.q.mean(-1), rtol=0, atol=1e-12)
+        # J of each production with terminals, from the snapshot's own R and q
+        assert traj.J_mean is not None
+        for i in prods:
+            if not lay.production_terminals[i]:
+                continue
+            for s in range(lay.n_states):
+                J = [hlsa.learning.estimates.production_cost(lay, st.R[s, :, r], st.q[s, :, r], i,
+                                                             "expected")
+                     for r in range(run.replicas)]
+                assert traj.J_mean[k - 1, s, i - prods.start] == pytest.approx(np.mean(J),
+                                                                               abs=1e-12)
+
+
+@pytest.mark.parametrize("markov", [0.0, 0.3])
+def test_metrics_against_independent_computations(markov: float) -> None:
+    from .test_engine_large import _prefers
+
+    m, sc = small(markov, seed=4, episodes=60)
+    out = io.StringIO()
+    N = 40
+    run = simulate(m, sc, replicas=N, seed=8, snapshots=[60], trace=out,
+                   trace_replicas=range(N), engine="compiled")
+    traj, truth = run.trajectories, run.truth
+    assert traj is not None and truth is not None
+    st = run.snapshots[60]
+    for s in range(2):
+        assert traj.at_optimum[-1, s] == pytest.approx(float(run.optimal_in(s, s).mean()))
+    for c, crit in enumerate(("production", "task")):
+        assert traj.prefers_optimum[-1, c] == pytest.approx(_prefers(run, st, crit).mean())
+    lay = hlsa.Layout.of(m)
+    per_episode: dict[int, list[float]] = {}
+    for line in out.getvalue().splitlines():
+        row = json.loads(line)
+        t = lay.state_index(row["true"])
+        R, C = 1.0, 0.0
+        for a_name in row["actions"]:
+            a = lay.actions.index(a_name)
+            R *= float(sc.reliability[t, a])
+            C += float(lay.cost[a])
+        J = ((1.0 - lay.null_reliability) + lay.rho * lay.null_cost if not row["actions"]
+             else (1.0 - R) + lay.rho * C)
+        per_episode.setdefault(row["episode"], []).append(J - truth.optimum(t, "task")[2])
+    want = np.array([np.mean(per_episode[k]) for k in range(60)])
+    np.testing.assert_allclose(traj.regret, want, rtol=1e-9, atol=1e-12)
+    assert run.cumulative_regret is not None
+    assert run.cumulative_regret.mean() == pytest.approx(want.sum())
+
+
+def test_one_replica_with_everything_recorded(paper, lights_off) -> None:
+    run = simulate(paper, lights_off, replicas=1, episodes=30, seed=3, engine="compiled")
+    assert run.trajectories is not None and run.cumulative_regret is not None
+    assert run.trajectories.regret.shape == (30,) and np.isfinite(run.trajectories.regret).all()
+    assert run.state.episodes.sum() == 30
+
+
+def test_snapshots_and_continuing_from_a_state() -> None:
+    m, sc = small(0.1, episodes=50)
+    long = simulate(m, sc, replicas=32, seed=1, episodes=50, snapshots=[20, 50],
+                    engine="compiled")
+    assert long.snapshots[50].equals(long.state)
+    short = simulate(m, sc, replicas=32, seed=1, episodes=20, record=False, engine="compiled")
+    assert long.snapshots[20].equals(short.state)
+    more = simulate(m, sc, replicas=32, seed=9, episodes=10, state=short.state,
+                    engine="compiled", record=False)
+    assert (more.state.episodes.sum(axis=0) == 30).all()
+    assert short.state.episodes.sum() == 32 * 20        # the state given is not touched
+
+
+@pytest.mark.parametrize("options, words", [
+    (Options(scheme="lri"), "scheme 'lri'"),
+    (Options(valuation="task"), "valuation 'task'"),
+    (Options(detect="page-hinkley"), "change detector"),
+])
+def test_what_it_does_not_cover_is_refused(options: Options, words: str) -> None:
+    m, sc = small()
+    with pytest.raises(hlsa.OptionsError, match=words):
+        simulate(m, sc, replicas=4, options=options, engine="compiled")
+    assert compiled.covers(options) is not None and words in compiled.covers(options)
+
+
+def test_other_environments_and_bad_names_are_refused() -> None:
+    m, sc = small()
+
+    class Env:
+        replicas = 4
+
+        def observe(self):
+            return np.zeros(4, dtype=np.int64)
+
+        def execute(self, actions, replicas):
+            return np.ones(actions.size, dtype=bool)
+
+        def close(self):
+            pass
+
+    with pytest.raises(hlsa.OptionsError, match="batch environment Env"):
+        simulate(m, Env(), episodes=3, engine="compiled")
+    with pytest.raises(hlsa.OptionsError, match="engine must be one of numpy, compiled"):
+        simulate(m, sc, replicas=4, engine="fast")
+
+
+def test_dependent_outcomes_are_refused() -> None:
+    text = (SPECS / "grab_strut_refined_pose.toml").read_text(encoding="utf-8")
+    paper = hlsa.Machine.load(SPECS.parent / "tests" / "hlsa" / "data" /
+                              "grab_strut.machine.json")
+    try:
+        sc = hlsa.Scenario.parse(text, paper)
+    except hlsa.HlsaError:
+        pytest.skip("the refined-pose scenario is for another machine")
+    with pytest.raises(hlsa.OptionsError, match="dependent outcomes"):
+        simulate(paper, sc, replicas=4, engine="compiled")
+
+
+def test_derivation_limit() -> None:
+    m, sc = long_loop()
+    with pytest.raises(hlsa.DerivationLimitError, match="more than 20 productions"):
+        simulate(m, sc, replicas=8, options=Options(max_derivation=20), engine="compiled")
+
+
+def test_without_numba_the_error_says_what_to_install() -> None:
+    code = ("import sys; sys.modules['numba'] = None\n"
+            "import hlsa\n"
+            "from hlsa.simulation.generate import layered\n"
+            "m, sc = layered(primitives=4, actions=2, layers=2, width=2, alternatives=2, "
+            "states=1, episodes=2, seed=0)\n"
+            "try:\n"
+            "    hlsa.simulate(m, sc, replicas=2, engine='compiled')\n"
+            "except hlsa.OptionsError as exc:\n"
+            "    print(exc)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert "needs numba" in out and "grammarc[compiled]" in out
