@@ -123,6 +123,20 @@ def test_a_seed_reproduces_a_run_whatever_the_threads() -> None:
     assert not other.state.equals(many.state)
 
 
+def test_tracing_changes_nothing() -> None:
+    """Traced replicas run alone, each in its own chunk's place: the same bits."""
+    m, sc = small(0.2, episodes=25)
+    plain = simulate(m, sc, replicas=300, seed=7, engine="compiled")
+    traced = simulate(m, sc, replicas=300, seed=7, engine="compiled", trace=io.StringIO(),
+                      trace_replicas=[0, 31, 32, 150, 299])
+    assert plain.state.equals(traced.state)
+    assert plain.trajectories is not None and traced.trajectories is not None
+    for name in ("p_mean", "p_std", "q_mean", "J_mean", "J_std", "at_optimum",
+                 "prefers_optimum", "regret"):
+        assert np.array_equal(getattr(plain.trajectories, name),
+                              getattr(traced.trajectories, name)), name
+
+
 def test_statistically_indistinguishable_from_independent_learners(paper, lights_on) -> None:
     N, T = 160, 80
     seq = []

@@ -208,16 +208,17 @@ def _remask(amax: np.ndarray, b: int, n: int, bad: np.ndarray, opt: np.ndarray, 
 
 
 @njit(cache=True, parallel=True)
-def run_chunks(bounds, status, tables, state, options, sim, streams, scratch, measuring,
+def run_chunks(ids, ends, status, tables, state, options, sim, streams, scratch, measuring,
                metrics, recorder, sums, tag0):
-    """`run_replicas` on chunks of replicas at once, over the threads: chunk c covers the
-    replicas status[c, 1]..bounds[c + 1] - 1 (unless status[c, 0] is DONE) with its own
+    """`run_replicas` on chunks of replicas at once, over the threads: chunk c = ids[k] runs
+    the replicas status[c, 1]..ends[k] - 1 (unless status[c, 0] is DONE) with its own
     scratch (`scratch`, `sums`: arrays with a leading chunk axis)."""
-    for c in prange(bounds.size - 1):
+    for k in prange(ids.size):
+        c = ids[k]
         if status[c, 0] != DONE:
             d_i, x_e, x_a, x_o, n_out, stamp_e, stamp_x, lam_e, lam_x, old_e, old_x, seen = scratch
             p_d, p_d2, q_d, q_d2, J_d, J_d2, stamp_J = sums
-            run_replicas(status[c, 1], bounds[c + 1], status[c], tables, state, options, sim,
+            run_replicas(status[c, 1], ends[k], status[c], tables, state, options, sim,
                          streams, (d_i[c], x_e[c], x_a[c], x_o[c], n_out[c], stamp_e[c],
                                    stamp_x[c], lam_e[c], lam_x[c], old_e[c], old_x[c], seen[c]),
                          measuring, metrics, recorder,

@@ -165,6 +165,9 @@ class CompiledEngine:
         #: chunks of replicas (each with its own scratch)
         self.C = min(CHUNKS, max(1, N // PER_CHUNK))
         self.status = np.zeros((self.C, 2), dtype=np.int64)
+        #: chunk c holds replicas bounds[c]..bounds[c + 1] - 1, whatever a call runs (a
+        #: replica's changes are added to its chunk's sums in replica order, traced or not)
+        self.bounds = (np.arange(self.C + 1, dtype=np.int64) * N) // self.C
         self.t = 0
         self._tables = (tab.n_terms, tab.terms, tab.next, tab.prod_nt, tab.first_prod,
                         tab.n_alt, tab.first_act, tab.n_act, tab.cost,
@@ -256,7 +259,7 @@ class CompiledEngine:
         for r in sorted(self.trace):
             self._run(lo, r)
             self._run(r, r + 1)
-            self._trace_row(self.trace[r])
+            self._trace_row(self.trace[r], int(np.searchsorted(self.bounds, r, "right")) - 1)
             lo = r + 1
         self._run(lo, self.N)
         touched = np.flatnonzero(np.bincount(st.belief, minlength=self.lay.n_states)).tolist()
@@ -269,21 +272,22 @@ class CompiledEngine:
         """Replicas lo..hi-1, in chunks over the threads (growing the scratch as needed)."""
         if lo >= hi:
             return
-        n = min(self.C, hi - lo)
-        bounds = lo + (np.arange(n + 1, dtype=np.int64) * (hi - lo)) // n
-        status = self.status[:n]
-        status[:, 0] = -1
-        status[:, 1] = bounds[:-1]
+        b = self.bounds
+        ids = np.flatnonzero((b[:-1] < hi) & (b[1:] > lo))
+        ends = np.minimum(b[ids + 1], hi)
+        status = self.status
+        status[ids, 0] = -1
+        status[ids, 1] = np.maximum(b[ids], lo)
         sim = (self.rel, self.true, self.rel if self.measure is None else self._measure,
                self.run_J)
         while True:
-            self.jit.run_chunks(bounds, status, self._tables, self._state, self._options, sim,
+            self.jit.run_chunks(ids, ends, status, self._tables, self._state, self._options, sim,
                                 (self.rs, self.gam), self.scratch.args(),
                                 self.measure is not None, self._met, self._rec,
                                 self.scratch.sums, (self.t + 1) * self.N)
-            codes = status[:, 0]
+            codes = status[ids, 0]
             if (codes == self.jit.LIMIT).any():
-                r = int(status[np.flatnonzero(codes == self.jit.LIMIT)[0], 1])
+                r = int(status[ids[np.flatnonzero(codes == self.jit.LIMIT)[0]], 1])
                 raise DerivationLimitError(
                     f"command {self.lay.commands[self.c]}: in episode {self.t}, replica {r}'s "
                     f"derivation used more than {self.opt.max_derivation} productions "
@@ -306,13 +310,13 @@ class CompiledEngine:
             d.fill(0.0)
             d2.fill(0.0)
 
-    def _trace_row(self, row: TraceRow) -> None:
-        """What the replica just run did (it ran alone, in chunk 0)."""
+    def _trace_row(self, row: TraceRow, c: int) -> None:
+        """What the replica just run did (it ran alone, in chunk c)."""
         sc = self.scratch
-        nd, nx = int(sc.n_out[0, 0]), int(sc.n_out[0, 1])
-        row.derivation = sc.d_i[0, :nd].tolist()
+        nd, nx = int(sc.n_out[c, 0]), int(sc.n_out[c, 1])
+        row.derivation = sc.d_i[c, :nd].tolist()
         row.task = [e for i in row.derivation for e in self.lay.production_terminals[i]]
-        row.executions = list(zip(sc.x_a[0, :nx].tolist(), sc.x_o[0, :nx].tolist(),
+        row.executions = list(zip(sc.x_a[c, :nx].tolist(), sc.x_o[c, :nx].tolist(),
                                   strict=True))
 
     def record_metrics(self, t: int, metrics: Metrics) -> None:
