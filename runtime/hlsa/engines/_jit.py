@@ -207,6 +207,25 @@ def _remask(amax: np.ndarray, b: int, n: int, bad: np.ndarray, opt: np.ndarray, 
     amax[b + g * n] = m
 
 
+@njit(cache=True, inline="always")
+def _changed(prob: np.ndarray, start: int, K: int, n: int, old: np.ndarray, row: int,
+             col: np.ndarray, row0: int, d: np.ndarray, d2: np.ndarray, sums: bool, s: int,
+             metrics: bool, g: int, amax: np.ndarray, b: int, bad: np.ndarray,
+             opt: np.ndarray, r: int, top_bit: int) -> None:
+    """Replica r's group of K values at prob[start + k * n] (rows row0.., their values
+    before the episode in old[row]) changed in state s: its metrics' mask (group g, if
+    any) and the recorder's sums of changes (columns col, if recorded) follow."""
+    if metrics and g >= 0:
+        _remask(amax, b, n, bad, opt, s, g, r, _mask(prob, start, K, n, top_bit))
+    if sums:
+        for k in range(K):
+            c = col[row0 + k]
+            if c >= 0:
+                new, was = prob[start + k * n], old[row, k]
+                d[s, c] += new - was
+                d2[s, c] += (new - was) * (new + was)
+
+
 @njit(cache=True, parallel=True)
 def run_chunks(ids, ends, status, tables, state, options, sim, streams, scratch, measuring,
                metrics, recorder, sums, tag0):
@@ -375,16 +394,9 @@ def run_replicas(lo, hi, status, tables, state, options, sim, streams, scratch, 
                 if KA > 1 and stamp_e[e] == tag:
                     stamp_e[e] = -1                 # handled (live tags are >= 0)
                     a0 = first_act[e]
-                    if do_metrics and g_of_e[e] >= 0:
-                        _remask(amax, s * G * n + r, n, bad, opt_mask, s, g_of_e[e], r,
-                                _mask(q, bq + a0 * n, KA, n, top_bit))
-                    if do_q:
-                        for kk in range(KA):
-                            c = q_col[a0 + kk]
-                            if c >= 0:
-                                new, old = q[bq + (a0 + kk) * n], old_e[e, kk]
-                                q_d[s, c] += new - old
-                                q_d2[s, c] += (new - old) * (new + old)
+                    _changed(q, bq + a0 * n, KA, n, old_e, e, q_col, a0, q_d, q_d2, do_q, s,
+                             do_metrics, g_of_e[e], amax, s * G * n + r, bad, opt_mask, r,
+                             top_bit)
                 if do_J:
                     for h in range(hold_start[e], hold_start[e] + hold_count[e]):
                         i = hold[h]
@@ -403,16 +415,9 @@ def run_replicas(lo, hi, status, tables, state, options, sim, streams, scratch, 
                 if K > 1 and stamp_x[xx] == tag:
                     stamp_x[xx] = -1
                     i0 = first_prod[xx]
-                    if do_metrics and g_of_x[xx] >= 0:
-                        _remask(amax, s * G * n + r, n, bad, opt_mask, s, g_of_x[xx], r,
-                                _mask(p, bp + i0 * n, K, n, top_bit))
-                    if do_p:
-                        for kk in range(K):
-                            c = p_col[i0 + kk]
-                            if c >= 0:
-                                new, old = p[bp + (i0 + kk) * n], old_x[xx, kk]
-                                p_d[s, c] += new - old
-                                p_d2[s, c] += (new - old) * (new + old)
+                    _changed(p, bp + i0 * n, K, n, old_x, xx, p_col, i0, p_d, p_d2, do_p, s,
+                             do_metrics, g_of_x[xx], amax, s * G * n + r, bad, opt_mask, r,
+                             top_bit)
     status[0] = DONE
     status[1] = hi
 

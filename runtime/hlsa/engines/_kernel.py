@@ -50,7 +50,7 @@ from ._learn import by_value
 from ._sampled import Sample
 from ._tables import Tables
 
-__all__ = ["Engine", "TraceRow"]
+__all__ = ["Engine", "TraceRow", "listener_nbytes"]
 
 #: Renormalise a state's distributions after this many episodes in it: each closed-form
 #: update adds at most a few ulps to |sum - 1|, so the sums stay within 1e-13 of 1.
@@ -169,14 +169,7 @@ class Engine:
     def working_nbytes(self) -> int:
         """Bytes of the arrays the engine keeps beside the learning state (caches, pending
         flags, scratch tables; the listeners' sums, caches and masks), for all replicas."""
-        total = self.learn.working_nbytes()
-        for x in _listeners(self.learn.listener):
-            total += sum(a.nbytes for a in vars(x).values() if isinstance(a, np.ndarray))
-            for sums in vars(x).values():
-                if hasattr(sums, "hi"):
-                    total += sum(a.nbytes for a in vars(sums).values()
-                                 if isinstance(a, np.ndarray))
-        return total
+        return self.learn.working_nbytes() + listener_nbytes(_listeners(self.learn.listener))
 
     def finish(self) -> None:
         """Renormalise what is pending and put every replica back in its own column (the
@@ -749,6 +742,17 @@ def _factor(f: float, w: np.ndarray) -> np.ndarray:
     if (f - 1.0) + 1.0 == f:     # always so for f >= 0.5 (Sterbenz)
         return (f - 1.0) * w + 1.0
     return w * f + (1.0 - w)
+
+
+def listener_nbytes(listeners: list[object]) -> int:
+    """Bytes of the arrays the listeners (recorder, metrics) keep, their sums' included."""
+    total = 0
+    for x in listeners:
+        total += sum(a.nbytes for a in vars(x).values() if isinstance(a, np.ndarray))
+        for sums in vars(x).values():
+            if hasattr(sums, "hi"):
+                total += sum(a.nbytes for a in vars(sums).values() if isinstance(a, np.ndarray))
+    return total
 
 
 def _listeners(listener: object) -> list[object]:

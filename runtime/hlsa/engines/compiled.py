@@ -30,7 +30,7 @@ from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
 from ..simulation.simulator import BatchSimulator
-from ._kernel import TraceRow
+from ._kernel import TraceRow, listener_nbytes
 from ._learn import Learning, _Pairs
 from ._tables import Tables
 
@@ -228,16 +228,9 @@ class CompiledEngine:
         the estimate cache; the start-up cache of the listeners and their arrays), for all
         replicas."""
         own = [self.rs, self.gam, self.true, self.run_J, self.status]
-        total = sum(a.nbytes for a in own) + self.scratch.nbytes() + self.learn.working_nbytes()
-        for x in (self.recorder, self.metrics):
-            if x is None:
-                continue
-            total += sum(a.nbytes for a in vars(x).values() if isinstance(a, np.ndarray))
-            for sums in vars(x).values():
-                if hasattr(sums, "hi"):
-                    total += sum(a.nbytes for a in vars(sums).values()
-                                 if isinstance(a, np.ndarray))
-        return total
+        listeners = [x for x in (self.recorder, self.metrics) if x is not None]
+        return (sum(a.nbytes for a in own) + self.scratch.nbytes() +
+                self.learn.working_nbytes() + listener_nbytes(listeners))
 
     # -- the engine's interface for `simulate` -------------------------------------------
 
