@@ -20,20 +20,15 @@ import numpy as np
 import pytest
 from hlsa import Learner, Options, simulate
 from hlsa.engines import compiled
-from hlsa.simulation.generate import layered
 
 from .conftest import SPECS, act, machine, prod, replay
-from .test_equivalence import ALPHA, _ks_p, _quantities, _welch_p
+from .test_engine_large import CASES, small
+from .test_equivalence import ALPHA, corrected_worst
 
 pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
 
 ARRAYS = ("R", "W_R", "q", "W_q", "p", "W_p", "executions", "successes", "uses", "episodes",
           "belief")
-
-
-def small(markov: float = 0.0, seed: int = 3, episodes: int = 30):
-    return layered(primitives=8, actions=3, layers=4, width=3, alternatives=3, states=2,
-                   episodes=episodes, markov=markov, seed=seed)
 
 
 def long_loop() -> tuple[hlsa.Machine, hlsa.Scenario]:
@@ -64,14 +59,6 @@ def assert_same_bits(run: hlsa.RunResult, learners: list[Learner], what: str) ->
         got, want = run.state.replica(r), learner.state
         for k in ARRAYS:
             assert np.array_equal(getattr(got, k), getattr(want, k)), (what, k, r)
-
-
-CASES = {
-    "plain": (0.0, Options()),
-    "markov": (0.2, Options(f_q=0.9)),
-    "abort-greedy": (0.0, Options(on_failure="abort", propagation="greedy")),
-    "forgetting": (0.1, Options(f_R=0.8, f_q=0.7, f_p=0.9)),
-}
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
@@ -147,19 +134,12 @@ def test_statistically_indistinguishable_from_independent_learners(paper, lights
     a = hlsa.LearningState.stack(seq)
     b = simulate(paper, lights_on, replicas=N, episodes=T, seed=4, record=False,
                  engine="compiled").state
-    qa, qb = _quantities(a, 0), _quantities(b, 0)
-    names = [n for n in qa if n in qb]
-    assert names
-    worst = min(min(_welch_p(qa[n], qb[n]), _ks_p(qa[n], qb[n])) * 2 * len(names)
-                for n in names)
+    worst = corrected_worst(a, b)
     assert worst >= ALPHA, f"corrected p = {worst:.2g}"
     # the same comparison rejects a run that learns otherwise (the test can fail)
     c = simulate(paper, lights_on, replicas=N, episodes=T, seed=4, record=False,
                  engine="compiled", options=Options(f_q=0.5)).state
-    qc = _quantities(c, 0)
-    worst_c = min(min(_welch_p(qa[n], qc[n]), _ks_p(qa[n], qc[n])) * 2 * len(names)
-                  for n in names if n in qc)
-    assert worst_c < ALPHA
+    assert corrected_worst(a, c) < ALPHA
 
 
 def test_trajectories_are_the_means_of_the_snapshots() -> None:

@@ -23,7 +23,7 @@ from hlsa.learning.valuation import task_value
 from hlsa.simulation.generate import layered
 
 from .conftest import replay
-from .test_equivalence import ALPHA, _ks_p, _quantities, _welch_p
+from .test_equivalence import ALPHA, corrected_worst
 
 
 def small(markov: float = 0.0, seed: int = 3, episodes: int = 30):
@@ -84,10 +84,7 @@ def test_statistically_indistinguishable_on_a_generated_machine() -> None:
     a = hlsa.LearningState.stack(seq)
     b = simulate(m, sc, replicas=N, seed=4, record=False).state
     for s in (0, 1):
-        qa, qb = _quantities(a, s), _quantities(b, s)
-        names = [n for n in qa if n in qb]
-        worst = min(min(_welch_p(qa[n], qb[n]), _ks_p(qa[n], qb[n])) * 2 * len(names)
-                    for n in names)
+        worst = corrected_worst(a, b, s)
         assert worst >= ALPHA, f"state {s}: corrected p = {worst:.2g}"
 
 

@@ -60,6 +60,15 @@ def _quantities(st: hlsa.LearningState, s: int) -> dict[str, np.ndarray]:
     return out
 
 
+def corrected_worst(a: hlsa.LearningState, b: hlsa.LearningState, s: int = 0) -> float:
+    """Smallest Bonferroni-corrected p-value (Welch and Kolmogorov-Smirnov) over the
+    quantities of state s that vary in both states."""
+    qa, qb = _quantities(a, s), _quantities(b, s)
+    names = [n for n in qa if n in qb]
+    return min(min(_welch_p(qa[n], qb[n]), _ks_p(qa[n], qb[n])) * 2 * len(names)
+               for n in names)
+
+
 def _row(st: hlsa.LearningState, name: str) -> np.ndarray:
     field, row = name[:-1].split("[")
     return np.round(getattr(st, field)[0, int(row)].astype(np.float64), 9)

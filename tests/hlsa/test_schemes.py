@@ -23,7 +23,7 @@ from hlsa.learning.valuation import enumerate_tasks, task_value
 from hlsa.simulation.generate import layered
 
 from .conftest import replay
-from .test_equivalence import ALPHA, _ks_p, _quantities, _welch_p
+from .test_equivalence import ALPHA, corrected_worst
 
 SCHEMES = {
     "paper-task": Options(valuation="task"),
@@ -83,10 +83,7 @@ def test_engines_choose_alike(paper, lights_on, case: str) -> None:
     a = hlsa.LearningState.stack(states)
     b = simulate(paper, lights_on, replicas=N, episodes=T, seed=4, options=options,
                  record=False).state
-    qa, qb = _quantities(a, 0), _quantities(b, 0)
-    names = [n for n in qa if n in qb]
-    worst = min(min(_welch_p(qa[n], qb[n]), _ks_p(qa[n], qb[n])) * 2 * len(names)
-                for n in names)
+    worst = corrected_worst(a, b)
     assert worst >= ALPHA, f"{case}: corrected p = {worst:.2g}"
 
 
@@ -171,10 +168,7 @@ def test_dependent_outcomes_are_drawn_alike(paper, refined) -> None:
         states.append(learner.state)
     a = hlsa.LearningState.stack(states)
     b = simulate(paper, refined, replicas=N, episodes=T, seed=4, record=False).state
-    qa, qb = _quantities(a, 0), _quantities(b, 0)
-    names = [n for n in qa if n in qb]
-    worst = min(min(_welch_p(qa[n], qb[n]), _ks_p(qa[n], qb[n])) * 2 * len(names)
-                for n in names)
+    worst = corrected_worst(a, b)
     assert worst >= ALPHA, f"corrected p = {worst:.2g}"
 
 
