@@ -23,12 +23,11 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Serve until the editor says exit."""
+    """Serve until the editor says exit: 0 after a `shutdown` request, 1 without one."""
     try:
         from ..lsp.server import main
     except ImportError as exc:
         print(f"grammarc: error: the language server needs the lsp extra ({exc.name} is not "
               "installed): pip install 'grammarc[lsp]'", file=sys.stderr)
         return 2
-    main()
-    return 0
+    return main()

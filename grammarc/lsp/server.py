@@ -10,6 +10,8 @@ meaning.
 from __future__ import annotations
 
 import asyncio
+import sys
+from typing import BinaryIO
 
 from lsprotocol import types as lsp
 from pygls.exceptions import JsonRpcInvalidParams
@@ -23,7 +25,7 @@ from ..source import Source
 from .analysis import Analysis, Outline, RenameError
 from .positions import LineIndex
 
-__all__ = ["DEFAULT_DEBOUNCE", "HgdServer", "build_server"]
+__all__ = ["DEFAULT_DEBOUNCE", "HgdServer", "build_server", "main", "serve"]
 
 #: Seconds to wait after a change before checking again (more changes restart the wait).
 DEFAULT_DEBOUNCE = 0.15
@@ -53,6 +55,8 @@ class HgdServer(LanguageServer):
         self.debounce = DEFAULT_DEBOUNCE
         self.analyses: dict[str, tuple[int | None, str, Analysis, LineIndex]] = {}
         self.pending: dict[str, asyncio.Task[None]] = {}
+        #: Whether the client asked to shut down (then `exit` ends with status 0, else 1).
+        self.shut_down = False
 
     def analysis(self, uri: str) -> tuple[Analysis, LineIndex]:
         """The analysis of the document's current text (computed once per version)."""
@@ -124,6 +128,10 @@ def build_server() -> HgdServer:
         options = params.initialization_options
         if isinstance(options, dict) and isinstance(options.get("debounce"), int | float):
             ls.debounce = max(0.0, float(options["debounce"]))
+
+    @server.feature(lsp.SHUTDOWN)
+    def shutdown(ls: HgdServer, params: None) -> None:
+        ls.shut_down = True
 
     @server.feature(lsp.TEXT_DOCUMENT_DID_OPEN)
     def did_open(ls: HgdServer, params: lsp.DidOpenTextDocumentParams) -> None:
@@ -229,6 +237,32 @@ def build_server() -> HgdServer:
     return server
 
 
-def main() -> None:
-    """Serve on standard input and output until the client exits."""
-    build_server().start_io()
+class _KeptOpen:
+    """The output stream handed to pygls: its `close()` at `exit` only flushes, so that
+    standard output stays open for the interpreter's own final flush."""
+
+    def __init__(self, stream: BinaryIO) -> None:
+        self._stream = stream
+
+    def write(self, data: bytes) -> int:
+        return self._stream.write(data)
+
+    def flush(self) -> None:
+        self._stream.flush()
+
+    def close(self) -> None:
+        self._stream.flush()
+
+
+def serve(stdin: BinaryIO, stdout: BinaryIO) -> int:
+    """Serve on `stdin` and `stdout` until the client exits or the input ends; the exit
+    status the protocol asks for: 0 after a `shutdown` request, 1 otherwise."""
+    server = build_server()
+    # pygls ends its loop on `exit` with SystemExit and keeps the status to itself.
+    server.start_io(stdin, _KeptOpen(stdout))  # type: ignore[arg-type]
+    return 0 if server.shut_down else 1
+
+
+def main() -> int:
+    """Serve on standard input and output until the client exits; the exit status."""
+    return serve(sys.stdin.buffer, sys.stdout.buffer)
