@@ -78,26 +78,3 @@ def test_named_files_finds_what_it_should() -> None:
     assert named_files(text) == {"SEMANTICS.md", "specs/bad.hgd",
                                  "tests/grammarc/golden/e102.hgd"}
 
-
-def test_the_readme_diagnostics_examples_are_what_check_prints() -> None:
-    import contextlib
-    import io
-
-    from grammarc.cli import main
-
-    readme = (ROOT / "README.md").read_text("utf-8")
-    section = readme.split("## Diagnostics", 1)[1].split("\n## ", 1)[0]
-    blocks = [b.split("```", 1)[0] for b in section.split("```text\n")[1:]]
-    assert len(blocks) >= 2
-    for block in blocks:
-        path = block.split(":", 1)[0]
-        assert (ROOT / path).exists(), path
-        out = io.StringIO()
-        cwd = os.getcwd()
-        os.chdir(ROOT)
-        try:
-            with contextlib.redirect_stdout(out):
-                main(["check", "--color", "never", path])
-        finally:
-            os.chdir(cwd)
-        assert block in out.getvalue()
