@@ -7,7 +7,9 @@ engines; a Ray worker that dies is retried like a local one.
 from __future__ import annotations
 
 import os
+import shutil
 import signal
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -23,12 +25,17 @@ ray = pytest.importorskip("ray", reason="the ray extra is not installed")
 @pytest.fixture(scope="module")
 def cluster() -> Iterator[Any]:
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    # Ray's session folder goes in a temporary directory removed at the end (short: Ray's
+    # sockets live under it, and a socket's path is limited to about 100 bytes)
+    temp = tempfile.mkdtemp(prefix="ray-")
     # address="local": a new instance, whatever clusters this machine runs or has run
-    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False,
+             _temp_dir=temp)
     try:
         yield ray
     finally:
         ray.shutdown()
+        shutil.rmtree(temp, ignore_errors=True)
 
 
 def study(paper: hlsa.Machine, lights_on: hlsa.Scenario, **kw: Any) -> Study:
