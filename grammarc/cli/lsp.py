@@ -23,7 +23,7 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Serve until the editor says exit: 0 after a `shutdown` request, 1 without one."""
+    """Serve until the editor says exit (1 without a `shutdown` request before) or goes away."""
     try:
         from ..lsp.server import main
     except ImportError as exc:

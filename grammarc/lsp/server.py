@@ -55,8 +55,10 @@ class HgdServer(LanguageServer):
         self.debounce = DEFAULT_DEBOUNCE
         self.analyses: dict[str, tuple[int | None, str, Analysis, LineIndex]] = {}
         self.pending: dict[str, asyncio.Task[None]] = {}
-        #: Whether the client asked to shut down (then `exit` ends with status 0, else 1).
+        #: Whether the client asked to shut down, and to exit (`exit` without `shutdown`
+        #: ends with status 1; an editor that goes away without either, with 0).
         self.shut_down = False
+        self.exit_asked = False
 
     def analysis(self, uri: str) -> tuple[Analysis, LineIndex]:
         """The analysis of the document's current text (computed once per version)."""
@@ -132,6 +134,10 @@ def build_server() -> HgdServer:
     @server.feature(lsp.SHUTDOWN)
     def shutdown(ls: HgdServer, params: None) -> None:
         ls.shut_down = True
+
+    @server.feature(lsp.EXIT)
+    def exit_(ls: HgdServer, params: None) -> None:
+        ls.exit_asked = True
 
     @server.feature(lsp.TEXT_DOCUMENT_DID_OPEN)
     def did_open(ls: HgdServer, params: lsp.DidOpenTextDocumentParams) -> None:
@@ -256,11 +262,12 @@ class _KeptOpen:
 
 def serve(stdin: BinaryIO, stdout: BinaryIO) -> int:
     """Serve on `stdin` and `stdout` until the client exits or the input ends; the exit
-    status the protocol asks for: 0 after a `shutdown` request, 1 otherwise."""
+    status: as the protocol asks, 1 for an `exit` without a `shutdown` request before it,
+    otherwise 0 (also when the input ends: the editor went away)."""
     server = build_server()
     # pygls ends its loop on `exit` with SystemExit and keeps the status to itself.
     server.start_io(stdin, _KeptOpen(stdout))  # type: ignore[arg-type]
-    return 0 if server.shut_down else 1
+    return 1 if server.exit_asked and not server.shut_down else 0
 
 
 def main() -> int:

@@ -193,8 +193,9 @@ CASES: list[tuple[str, int, str, Case]] = [
     ("schema", 2, "-o in no directory", lambda t: ["schema", "machine", "-o",
                                                    str(t / "no" / "m.json")]),
 ]
-#: Statuses tested by their own test below (they need a process, or a missing extra).
-ELSEWHERE = {("lsp", 0), ("lsp", 2)}
+#: Statuses tested by their own test below (they need a process, or a missing extra), or in
+#: test_lsp_exit.py (`exit` without `shutdown`).
+ELSEWHERE = {("lsp", 0), ("lsp", 1), ("lsp", 2)}
 
 
 def files(folder: Path) -> set[Path]:

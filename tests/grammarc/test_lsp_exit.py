@@ -1,7 +1,8 @@
 """How `grammarc lsp` ends, driven by a raw JSON-RPC client over pipes (no pygls client).
 
 The protocol: after `exit`, the server ends with status 0 when a `shutdown` request came
-before, otherwise with status 1; an editor logs anything on standard error as a crash.
+before, otherwise with status 1; an editor that goes away (the end of the server's input)
+ends it with 0. An editor logs anything on standard error as a crash.
 """
 
 from __future__ import annotations
@@ -47,10 +48,10 @@ def _answer(stream: IO[bytes], request_id: int) -> dict[str, Any]:
             return message
 
 
-def _session(shutdown: bool) -> tuple[int, bytes, dict[str, Any] | None]:
-    """Initialize, optionally shut down, then exit, with standard input still open (the
-    server must end on `exit`, not on end of input); the status, stderr and the answer
-    to `shutdown`."""
+def _session(shutdown: bool, exit_: bool = True) -> tuple[int, bytes, dict[str, Any] | None]:
+    """Initialize, optionally shut down, then exit with standard input still open (the
+    server must end on `exit`, not on end of input), or without `exit` close standard
+    input (the editor went away); the status, stderr and the answer to `shutdown`."""
     proc = subprocess.Popen([sys.executable, "-m", "grammarc", "lsp"], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     assert proc.stdin is not None and proc.stdout is not None and proc.stderr is not None
@@ -65,8 +66,11 @@ def _session(shutdown: bool) -> tuple[int, bytes, dict[str, Any] | None]:
             proc.stdin.write(_frame({"id": 2, "method": "shutdown"}))
             proc.stdin.flush()
             answer = _answer(proc.stdout, 2)
-        proc.stdin.write(_frame({"method": "exit"}))
-        proc.stdin.flush()
+        if exit_:
+            proc.stdin.write(_frame({"method": "exit"}))
+            proc.stdin.flush()
+        else:
+            proc.stdin.close()
         status = proc.wait(TIMEOUT)
         rest = proc.stdout.read()
         assert rest == b"", f"output after exit: {rest!r}"
@@ -91,3 +95,9 @@ def test_exit_without_shutdown_is_status_1_and_silent() -> None:
     assert answer is None
     assert err == b""
     assert status == 1
+
+
+def test_an_editor_that_goes_away_ends_it_with_0_silently() -> None:
+    status, err, _ = _session(shutdown=False, exit_=False)
+    assert err == b""
+    assert status == 0
