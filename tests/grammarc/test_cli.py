@@ -168,6 +168,7 @@ def test_json_related_places(tmp_path: Path, capsys: pytest.CaptureFixture[str])
 LIGHTS_ON = ROOT / "specs" / "grab_strut_lights_on.toml"
 
 
+@pytest.mark.xdist_group("numba")   # with the compiled engine's tests: one compilation
 def test_run_on_the_compiled_engine(capsys: pytest.CaptureFixture[str]) -> None:
     from hlsa.engines.compiled import available
 

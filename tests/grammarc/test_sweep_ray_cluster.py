@@ -28,6 +28,9 @@ import pytest
 
 pytest.importorskip("ray", reason="the ray extra is not installed")
 
+#: One Ray at a time on the machine (each takes two CPUs): with test_study_ray's.
+pytestmark = pytest.mark.xdist_group("ray")
+
 ROOT = Path(__file__).resolve().parents[2]
 ARGS = [str(ROOT / "specs" / "grab_strut.hgd"), "--scenario",
         str(ROOT / "specs" / "grab_strut_lights_on.toml"), "--replicas", "30",

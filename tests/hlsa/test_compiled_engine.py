@@ -25,7 +25,9 @@ from .conftest import SPECS, act, machine, prod, replay
 from .test_engine_large import CASES, small
 from .test_equivalence import ALPHA, corrected_worst
 
-pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
+pytestmark = [pytest.mark.skipif(not compiled.available(), reason="numba is not installed"),
+              # one worker compiles the kernels (or loads numba's cache), not every worker
+              pytest.mark.xdist_group("numba")]
 
 ARRAYS = ("R", "W_R", "q", "W_q", "p", "W_p", "executions", "successes", "uses", "episodes",
           "belief")

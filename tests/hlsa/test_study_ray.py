@@ -21,6 +21,9 @@ from hlsa.studies import RayEngine
 
 ray = pytest.importorskip("ray", reason="the ray extra is not installed")
 
+#: One Ray at a time on the machine (each takes two CPUs): with the cluster's tests.
+pytestmark = pytest.mark.xdist_group("ray")
+
 
 @pytest.fixture(scope="module")
 def cluster() -> Iterator[Any]:
