@@ -34,7 +34,9 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 
 _FENCE = re.compile(r"^( *)```[^\n`]*\n(.*?)^\1```", re.S | re.M)
 _SPAN = re.compile(r"(?<!`)`([^`\n]+)`(?!`)")
-_MESSAGE = re.compile(r"grammarc(?: [a-z]+)?: ")
+_MESSAGE = re.compile(r"grammarc(?: [A-Za-z]+)?: ")
+#: A mention of the prefix itself (`grammarc: error: ...`), not a message.
+_PREFIX_ONLY = re.compile(r"grammarc(?: [A-Za-z]+)?: (?:(?:error|warning): )?(?:\.\.\.)?")
 _DIAGNOSTIC = re.compile(r"(\S+\.hgd):\d+:\d+: (?:error|warning|note)\[[A-Z]\d+\]: ")
 
 
@@ -52,21 +54,26 @@ class Quote:
         return re.fullmatch(pattern, printed) is not None
 
 
+def _is_message(text: str) -> bool:
+    return _MESSAGE.match(text) is not None and _PREFIX_ONLY.fullmatch(text) is None
+
+
 def quoted_messages(page: str, text: str) -> list[Quote]:
     """The command-line messages a page quotes: lines of fenced blocks and code spans
-    of the text that start with `grammarc: ` (or `grammarc SUBCOMMAND: `)."""
+    of the text that start with `grammarc: ` (or `grammarc SUBCOMMAND: `), but the
+    prefix alone."""
     found: list[Quote] = []
     prose = text
     for fence in _FENCE.finditer(text):
         first = text.count("\n", 0, fence.start(2)) + 1
         for i, line in enumerate(fence.group(2).splitlines()):
-            if _MESSAGE.match(line.strip()):
+            if _is_message(line.strip()):
                 found.append(Quote(page, first + i, line.strip()))
         # keep the line numbers of the prose: blank the block, not its newlines
         prose = prose[:fence.start()] + re.sub(r"[^\n]", " ", fence.group(0)) + \
             prose[fence.end():]
     for span in _SPAN.finditer(prose):
-        if _MESSAGE.match(span.group(1)):
+        if _is_message(span.group(1)):
             found.append(Quote(page, prose.count("\n", 0, span.start()) + 1, span.group(1)))
     return sorted(found, key=lambda q: q.line)
 
@@ -218,7 +225,8 @@ def test_each_diagnostics_block_is_what_check_prints(block: Quote) -> None:
 # --- the finders themselves --------------------------------------------------------------
 
 _SAMPLE = """\
-Intro `grammarc run x` and `grammarc: error: a ... b` inline.
+Intro `grammarc run x` and `grammarc: error: a ... b` inline; the prefix
+`grammarc: error: ...`, `grammarc: ` and `grammarc SUBCOMMAND: ` alone is none.
 
 ```text
 grammarc: error: in a block
@@ -241,9 +249,9 @@ specs/x.hgd:1:2: error[E102]: unknown
 def test_quoted_messages_finds_what_it_should() -> None:
     found = quoted_messages("p.md", _SAMPLE)
     assert [(q.line, q.text) for q in found] == [
-        (1, "grammarc: error: a ... b"), (4, "grammarc: error: in a block"),
-        (11, "grammarc run: error: indented")]
-    assert [q.line for q in diagnostic_blocks("p.md", _SAMPLE)] == [15]
+        (1, "grammarc: error: a ... b"), (5, "grammarc: error: in a block"),
+        (12, "grammarc run: error: indented")]
+    assert [q.line for q in diagnostic_blocks("p.md", _SAMPLE)] == [16]
 
 
 def test_a_quote_matches_only_its_own_wording() -> None:
