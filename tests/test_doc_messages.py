@@ -1,9 +1,10 @@
 """Every message the documentation quotes is one the code prints.
 
-The convention (docs/testing.md): a message of the command line is quoted as it
-is printed, prefix included, on a line of its own in a fenced block or as a
-code span in the text: `grammarc: error: ...` (any line starting with
-`grammarc: ` or `grammarc SUBCOMMAND: `); `...` in a quote stands for any text.
+The convention (docs/testing.md): an error or warning of the command line is
+quoted as it is printed, prefix included, on a line of its own in a fenced
+block or as a code span in the text: a line starting with `grammarc: error: `
+(or `warning: `, `internal error: `; also after `grammarc SUBCOMMAND`); `...`
+in a quote stands for any text.
 A rendered diagnostic is a fenced block whose first line is
 `PATH:LINE:COL: error[CODE]: ...` (or warning, note), and is what
 `grammarc check PATH` prints. Messages of the Python API are quoted in doctests
@@ -34,9 +35,10 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 
 _FENCE = re.compile(r"^( *)```[^\n`]*\n(.*?)^\1```", re.S | re.M)
 _SPAN = re.compile(r"(?<!`)`([^`\n]+)`(?!`)")
-_MESSAGE = re.compile(r"grammarc(?: [A-Za-z]+)?: ")
+_MESSAGE = re.compile(r"grammarc(?: [A-Za-z]+)?: (?:error|warning|internal error): ")
 #: A mention of the prefix itself (`grammarc: error: ...`), not a message.
-_PREFIX_ONLY = re.compile(r"grammarc(?: [A-Za-z]+)?: (?:(?:error|warning): )?(?:\.\.\.)?")
+_PREFIX_ONLY = re.compile(r"grammarc(?: [A-Za-z]+)?: (?:error|warning|internal error): "
+                          r"(?:\.\.\.)?")
 _DIAGNOSTIC = re.compile(r"(\S+\.hgd):\d+:\d+: (?:error|warning|note)\[[A-Z]\d+\]: ")
 
 
@@ -59,9 +61,9 @@ def _is_message(text: str) -> bool:
 
 
 def quoted_messages(page: str, text: str) -> list[Quote]:
-    """The command-line messages a page quotes: lines of fenced blocks and code spans
-    of the text that start with `grammarc: ` (or `grammarc SUBCOMMAND: `), but the
-    prefix alone."""
+    """The command-line errors and warnings a page quotes: lines of fenced blocks and
+    code spans of the text that start with `grammarc: error: ` (or warning, internal
+    error; or `grammarc SUBCOMMAND: error: `...), but the prefix alone."""
     found: list[Quote] = []
     prose = text
     for fence in _FENCE.finditer(text):
@@ -226,11 +228,12 @@ def test_each_diagnostics_block_is_what_check_prints(block: Quote) -> None:
 
 _SAMPLE = """\
 Intro `grammarc run x` and `grammarc: error: a ... b` inline; the prefix
-`grammarc: error: ...`, `grammarc: ` and `grammarc SUBCOMMAND: ` alone is none.
+`grammarc: error: ...` and `grammarc SUBCOMMAND: warning: ` alone is none.
 
 ```text
 grammarc: error: in a block
 not a message: grammarc: error: mid-line
+grammarc: output, not an error
 ```
 
 * item
@@ -250,8 +253,8 @@ def test_quoted_messages_finds_what_it_should() -> None:
     found = quoted_messages("p.md", _SAMPLE)
     assert [(q.line, q.text) for q in found] == [
         (1, "grammarc: error: a ... b"), (5, "grammarc: error: in a block"),
-        (12, "grammarc run: error: indented")]
-    assert [q.line for q in diagnostic_blocks("p.md", _SAMPLE)] == [16]
+        (13, "grammarc run: error: indented")]
+    assert [q.line for q in diagnostic_blocks("p.md", _SAMPLE)] == [17]
 
 
 def test_a_quote_matches_only_its_own_wording() -> None:
