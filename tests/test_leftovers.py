@@ -20,6 +20,9 @@ from pathlib import Path
 
 import pytest
 
+#: On one worker: the sample (the module's fixture) runs once, not once per worker.
+pytestmark = pytest.mark.xdist_group("leftovers")
+
 ROOT = Path(__file__).resolve().parents[1]
 SPEC, SCENARIO = "grab_strut.hgd", "lights_on.toml"
 #: Copied in (the commands' inputs), and linked in for the doctests' relative paths.

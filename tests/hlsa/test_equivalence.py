@@ -27,6 +27,9 @@ N = 160          # learners on each side
 EPISODES = 80
 ALPHA = 0.001    # family-wise
 
+#: On one worker: the sequential reference (a module fixture) is computed once.
+pytestmark = pytest.mark.xdist_group("equivalence")
+
 
 def _welch_p(a: np.ndarray, b: np.ndarray) -> float:
     va, vb = a.var(ddof=1) / a.size, b.var(ddof=1) / b.size
