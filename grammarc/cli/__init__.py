@@ -24,6 +24,7 @@ from .common import PipeGuard
 __all__ = ["main"]
 
 _SUBCOMMANDS = [check, compile_cmd, tasks, run, sweep, export, log, fmt, graph, schema, lsp]
+_SUBCOMMANDS.append(__import__(f"{__name__}.calibrate", fromlist=["add_parser"]))
 
 
 def build_parser() -> argparse.ArgumentParser:

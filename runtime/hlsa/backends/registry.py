@@ -34,6 +34,7 @@ BUILTIN: dict[str, str] = {
     "gymnasium": "hlsa.backends.gym:make",
     "process": "hlsa.backends.process:make_process",
     "tcp": "hlsa.backends.process:make_tcp",
+    "cell": "hlsa.cell.backend:make",
 }
 
 Factory = Callable[..., Environment]

@@ -17,7 +17,7 @@ from .conftest import ROOT
 
 
 def test_builtin_backends_are_listed_and_found() -> None:
-    assert set(BUILTIN) == {"simulator", "python", "gymnasium", "process", "tcp"}
+    assert set(BUILTIN) == {"simulator", "python", "gymnasium", "process", "tcp", "cell"}
     assert set(BUILTIN) <= set(available())
     for name in BUILTIN:
         assert callable(find(name))
