@@ -6,8 +6,8 @@ world x (its B), both looking straight down, 640 x 480 pixels, focal length
 its depth is `f * B / disparity` (one pixel of disparity is about 7 mm of
 depth at the table).
 
-The strut carries two kinds of markers: red end segments (*caps*, one at each
-end) and four blue *bands* along its length. A feature detector reports, per
+The strut carries two kinds of markers, small patches on its top: red *caps*, one near each
+end, and four blue *bands* along its length. A feature detector reports, per
 image, the pixel positions of the markers it found with their kind. What it
 reports depends on the light (`LIGHTING`) and on the detector itself
 (`Detector`): each true marker is found with some probability and with

@@ -57,7 +57,7 @@ STATES = ("lights_on", "lights_off")
 #: (world x), along it (world y), and of its yaw (m, m, rad).
 PLACEMENT = (0.075, 0.04, np.deg2rad(6.0))
 #: A move succeeds when the TCP ends this close to the planned end (m, rad).
-MOVE_TOLERANCE = (0.0055, np.deg2rad(1.0))
+MOVE_TOLERANCE = (0.005, np.deg2rad(1.0))
 #: How long a stereo exposure and its processing take (s).
 LOCATE_SECONDS = 3.5
 
@@ -67,11 +67,16 @@ MOVES: dict[str, MoveSetting] = {
     "a12": MoveSetting(duration=4.4, kp=(3000.0, 6000.0, 2500.0, 200.0, 200.0, 150.0),
                        feedforward="gravity"),
 }
+#: The compliance settings (device stiffness across / along the tool axis in N/m, damping
+#: in N s/m) and approach times. Only a22 is soft across and stiff along the tool, as a
+#: remote centre compliance is: a finger landing on the strut then slides off its side;
+#: the others let the finger ride up onto the strut (soft along) or do not yield (stiff
+#: across), so they catch the strut from a shorter distance (see docs/cell.md).
 GRASPS: dict[str, GraspSetting] = {
-    "a21": GraspSetting(600.0, 800.0, 20.0, 25.0, approach=0.8),
-    "a22": GraspSetting(3000.0, 3000.0, 60.0, 60.0, approach=0.4),
-    "a23": GraspSetting(800.0, 1000.0, 25.0, 30.0, approach=0.6),
-    "a24": GraspSetting(200.0, 300.0, 10.0, 12.0, approach=1.2),
+    "a21": GraspSetting(1500.0, 500.0, 10.0, 12.0, approach=0.8),
+    "a22": GraspSetting(500.0, 20000.0, 10.0, 12.0, approach=0.4),
+    "a23": GraspSetting(500.0, 500.0, 60.0, 72.0, approach=0.6),
+    "a24": GraspSetting(5000.0, 500.0, 10.0, 12.0, approach=1.2),
     "a51": GraspSetting(20000.0, 20000.0, 200.0, 200.0, approach=2.0),
 }
 #: The primitive task of every action the cell implements.
@@ -181,7 +186,7 @@ class StrutCell:
         q1, ok = kinematics.inverse(target, SEED, TOOL)
         if ok:
             # the path's TCP must stay above the table (sampled along the path)
-            path = min_jerk(q0, q1, 1.0, 0.05)[0]
+            path = min_jerk(q0, q1, 1.0, 0.125)[0]
             lowest = min(float(_base_z() + kinematics.forward(q, TOOL)[2, 3]) for q in path)
             ok = lowest > TABLE_Z + 0.05
         self.plan = q1 if ok else None

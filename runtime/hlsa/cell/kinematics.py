@@ -41,19 +41,26 @@ JOINT_LIMITS = np.deg2rad(np.array([[-160.0, 160.0], [-45.0, 225.0], [-225.0, 45
                                     [-110.0, 170.0], [-100.0, 100.0], [-266.0, 266.0]]))
 
 
-def _link(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
-    ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa, a * ct],
-                     [st, ct * ca, -ct * sa, a * st],
-                     [0.0, sa, ca, d],
-                     [0.0, 0.0, 0.0, 1.0]])
+_CA, _SA = np.cos(ALPHA), np.sin(ALPHA)
+
+
+def _links(q: np.ndarray) -> np.ndarray:
+    """[6, 4, 4]: the six link transforms Rz(theta) Tz(d) Tx(a) Rx(alpha), at once."""
+    ct, st = np.cos(q), np.sin(q)
+    L = np.zeros((6, 4, 4))
+    L[:, 0, 0], L[:, 0, 1], L[:, 0, 2], L[:, 0, 3] = ct, -st * _CA, st * _SA, A * ct
+    L[:, 1, 0], L[:, 1, 1], L[:, 1, 2], L[:, 1, 3] = st, ct * _CA, -ct * _SA, A * st
+    L[:, 2, 1], L[:, 2, 2], L[:, 2, 3] = _SA, _CA, D
+    L[:, 3, 3] = 1.0
+    return L
 
 
 def frames(q: np.ndarray) -> list[np.ndarray]:
     """The poses of frames 0..6 in frame 0 (seven 4x4 matrices)."""
+    L = _links(np.asarray(q, dtype=np.float64))
     out = [np.eye(4)]
     for i in range(6):
-        out.append(out[-1] @ _link(float(q[i]), D[i], A[i], ALPHA[i]))
+        out.append(out[-1] @ L[i])
     return out
 
 

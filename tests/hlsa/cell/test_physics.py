@@ -63,7 +63,7 @@ def test_a_grasp_at_the_true_pose_lifts_the_strut_and_one_5_cm_off_slips(cell: A
 
 def test_compliance_widens_the_capture_range(cell: Any) -> None:
     off = StrutPose(NOMINAL.x - 0.045, NOMINAL.y, NOMINAL.yaw)
-    assert _grasp_from(cell, off, "a21").held          # the compliant device yields
+    assert _grasp_from(cell, off, "a22").held          # the compliant device yields
     assert not _grasp_from(cell, off, "a51").held      # the locked one jams on the strut
 
 

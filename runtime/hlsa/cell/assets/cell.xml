@@ -153,25 +153,27 @@
             contype="1" conaffinity="1"/>
     </body>
 
-    <!-- the strut: a cylinder of 4 cm diameter and 30 cm length, lying on the table; its
-         end caps and the bands along its top are what the stereo algorithms look for -->
+    <!-- the strut: a cylinder of 4 cm diameter and 30 cm length, lying on the table; the
+         red patches near its ends (caps) and the four blue ones along it (bands) are what
+         the stereo algorithms look for -->
     <body name="strut" pos="0.62 -0.15 0.32" quat="0.70710678 0.70710678 0 0">
       <freejoint name="strut"/>
       <inertial pos="0 0 0" mass="0.5" diaginertia="0.0038 0.0038 0.0001"/>
       <geom name="strut" type="cylinder" size="0.02 0.15" material="strut" contype="1"
             conaffinity="1" condim="6" friction="0.5 0.02 0.002"/>
-      <geom type="cylinder" pos="0 0 0.1495" size="0.0202 0.0008" material="cap" contype="0"
-            conaffinity="0"/>
-      <geom type="cylinder" pos="0 0 -0.1495" size="0.0202 0.0008" material="cap" contype="0"
-            conaffinity="0"/>
-      <geom type="cylinder" pos="0 0 -0.10" size="0.0203 0.003" material="band" contype="0"
-            conaffinity="0"/>
-      <geom type="cylinder" pos="0 0 -0.05" size="0.0203 0.003" material="band" contype="0"
-            conaffinity="0"/>
-      <geom type="cylinder" pos="0 0 0.05" size="0.0203 0.003" material="band" contype="0"
-            conaffinity="0"/>
-      <geom type="cylinder" pos="0 0 0.10" size="0.0203 0.003" material="band" contype="0"
-            conaffinity="0"/>
+      <!-- the markers: flat patches on the strut's top (local -y is up) -->
+      <geom type="box" pos="0 -0.0205 0.142" size="0.004 0.0005 0.004" material="cap"
+            contype="0" conaffinity="0"/>
+      <geom type="box" pos="0 -0.0205 -0.142" size="0.004 0.0005 0.004" material="cap"
+            contype="0" conaffinity="0"/>
+      <geom type="box" pos="0 -0.0205 -0.10" size="0.004 0.0005 0.004" material="band"
+            contype="0" conaffinity="0"/>
+      <geom type="box" pos="0 -0.0205 -0.05" size="0.004 0.0005 0.004" material="band"
+            contype="0" conaffinity="0"/>
+      <geom type="box" pos="0 -0.0205 0.05" size="0.004 0.0005 0.004" material="band"
+            contype="0" conaffinity="0"/>
+      <geom type="box" pos="0 -0.0205 0.10" size="0.004 0.0005 0.004" material="band"
+            contype="0" conaffinity="0"/>
     </body>
   </worldbody>
 
