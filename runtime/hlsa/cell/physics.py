@@ -7,8 +7,9 @@ copy for the controllers' feed-forward (inverse dynamics of the nominal
 model, contacts and friction loss off).
 
 The joint servos are MuJoCo actuators `kp (ctrl - q) - kv qdot`; with
-`ctrl = q_d + (kv/kp) qdot_d` that is a PD law on the tracking error, which
-MuJoCo integrates implicitly. The feed-forward torques go in `qfrc_applied`.
+`ctrl = q_d + (kv/kp) qdot_d + ff/kp` that is a PD law on the tracking error
+plus the feed-forward torque ff, which MuJoCo integrates implicitly, within
+the actuators' force ranges (the motors' limits).
 Moves run with a 5 ms step and contacts off (the arm moves through free
 space above the table; a strut lying on the table is put back where it lay
 afterwards, as it would have lain still), grasps with a 2 ms step and
@@ -318,13 +319,15 @@ class CellPhysics:
         mj, m, d = self._mj, self.model, self.data
         m.opt.timestep = dt / substeps
         kp_, kv = self._gains(kp)
-        ctrl = qd + (kv / kp_) * vd
+        # the feed-forward rides in the servo's target: kp (ctrl - q) - kv qdot is then
+        # kp (q_d - q) + kv (qdot_d - qdot) + ff, limited by the actuator's force range
+        ctrl = qd + (kv / kp_) * vd + ff / kp_
+        if fingers is not None:
+            ctrl = np.hstack([ctrl, fingers])
+        n = ctrl.shape[1]
         power = 0.0
         for i in range(len(qd)):
-            d.ctrl[_ARM] = ctrl[i]
-            d.qfrc_applied[_ARM] = ff[i]
-            if fingers is not None:
-                d.ctrl[6:8] = fingers[i]
+            d.ctrl[:n] = ctrl[i]
             mj.mj_step(m, d, substeps)
             if i % 8 == 0:
                 power += float(np.abs(d.qfrc_actuator[_ARM] @ d.qvel[_ARM]))

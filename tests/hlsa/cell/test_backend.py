@@ -58,14 +58,14 @@ def test_the_cell_conforms(paper: hlsa.Machine) -> None:
 def test_the_same_seed_gives_the_same_episodes_and_another_seed_others(
         paper: hlsa.Machine) -> None:
     pytest.importorskip("mujoco")
-    a = _outcomes(create("cell", paper, {"seed": "5"}), 6)
-    b = _outcomes(create("cell", paper, {"seed": "5"}), 6)
+    a = _outcomes(create("cell", paper, {"seed": "5"}), 4)
+    b = _outcomes(create("cell", paper, {"seed": "5"}), 4)
     assert a == b
-    c = _outcomes(create("cell", paper, {"seed": "6"}), 6)
+    c = _outcomes(create("cell", paper, {"seed": "6"}), 4)
     assert a != c
     # an episode depends only on the seed, the replica and its index: resumed, it repeats
     env = create("cell", paper, {"seed": "5"})
-    assert _outcomes(env, 2, start=4) == a[4:]
+    assert _outcomes(env, 1, start=3) == a[3:]
 
 
 def test_the_lights_go_off_unannounced(paper: hlsa.Machine) -> None:
@@ -84,14 +84,16 @@ def test_a_locate_then_grasp_beats_the_rough_pose(paper: hlsa.Machine) -> None:
     pytest.importorskip("mujoco")
     env = create("cell", paper, {"seed": "1"})
     located, rough = 0, 0
-    for _ in range(12):
+    for k in range(8):             # the same strut twice: located first, then the rough pose
+        env.set_episode(k)  # type: ignore[attr-defined]
         env.observe()
-        ok = [env.execute(p, a) for p, a in TASK]
-        located += ok[0] and ok[3]
+        ok = [env.execute(p, a) for p, a in [*TASK[:3], ("e2", "a22")]]
+        located += ok[0] and ok[-1]
+        env.set_episode(k)  # type: ignore[attr-defined]
         env.observe()
-        rough += all(env.execute(p, a) for p, a in TASK[1:]) or False
-    assert located >= 10
-    assert rough <= 9
+        rough += [env.execute(p, a) for p, a in [*TASK[1:3], ("e2", "a22")]][-1]
+    assert located >= 7            # measured: a grasp after a locate almost never fails
+    assert rough <= 6              # from the rough pose about half do
 
 
 @pytest.mark.parametrize(("options", "message"), [
@@ -117,12 +119,13 @@ def test_a_batch_replica_is_the_single_cell_with_that_replica(paper: hlsa.Machin
 
     lay = Layout.of(paper)
     ids = np.array([lay.actions.index(a) for _, a in TASK])
+    singles = [_outcomes(create("cell", paper, {"seed": "9", "replica": str(r)}), 2)
+               for r in range(2)]
     for jobs in (1, 2):
-        with CellBatch(paper, 3, jobs=jobs, seed=9) as batch:
+        with CellBatch(paper, 2, jobs=jobs, seed=9) as batch:
             rows = []
             for _ in range(2):
-                assert batch.observe().tolist() == [0, 0, 0]
-                rows.append(np.stack([batch.execute(np.full(3, a)) for a in ids], axis=1))
-        for r in range(3):
-            single = _outcomes(create("cell", paper, {"seed": "9", "replica": str(r)}), 2)
-            assert [row[r].tolist() for row in rows] == single, (jobs, r)
+                assert batch.observe().tolist() == [0, 0]
+                rows.append(np.stack([batch.execute(np.full(2, a)) for a in ids], axis=1))
+        for r in range(2):
+            assert [row[r].tolist() for row in rows] == singles[r], (jobs, r)

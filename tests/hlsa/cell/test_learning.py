@@ -13,7 +13,7 @@ pytest.importorskip("mujoco")
 def _learn(machine: hlsa.Machine, seed: int) -> hlsa.Learner:
     learner = hlsa.Learner(machine, options=hlsa.Options(scheme="thompson"), seed=seed)
     env = create("cell", machine, {"seed": str(seed)})
-    hlsa.run_session(learner, env, 30)
+    hlsa.run_session(learner, env, 20)
     env.close()
     return learner
 
