@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any
 
 from .common import add_colour_option, output_problem, positive, put_in_place, temporary_twin
@@ -125,8 +126,18 @@ def run(args: argparse.Namespace) -> int:
     except HlsaError as exc:
         print(f"grammarc: error: {exc}", file=sys.stderr)
         return 2
-    from hlsa.backends import create
-    from hlsa.cell.calibration import calibrate, measure_backend
+    from hlsa.backends import create, find
+    from hlsa.cell.calibration import calibrate, measure_backend, takes_replica
+
+    try:
+        if args.jobs > 1 and not takes_replica(find(args.backend)):
+            print(f"grammarc: error: --jobs {args.jobs} needs a backend with a replica option "
+                  f"(to give every worker its own episodes, as the cell has); backend "
+                  f"{args.backend!r} has none", file=sys.stderr)
+            return 2
+    except BackendError as exc:
+        print(f"grammarc: error: {exc}", file=sys.stderr)
+        return 2
 
     try:   # made here first, so that bad options and missing extras are told apart
         env = create(args.backend, machine, bargs)
@@ -162,6 +173,18 @@ def run(args: argparse.Namespace) -> int:
             env.close()
         except BackendError as exc:
             print(f"grammarc: warning: closing the environment: {exc}", file=sys.stderr)
+    text = None
+    if args.output:   # made before anything is written: a command that fails writes nothing
+        opts = "".join(f" --backend-arg {k}={v}" for k, v in bargs.items())
+        jobs = f" --jobs {args.jobs}" if args.jobs > 1 else ""
+        header = (f"Calibrated by grammarc {__version__}: grammarc calibrate {args.spec} "
+                  f"--backend {args.backend}{opts} --trials {args.trials}{jobs}")
+        try:
+            text = cal.scenario_text(args.episodes, header=header, fill=args.unmeasured_as)
+        except HlsaError as exc:
+            print(cal.format())
+            print(f"grammarc: error: {exc}", file=sys.stderr)
+            return 1
     data = cal.to_dict()
     data["backend"] = {"name": args.backend, "options": bargs, "jobs": args.jobs}
     if args.format == "json":
@@ -173,17 +196,10 @@ def run(args: argparse.Namespace) -> int:
                                     "the JSON")) is not None:
         print(f"grammarc: error: {why}", file=sys.stderr)
         return 2
-    if args.output:
-        opts = "".join(f" --backend-arg {k}={v}" for k, v in bargs.items())
-        jobs = f" --jobs {args.jobs}" if args.jobs > 1 else ""
-        header = (f"Calibrated by grammarc {__version__}: grammarc calibrate {args.spec} "
-                  f"--backend {args.backend}{opts} --trials {args.trials}{jobs}")
-        try:
-            text = cal.scenario_text(args.episodes, header=header, fill=args.unmeasured_as)
-        except HlsaError as exc:
-            print(f"grammarc: error: {exc}", file=sys.stderr)
-            return 1
+    if text is not None:
         if (why := _write(args.output, text, "the scenario")) is not None:
+            if args.json:
+                Path(args.json).unlink(missing_ok=True)
             print(f"grammarc: error: {why}", file=sys.stderr)
             return 2
         print(f"grammarc: wrote {args.output}", file=sys.stderr)

@@ -28,7 +28,11 @@ PAPER = str(SPECS / "grab_strut.hgd")
 LIGHTS = str(SPECS / "grab_strut_lights_on.toml")
 PEER = ROOT / "examples" / "robot_peer.py"
 SUBCOMMANDS = ("check", "compile", "tasks", "run", "sweep", "export", "log", "fmt", "graph",
-               "schema", "lsp")
+               "schema", "lsp", "calibrate")
+REFINED = str(SPECS / "grab_strut_refined_pose.toml")
+#: A tiny calibration of the table simulator: three trials of each of the 30 tasks.
+CALIBRATE = ["calibrate", PAPER, "--backend", "simulator", "--backend-arg",
+             f"scenario={REFINED}", "--trials", "3"]
 #: A tiny study: one point of two replicas, three episodes, one metric, one worker.
 SWEEP = ["sweep", PAPER, "--scenario", LIGHTS, "--replicas", "2", "--episodes", "3",
          "--metric", "at_optimum(lights_on)", "--workers", "1"]
@@ -192,6 +196,21 @@ CASES: list[tuple[str, int, str, Case]] = [
     ("schema", 2, "an unknown schema", lambda t: ["schema", "nosuch"]),
     ("schema", 2, "-o in no directory", lambda t: ["schema", "machine", "-o",
                                                    str(t / "no" / "m.json")]),
+    ("calibrate", 0, "the simulator", lambda t: [*CALIBRATE, "-o", str(t / "c.toml"),
+                                                 "--unmeasured-as", "lights_on", "--json",
+                                                 str(t / "c.json")]),
+    ("calibrate", 1, "errors in the machine", lambda t: [
+        "calibrate", write(t, "bad.hgd", BAD), "--backend", "simulator"]),
+    ("calibrate", 1, "a state never visited", lambda t: [*CALIBRATE, "-o", str(t / "c.toml"),
+                                                         "--json", str(t / "c.json")]),
+    ("calibrate", 2, "an unknown backend", lambda t: ["calibrate", PAPER, "--backend", "nope"]),
+    ("calibrate", 2, "a backend option it lacks", lambda t: [*CALIBRATE, "--backend-arg",
+                                                             "speed=2"]),
+    ("calibrate", 2, "-o in no directory", lambda t: [*CALIBRATE, "-o",
+                                                      str(t / "no" / "c.toml")]),
+    ("calibrate", 3, "a peer that exits while measured", lambda t: [
+        "calibrate", PAPER, "--backend", "process", "--backend-arg",
+        peer("--fault", "exit", "--fault-at", "9"), "--trials", "2"]),
 ]
 #: Statuses tested by their own test below (they need a process, or a missing extra).
 ELSEWHERE = {("lsp", 0), ("lsp", 2)}
@@ -243,7 +262,8 @@ def test_interrupts_and_bugs(sub: str, raised: type[BaseException], expected: in
             "run": ["run", PAPER, "--scenario", LIGHTS],
             "sweep": ["sweep", PAPER, "--scenario", LIGHTS], "export": ["export", "--db", "x.db"],
             "log": ["log", "--db", "x.db"], "fmt": ["fmt", PAPER], "graph": ["graph", PAPER],
-            "schema": ["schema", "machine"], "lsp": ["lsp"]}[sub]
+            "schema": ["schema", "machine"], "lsp": ["lsp"],
+            "calibrate": ["calibrate", PAPER, "--backend", "simulator"]}[sub]
     assert expected in table() and sub in table()[expected]
     assert status_of(args) == expected
     err = capsys.readouterr().err

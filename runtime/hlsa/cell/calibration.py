@@ -63,7 +63,7 @@ from ..simulation.dependence import Dependence
 from ..simulation.scenario import OUTCOMES, Scenario
 
 __all__ = ["ALPHA", "Calibration", "Counts", "Rate", "TaskRate", "calibrate", "measure_backend",
-           "merge", "wilson"]
+           "merge", "takes_replica", "wilson"]
 
 #: Significance of the dependence test.
 ALPHA = 0.001
@@ -163,13 +163,11 @@ def _run(env: Environment, lay: Layout, arms: Any, trials: int, max_episodes: in
     set_episode = hook(env, "set_episode")
     end_episode = hook(env, "end_episode")
     target = trials * len(learnable)
-    last_new = 0
     belief: str | None = None
     for t in range(max_episodes):
-        # every state seen done: stop, or wait a while for the others first
+        # every state seen so far done: stop (a state not seen by then is not measured)
         if seen.any() and all(counts.arms[s, learnable, 0].min() >= trials
-                              for s in np.flatnonzero(seen)) \
-                and (seen.all() or t - last_new > target):
+                              for s in np.flatnonzero(seen)):
             break
         if set_episode is not None:
             set_episode(first_episode + t)
@@ -186,9 +184,7 @@ def _run(env: Environment, lay: Layout, arms: Any, trials: int, max_episodes: in
                                f"environment reported none in episode {first_episode + t}")
         belief = state
         s = lay.state_index(state)
-        if not seen[s]:
-            seen[s] = True
-            last_new = t
+        seen[s] = True
         counts.episodes[s] += 1
         n = counts.arms[s, learnable, 0]
         k = int(learnable[int(np.argmin(n))])
@@ -530,6 +526,16 @@ def _measure_part(args: tuple[str, str, dict[str, Any], int, str | None, int, in
         env.close()
 
 
+def takes_replica(factory: Callable[..., Any]) -> bool:
+    """True when a backend's factory has a `replica` option."""
+    import inspect
+
+    try:
+        return "replica" in inspect.signature(factory).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 def measure_backend(machine: Machine, backend: str, options: dict[str, Any], trials: int,
                     command: str | None = None, *, jobs: int = 1, alpha: float = ALPHA,
                     progress: Callable[[int, int], None] | None = None,
@@ -537,8 +543,6 @@ def measure_backend(machine: Machine, backend: str, options: dict[str, Any], tri
     """Calibrate backend `backend` with `options`: with `jobs` > 1, that many environments
     in worker processes (the backend must take a `replica` option, which tells them
     apart; each runs its share of the trials). BackendError when the environment fails."""
-    import inspect
-
     from ..backends.registry import create, find
     from ..baselines.arms import Arms
 
@@ -554,11 +558,7 @@ def measure_backend(machine: Machine, backend: str, options: dict[str, Any], tri
         finally:
             env.close()
         return Calibration(lay, arms, counts, trials, alpha)
-    try:
-        params = inspect.signature(find(backend)).parameters
-    except (TypeError, ValueError):
-        params = {}  # type: ignore[assignment]
-    if "replica" not in params:
+    if not takes_replica(find(backend)):
         raise OptionsError(f"jobs={jobs} needs a backend with a replica option (to give every "
                            f"worker its own episodes); backend {backend!r} has none")
     if "replica" in options:
