@@ -38,7 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from celllib import (  # noqa: E402
+from celllib import (
     CALIBRATION,
     IMAGES,
     RESULTS,

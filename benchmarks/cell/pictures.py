@@ -16,20 +16,19 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from celllib import IMAGES, rel  # noqa: E402
+from celllib import IMAGES, rel
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--out", type=Path, default=IMAGES)
     args = ap.parse_args(argv)
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     from hlsa.cell import kinematics
     from hlsa.cell.cell import StrutCell
     from hlsa.cell.render import overview, stereo_images
     from hlsa.cell.scene import PREGRASP_HEIGHT, SEED, TOOL, tcp_frame
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     cell = StrutCell(perturb=False)
     cell.start(np.random.default_rng(3), "lights_on")

@@ -32,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from celllib import RESULTS, SCENARIO, machine, rel, save_json  # noqa: E402
+from celllib import RESULTS, SCENARIO, machine, rel, save_json
 
 TASKS = {"a31 a41 a11 a22": ("a31", "a41", "a11", "a22"), "a41 a11 a22": ("a41", "a11", "a22")}
 

@@ -18,7 +18,7 @@ import pytest
 
 RUNTIME = Path(hlsa.__file__).parent
 SUBPACKAGES = {"model", "learning", "simulation", "engines", "durable", "results", "backends",
-               "baselines", "studies"}
+               "baselines", "studies", "cell"}
 
 
 def _module_name(path: Path) -> str:
@@ -129,10 +129,11 @@ def test_studies_sit_on_top_of_every_other_part() -> None:
 
 def test_baselines_are_imported_by_the_facade_only() -> None:
     graph = _graph()
+    # hlsa.cell sits on top as the facade does: its calibration runs the arms of a command
     users = sorted(mod for mod, deps in graph.items()
-                   if mod != "hlsa" and _part(mod) != "baselines"
+                   if mod != "hlsa" and _part(mod) not in ("baselines", "cell")
                    and any(_part(d) == "baselines" for d in deps))
-    assert users == [], f"only the facade may import hlsa.baselines: {users}"
+    assert users == [], f"only the facade and hlsa.cell may import hlsa.baselines: {users}"
     allowed = {"baselines", "model", "simulation", "results", "learning", "errors", "rng"}
     reach = sorted({_part(d) for mod, deps in graph.items() if _part(mod) == "baselines"
                     for d in deps} - allowed)

@@ -8,8 +8,9 @@ amplifies its noise), sensor noise and salt noise (isolated bright pixels,
 the paper's spot noise) are added, and the red caps and blue bands are
 segmented by colour (a channel standing out of the other two by more than
 four times the image's noise, within the table's region); every connected
-blob of at least `MIN_BLOB` pixels is a detection at its centroid (scaled to the 640 x 480 pixels of `camera`'s
-model). The reduced detector of a32 works on the image averaged 2 x 2 first.
+blob of at least `MIN_BLOB` pixels is a detection at its centroid (scaled to
+the 640 x 480 pixels of `camera`'s model). The reduced detector of a32 works
+on the image averaged 2 x 2 first.
 What the stereo algorithms do with the detections is the same in both modes.
 
 Needs an OpenGL platform: on a headless machine OSMesa (Debian's
