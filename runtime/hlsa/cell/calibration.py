@@ -266,7 +266,8 @@ def _chi2_p(table: np.ndarray) -> float | None:
 
 
 class Calibration:
-    """What a calibration measured, and the scenario it makes."""
+    """What a calibration measured, and the scenario it makes (`from_dict` reads back
+    `to_dict()`, e.g. to write the scenario again with another `alpha`)."""
 
     def __init__(self, lay: Layout, arms: Any, counts: Counts, trials: int,
                  alpha: float) -> None:
@@ -277,6 +278,25 @@ class Calibration:
         self.alpha = alpha
         self.measured = counts.arms[:, :, 0].sum(axis=1) > 0          # [S]
         self.dependence = self._dependence()
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], machine: Machine | Layout,
+                  alpha: float | None = None) -> Calibration:
+        """A calibration from its `to_dict()` data, for the same machine."""
+        from ..baselines.arms import Arms
+
+        lay = Layout.of(machine)
+        if data.get("machine") != lay.machine.name:
+            raise OptionsError(f"the calibration is of machine {data.get('machine')!r}, not "
+                               f"{lay.machine.name}")
+        arms = Arms.of(lay, data.get("command"))
+        counts = Counts(lay, len(arms))
+        try:
+            counts.add(data["counts"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise OptionsError(f"not the data of a calibration: {exc}") from None
+        return cls(lay, arms, counts, int(data["trials"]),
+                   float(data["alpha"] if alpha is None else alpha))
 
     # -- rates ----------------------------------------------------------------
 
@@ -416,13 +436,14 @@ class Calibration:
                       f'outcome = "{OUTCOMES[o]}"']
             parts, notes = [], []
             for a in acts:
-                rates = []
+                rates, texts = [], []
                 for s in range(lay.n_states):
                     t = self._split(src[s], a, e)
                     r = Rate(int(t[1, o]), int(t[:, o].sum()))
                     rates.append(r if r.trials else self.base_rate(src[s], a))
+                    texts.append(r.text() if r.trials else "never seen: its [reliability]")
                 parts.append(f"{lay.actions[a]} = {_values(lay, rates)}")
-                notes.append(f"# {lay.actions[a]}: {'; '.join(r.text() for r in rates)}")
+                notes.append(f"# {lay.actions[a]}: {'; '.join(texts)}")
             lines += [*notes, f"reliability = {{ {', '.join(parts)} }}"]
         return "\n".join(lines) + "\n"
 

@@ -89,3 +89,15 @@ def test_independent_outcomes_get_no_rule(paper: hlsa.Machine) -> None:
     assert "[[when]]" not in text
     back = hlsa.Scenario.parse(text, paper)
     assert np.abs(back.reliability - sc.reliability).max() < 0.15
+
+
+def test_a_calibration_reads_back_from_its_json(paper: hlsa.Machine, refined) -> None:
+    import json
+
+    from hlsa.cell.calibration import Calibration
+
+    _, cal = refined
+    back = Calibration.from_dict(json.loads(json.dumps(cal.to_dict())), paper)
+    assert back.scenario_text(fill="lights_on") == cal.scenario_text(fill="lights_on")
+    assert back.dependence == cal.dependence
+    assert Calibration.from_dict(cal.to_dict(), paper, alpha=1e-300).dependence == {}
