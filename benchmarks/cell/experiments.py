@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import resource
 import sys
 import time
 from pathlib import Path
@@ -134,6 +136,13 @@ def measure(lay: hlsa.Layout, run: hlsa.RunResult, experiment: str, best: dict[s
     return out
 
 
+def _cpu() -> float:
+    """CPU seconds of this process and of its finished children (the cell's workers)."""
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def _after(k: int | None) -> int | None:
     return None if k is None else k - SWITCH_AT
 
@@ -210,17 +219,19 @@ def main(argv: list[str] | None = None) -> int:
         rows = results["experiments"].setdefault(exp, {})
         for scheme in args.schemes or list(SCHEMES):
             opts = options_for(exp, scheme)
-            t0 = time.perf_counter()
+            t0, cpu0 = time.perf_counter(), _cpu()
             cell = simulate_cell(m, T, R, jobs=args.jobs, seed=args.seed, options=opts,
                                  lights=lights_for(exp), record=False, snapshots=keep)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, _cpu() - cpu0
             table = hlsa.simulate(m, twin(sc, exp), episodes=T, replicas=R, seed=args.seed,
                                   options=opts, record=False, snapshots=keep)
             rows[scheme] = {"options": opts.to_dict(), "cell_seconds": wall,
+                            "cell_cpu_seconds": cpu, "load": os.getloadavg()[0],
                             "cell": measure(lay, cell, exp, best, T),
                             "table": measure(lay, table, exp, best, T)}
             c, t = rows[scheme]["cell"]["final"], rows[scheme]["table"]["final"]
-            print(f"{exp:<10} {scheme:<20} cell {wall:6.0f} s ({R * T / wall:5.1f} episodes/s): "
+            print(f"{exp:<10} {scheme:<20} cell {wall:6.0f} s ({R * T / wall:5.1f} episodes/s, "
+                  f"{cpu:.0f} s of CPU): "
                   f"prefers optimum {c['prefers_optimum']:.2f}, most preferred "
                   f"{c['most_preferred']} ({c['fraction']:.2f}); table: "
                   f"{t['prefers_optimum']:.2f}, {t['most_preferred']} ({t['fraction']:.2f})",
