@@ -46,19 +46,13 @@ class _Cells:
         self.replicas = list(replicas)
         self.seed = seed
         self.cells = [StrutCell(camera=camera, perturb=perturb) for _ in self.replicas]
-        self.seconds = np.zeros(len(self.replicas))
 
     def start(self, episode: int, lights: str) -> None:
         for r, cell in zip(self.replicas, self.cells, strict=True):
             cell.start(episode_rng(self.seed, r, episode), lights)
 
     def execute(self, work: list[tuple[int, str]]) -> list[bool]:
-        out = []
-        for i, algorithm in work:
-            res = self.cells[i].execute(algorithm)
-            self.seconds[i] += res.seconds
-            out.append(bool(res.success))
-        return out
+        return [bool(self.cells[i].execute(algorithm).success) for i, algorithm in work]
 
 
 def _worker(conn: Any, replicas: list[int], seed: int, camera: str, perturb: bool) -> None:
@@ -81,7 +75,7 @@ def _worker(conn: Any, replicas: list[int], seed: int, camera: str, perturb: boo
             elif msg[0] == "execute":
                 conn.send(("ok", cells.execute(msg[1])))
             else:
-                conn.send(("ok", cells.seconds.tolist()))
+                conn.send(("ok", None))
                 return
         except Exception as exc:
             conn.send(("error", f"{type(exc).__name__}: {exc}\n{traceback.format_exc()}"))

@@ -43,7 +43,18 @@ import numpy as np
 from . import kinematics
 from .camera import DETECTORS, LIGHTING, StereoRig, detect
 from .physics import CellPhysics, GraspSetting, MoveSetting, min_jerk
-from .scene import HOME, NOMINAL, PREGRASP_HEIGHT, SEED, TABLE_Z, TOOL, StrutPose, tcp_frame
+from .scene import (
+    BASE,
+    HOME,
+    NOMINAL,
+    PREGRASP_HEIGHT,
+    SEED,
+    TABLE_Z,
+    TOOL,
+    StrutPose,
+    tcp_frame,
+    tool_yaw,
+)
 from .stereo import ALGORITHMS, meets_spec
 
 __all__ = ["ACTIONS", "COST_UNIT", "GRASPS", "LOCATE_SECONDS", "MOVES", "MOVE_TOLERANCE",
@@ -181,13 +192,13 @@ class StrutCell:
 
     def _plan(self) -> Outcome:
         q0 = self.physics.q
-        here_yaw = _tool_yaw(kinematics.forward(q0, TOOL))
+        here_yaw = tool_yaw(kinematics.forward(q0, TOOL))
         target = tcp_frame(self.estimate, PREGRASP_HEIGHT, here_yaw)
         q1, ok = kinematics.inverse(target, SEED, TOOL)
         if ok:
             # the path's TCP must stay above the table (sampled along the path)
             path = min_jerk(q0, q1, 1.0, 0.125)[0]
-            lowest = min(float(_base_z() + kinematics.forward(q, TOOL)[2, 3]) for q in path)
+            lowest = min(float((BASE @ kinematics.forward(q, TOOL))[2, 3]) for q in path)
             ok = lowest > TABLE_Z + 0.05
         self.plan = q1 if ok else None
         return Outcome(ok, 0.0)
@@ -217,13 +228,3 @@ class StrutCell:
         self.plan = None
         return Outcome(ok, res.seconds, res.energy,
                        {"lifted": res.lifted, "tilt": res.tilt, "held": res.held})
-
-
-def _base_z() -> float:
-    from .scene import BASE
-
-    return float(BASE[2, 3])
-
-
-def _tool_yaw(T: np.ndarray) -> float:
-    return float(np.arctan2(T[1, 1], T[0, 1]))

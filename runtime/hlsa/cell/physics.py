@@ -27,12 +27,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from importlib import resources
-from typing import Any
 
 import numpy as np
 
 from . import kinematics
-from .scene import STRUT_RADIUS, TABLE_Z, TOOL, StrutPose, tcp_frame
+from .scene import BASE, STRUT_RADIUS, TABLE_Z, TOOL, StrutPose, tcp_frame, tool_yaw
 
 __all__ = [
     "CellPhysics",
@@ -355,7 +354,7 @@ class CellPhysics:
                 self._settle_strut()
         mj.mj_forward(m, self.data)
         goal = kinematics.forward(target, TOOL)
-        here = np.linalg.inv(_base()) @ self.tcp()
+        here = np.linalg.inv(BASE) @ self.tcp()
         dp = float(np.linalg.norm(here[:3, 3] - goal[:3, 3]))
         R = goal[:3, :3].T @ here[:3, :3]
         angle = float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
@@ -372,7 +371,7 @@ class CellPhysics:
         self._set_device(setting.stiffness_xy, setting.stiffness_z, setting.damping_xy,
                          setting.damping_z)
         q0 = self.q
-        here_yaw = _tool_yaw(kinematics.forward(q0, TOOL))
+        here_yaw = tool_yaw(kinematics.forward(q0, TOOL))
         qg, ok = kinematics.inverse(tcp_frame(estimate, 0.0, here_yaw), q0, TOOL)
         ql, ok2 = kinematics.inverse(tcp_frame(estimate, _LIFT, here_yaw), qg, TOOL)
         if not (ok and ok2):
@@ -409,20 +408,3 @@ class CellPhysics:
     def release(self) -> None:
         """Open the gripper (a new grasp starts open)."""
         self.data.ctrl[6:8] = 0.0
-
-    def info(self) -> dict[str, Any]:
-        """The true cell's perturbed parameters (for debugging and the docs)."""
-        m = self.model
-        return {"mass": m.body_mass[self._links].round(3).tolist(),
-                "frictionloss": m.dof_frictionloss[_ARM].round(3).tolist()}
-
-
-def _base() -> np.ndarray:
-    from .scene import BASE
-
-    return BASE
-
-
-def _tool_yaw(T: np.ndarray) -> float:
-    """The yaw of the tool's y axis (the direction the fingers do not close along)."""
-    return float(np.arctan2(T[1, 1], T[0, 1]))

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["BASE", "HOME", "NOMINAL", "PREGRASP_HEIGHT", "SEED", "STRUT_LENGTH", "STRUT_RADIUS",
-           "TABLE_Z", "TOOL", "PoseError", "StrutPose", "tcp_frame", "wrap_half_turn"]
+           "TABLE_Z", "TOOL", "PoseError", "StrutPose", "tcp_frame", "tool_yaw", "wrap_half_turn"]
 
 #: Frame 0 of the arm in the world.
 BASE = np.eye(4)
@@ -42,6 +42,11 @@ PREGRASP_HEIGHT = 0.08
 HOME = np.array([-1.5, 1.2, -2.4, 0.0, -0.6, 0.0])
 #: A configuration near every grasp (elbow up, wrist not flipped): the IK's seed.
 SEED = np.deg2rad(np.array([0.0, 30.0, -176.0, 0.0, -34.0, 0.0]))
+
+
+def tool_yaw(T: np.ndarray) -> float:
+    """The yaw of a tool pose's y axis (the direction its fingers do not close along)."""
+    return float(np.arctan2(T[1, 1], T[0, 1]))
 
 
 def wrap_half_turn(angle: float) -> float:
