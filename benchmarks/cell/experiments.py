@@ -182,6 +182,56 @@ def figure(path: Path, experiment: str, rows: dict[str, dict[str, Any]], best: d
     fig.savefig(path)
 
 
+def _but_e2(tasks: dict[str, int], best: str) -> float:
+    """The fraction of replicas preferring `best` but for the action of e2 (a near-tie)."""
+    def key(task: str) -> str:
+        return " ".join("e2:*" if p.startswith("e2:") else p for p in task.split())
+
+    return sum(n for t, n in tasks.items() if key(t) == key(best)) / sum(tasks.values())
+
+
+def markdown(results: dict[str, Any]) -> str:
+    """The tables of docs/cell.md, from the results."""
+    lines = []
+    for exp, rows in results["experiments"].items():
+        lines += [f"#### {exp}", "",
+                  "| scheme | environment | prefers the calibrated optimum at 400 | the same up to "
+                  "the e2 action | most preferred task at 400 (fraction) | mean p(S -> e3 A) at "
+                  "150 / 400 |"
+                  + (" S -> A: 50 % / 95 % of replicas within | optimum: 50 % / 95 % within |"
+                     if exp == "switch" else ""),
+                  "| --- | --- | --- | --- | --- | --- |" + (" --- | --- |" if exp == "switch"
+                                                            else "")]
+        for scheme, r in rows.items():
+            for env in ("cell", "table"):
+                d = r[env]
+                f = d["final"]
+                p = d["p_S_e3A_mean"]
+                true = "lights_on" if exp == "lights_on" else "lights_off"
+                row = (f"| {scheme} | {env} | {f['prefers_optimum']:.2f} | "
+                       f"{_but_e2(f['tasks'], results['optima'][true]):.2f} | "
+                       f"`{f['most_preferred']}` ({f['fraction']:.2f}) | "
+                       f"{p[min(149, len(p) - 1)]:.2f} / {p[-1]:.2f} |")
+                if exp == "switch":
+                    a = d["after_switch"]
+
+                    def fmt(k: int | None) -> str:
+                        return "-" if k is None else str(k)
+
+                    row += (f" {fmt(a['S_A_50'])} / {fmt(a['S_A_95'])} | "
+                            f"{fmt(a['optimum_50'])} / {fmt(a['optimum_95'])} |")
+                lines.append(row)
+        lines.append("")
+        times = [(scheme, r["cell_seconds"], r.get("cell_cpu_seconds"), r.get("load"))
+                 for scheme, r in rows.items()]
+        lines.append("cell runs (50 x 400 episodes, " + str(results["jobs"]) + " processes): " +
+                     "; ".join(f"{s} {w / 60:.1f} min" + (f" ({c:.0f} s of CPU, load {ld:.1f})"
+                                                          if c is not None else "")
+                               for s, w, c, ld in times))
+        lines.append("")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--replicas", type=int, default=50)
@@ -196,7 +246,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--calibration", type=Path, default=CALIBRATION)
     ap.add_argument("--json", type=Path, default=RESULTS / "cell_experiments.json")
     ap.add_argument("--images", type=Path, default=IMAGES)
+    ap.add_argument("--markdown", type=Path, help="write the tables of docs/cell.md here")
+    ap.add_argument("--report", action="store_true",
+                    help="run nothing: print the tables of the results already in --json")
     args = ap.parse_args(argv)
+    if args.report:
+        import json
+
+        text = markdown(json.loads(args.json.read_text("utf-8")))
+        print(text)
+        if args.markdown:
+            args.markdown.write_text(text + "\n", encoding="utf-8")
+        return 0
     from hlsa.cell.batch import simulate_cell
 
     m = machine()
@@ -241,6 +302,8 @@ def main(argv: list[str] | None = None) -> int:
                       f"; table {rows[scheme]['table']['after_switch']}", flush=True)
             save_json(args.json, results)
         figure(args.images / f"cell_{exp}.png", exp, rows, best, T)
+    if args.markdown:
+        args.markdown.write_text(markdown(results) + "\n", encoding="utf-8")
     print(f"wrote {rel(args.json)} and the figures in {rel(args.images)}")
     return 0
 
