@@ -30,7 +30,7 @@ def add_parser(sub: Any) -> None:
                     "actions) --trials times in every state of the environment, and report "
                     "each action's success rate per state (overall and by the outcome of the "
                     "primitive tasks before it, where that matters), each whole task's success "
-                    "rate and J, with 95%% Wilson intervals, and the measured optimum. With -o, "
+                    "rate and J, with 95% Wilson intervals, and the measured optimum. With -o, "
                     "write the rates as a scenario file (TOML, with [[when]] rules for the "
                     "dependent outcomes) that the built-in simulator runs: the table-driven "
                     "twin of the environment. The cell: --backend cell --backend-arg "

@@ -50,7 +50,7 @@ def add_parser(sub: Any) -> None:
                         "switches, episodes")
     p.add_argument("--backend", metavar="NAME",
                    help="the environment backend (simulator, python, gymnasium, process, tcp, "
-                        "an installed one, or module:attr): one learner runs against it")
+                        "cell, an installed one, or module:attr): one learner runs against it")
     p.add_argument("--backend-arg", action="append", default=[], metavar="KEY=VALUE",
                    dest="backend_args", help="an option of the backend (repeatable)")
     p.add_argument("--db", metavar="FILE",
