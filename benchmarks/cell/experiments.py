@@ -18,8 +18,9 @@ prefer the calibrated whole-task optimum of the state the cell is really in;
 at the end the task most replicas prefer; after the switch, the episodes until
 95 % of replicas prefer S -> A and the calibrated lights-off optimum.
 
-    python benchmarks/cell/experiments.py                 # every experiment, ~1 h on 2 cores
+    python benchmarks/cell/experiments.py   # every experiment and scheme: 7 min of CPU each
     python benchmarks/cell/experiments.py --only switch --schemes thompson/production
+    python benchmarks/cell/experiments.py --report --figures   # tables and figures from the JSON
 
 Writes benchmarks/results/cell_experiments.json and docs/images/cell_<experiment>.png.
 """
@@ -158,8 +159,8 @@ def figure(path: Path, experiment: str, rows: dict[str, dict[str, Any]], best: d
     axes = fig.subplots(2, 2, sharex=True, sharey=True)
     x = np.arange(1, episodes + 1)
     for col, env in enumerate(("cell", "table")):
-        for scheme, data in rows.items():
-            d = data[env]
+        for scheme in [s for s in SCHEMES if s in rows]:   # one colour per scheme in every figure
+            d = rows[scheme][env]
             m, sd = np.array(d["p_S_e3A_mean"]), np.array(d["p_S_e3A_sd"])
             line, = axes[0, col].plot(x, m, label=scheme)
             axes[0, col].fill_between(x, m - sd, m + sd, color=line.get_color(), alpha=0.12)
@@ -249,12 +250,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--markdown", type=Path, help="write the tables of docs/cell.md here")
     ap.add_argument("--report", action="store_true",
                     help="run nothing: print the tables of the results already in --json")
+    ap.add_argument("--figures", action="store_true",
+                    help="with --report: draw the figures again from --json")
     args = ap.parse_args(argv)
     if args.report:
         import json
 
-        text = markdown(json.loads(args.json.read_text("utf-8")))
+        results = json.loads(args.json.read_text("utf-8"))
+        text = markdown(results)
         print(text)
+        if args.figures:
+            for exp, rows in results["experiments"].items():
+                figure(args.images / f"cell_{exp}.png", exp, rows, results["optima"],
+                       results["episodes"])
         if args.markdown:
             args.markdown.write_text(text + "\n", encoding="utf-8")
         return 0
