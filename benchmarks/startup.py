@@ -38,7 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "specs" / "grab_strut.hgd"
 GOAL = 1.2
 SUBCOMMANDS = ("check", "compile", "tasks", "run", "sweep", "export", "log", "fmt", "graph",
-               "schema", "lsp")
+               "schema", "lsp", "calibrate")
 
 
 def invocations(out_dir: Path) -> dict[str, list[str]]:

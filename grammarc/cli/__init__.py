@@ -27,7 +27,7 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 #: The subcommands, in the order `grammarc --help` lists them; `grammarc.cli.NAME` defines
 #: each (`add_parser(sub)`, and the handler it registers).
 COMMANDS = ("check", "compile", "tasks", "run", "sweep", "export", "log", "fmt", "graph",
-            "schema", "lsp")
+            "schema", "lsp", "calibrate")
 
 
 class ArgumentParser(argparse.ArgumentParser):
