@@ -50,6 +50,13 @@ class Episode:
     steps_log: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
     exec_log: list[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = \
         field(default_factory=list)
+    #: with conditioned estimates: every replica's node of the context graph, whether every
+    #: action it executed so far succeeded, and per entry of `steps_log` the nodes the
+    #: replicas were at, per entry of `exec_log` the sites of the executions
+    node: np.ndarray | None = None
+    clean: np.ndarray | None = None
+    nodes_log: list[np.ndarray] = field(default_factory=list)
+    sites_log: list[np.ndarray] = field(default_factory=list)
     #: (actions, positions) for which the change detector fired
     fired: list[tuple[np.ndarray, np.ndarray]] = field(default_factory=list)
     #: flat indices of the gathered uses, executions and successes, for the counters

@@ -2,17 +2,21 @@
 vectorised over the replicas of a group.
 
 Every replica has its own estimates, hence its own hull (the (R, C) of the
-continuations that are best for some prefix) below every nonterminal. The
-hulls are kept as padded arrays `[points, replicas]` per nonterminal and
-computed by the same dynamic programme, in the same floating-point order and
-with the same tests, as the reference learner's (`Hulls`), so that both
-engines value productions identically.
+continuations that are best for some prefix) below every node of the
+derivation graph (the nonterminals; with conditioned estimates the context
+graph of `hlsa.learning.contexts`). The hulls are kept as padded arrays
+`[points, replicas]` per node and computed by the same dynamic programme, in
+the same floating-point order and with the same tests, as the reference
+learner's (`Hulls`), so that both engines value productions identically.
 """
 
 from __future__ import annotations
 
+from collections.abc import Hashable
+
 import numpy as np
 
+from ..learning.contexts import Graph
 from ..learning.valuation import Hulls
 from ..model.layout import Layout
 from ._tables import Tables
@@ -21,19 +25,22 @@ __all__ = ["GroupHulls", "HullOrder"]
 
 
 class GroupHulls:
-    """The hull of every reachable nonterminal of a command, for the replicas of a group whose
-    primitive values are `R[e, j]`, `C[e, j]` ([E + 1, n], row E a sentinel of R 1, C 0)."""
+    """The hull of every node of a command's derivation graph, for the replicas of a group
+    whose site values are `R[e, j]`, `C[e, j]` (a row per site, and a last row, a sentinel of
+    R 1, C 0: per primitive in the plain graph, per site of a context graph)."""
 
     def __init__(self, lay: Layout, tab: Tables, command: int, R: np.ndarray,
-                 C: np.ndarray) -> None:
+                 C: np.ndarray, graph: Graph | None = None, key: Hashable = None) -> None:
         self.lay, self.tab, self.R, self.C = lay, tab, R, C
         self.n = R.shape[1]
         self.rho = lay.rho
         self.null = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
-        order = tab.hull_orders.get(command)
+        key = command if key is None else key
+        order = tab.hull_orders.get(key)
         if order is None:
-            order = tab.hull_orders[command] = HullOrder(lay, command)
+            order = tab.hull_orders[key] = HullOrder(lay, command, graph)
         assert isinstance(order, HullOrder)
+        self.graph = order.graph
         self.empty = order.empty
         n = self.n
         self.hR: dict[int, np.ndarray] = {}
@@ -57,9 +64,9 @@ class GroupHulls:
                 if not changed:
                     break
 
-    def _own(self, i: int, pos: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:
-        """R (product in order) and C (sum) of production i's own terminals."""
-        terms = self.lay.production_terminals[i]
+    def _own(self, terms: tuple[int, ...], pos: np.ndarray | slice
+             ) -> tuple[np.ndarray, np.ndarray]:
+        """R (product in order) and C (sum) of a production's own terminals (their sites)."""
         n = self.n if isinstance(pos, slice) else pos.size
         Rb, Cb = np.ones(n), np.zeros(n)
         for e in terms:
@@ -68,12 +75,10 @@ class GroupHulls:
         return Rb, Cb
 
     def _hull(self, x: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        lay, n = self.lay, self.n
+        n = self.n
         Rs, Cs, Vs = [], [], []
-        for i in lay.nonterminal_productions[x]:
-            terms = lay.production_terminals[i]
-            Rb, Cb = self._own(i, slice(None))
-            nxt = int(lay.production_next[i])
+        for _i, terms, nxt in self.graph.productions(x):
+            Rb, Cb = self._own(terms, slice(None))
             if nxt < 0:
                 if terms:
                     Rs.append(Rb[None])
@@ -139,16 +144,15 @@ class GroupHulls:
 
     def alternatives(self, x: int, pos: np.ndarray, R_pre: np.ndarray, C_pre: np.ndarray,
                      empty: np.ndarray) -> np.ndarray:
-        """[K, m] J of each production of x valued by the best whole task through it, for the
-        replicas at positions pos after their prefix (as `Hulls.alternatives`)."""
-        lay, rho = self.lay, self.rho
-        prods = lay.nonterminal_productions[x]
-        out = np.full((len(prods), pos.size), np.inf)
-        for k, i in enumerate(prods):
-            terms = lay.production_terminals[i]
-            Rb, Cb = self._own(i, pos)
+        """[K, m] J of each production of node x (a nonterminal in the plain graph) valued by
+        the best whole task through it, for the replicas at positions pos after their prefix
+        (as `Hulls.alternatives`)."""
+        rho = self.rho
+        edges = self.graph.productions(x)
+        out = np.full((len(edges), pos.size), np.inf)
+        for k, (_i, terms, nxt) in enumerate(edges):
+            Rb, Cb = self._own(terms, pos)
             sigma, c0 = R_pre * Rb, C_pre + Cb
-            nxt = int(lay.production_next[i])
             best = out[k]
             if nxt < 0 or nxt in self.empty:
                 best[...] = (1.0 - sigma) + rho * c0
@@ -164,17 +168,24 @@ class GroupHulls:
 
 
 class HullOrder:
-    """How a command's hulls are computed: its reachable nonterminals as strongly connected
-    components, those they lead to first, each marked cyclic (iterated to a fixed point)
-    or not (one pass suffices); and the shortest empty derivation of each nonterminal."""
+    """How a command's hulls are computed: the nodes of its derivation graph as strongly
+    connected components, those they lead to first, each marked cyclic (iterated to a
+    fixed point) or not (one pass suffices); and the shortest empty derivation of each
+    node."""
 
-    def __init__(self, lay: Layout, command: int) -> None:
-        self.empty = Hulls(lay, command, {e: (1.0, 0.0) for e in range(lay.n_primitives)}).empty
-        nts = lay.reachable(command)
-        succ = {x: sorted({int(lay.production_next[i]) for i in lay.nonterminal_productions[x]
-                           if lay.production_next[i] >= 0}) for x in nts}
+    def __init__(self, lay: Layout, command: int, graph: Graph | None = None) -> None:
+        self.graph = graph = Graph.plain(lay, command) if graph is None else graph
+        self.empty = Hulls(lay, command, _Ones(), graph).empty
+        succ = {x: graph.successors(x) for x in graph.nodes}
         self.components: list[tuple[list[int], bool]] = [
             (comp, len(comp) > 1 or comp[0] in succ[comp[0]]) for comp in _components(succ)]
+
+
+class _Ones(dict[int, tuple[float, float]]):
+    """R 1 and C 0 for every site (for the empty derivations, which need no values)."""
+
+    def __missing__(self, key: int) -> tuple[float, float]:
+        return (1.0, 0.0)
 
 
 def _components(succ: dict[int, list[int]]) -> list[list[int]]:

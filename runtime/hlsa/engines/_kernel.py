@@ -87,8 +87,11 @@ class Engine:
         self.learn = _learn.Learning(lay, opt, st, self.tab, recorder, command)
         #: do the automata choose by sampling p and q (else: a sampling scheme's draw decides)
         self.sampling = not self.learn.scheme.samples
-        #: keep a log of the episode (for schemes that learn use by use, or whole tasks)
-        self.log = self.learn.scheme.sequential or self.learn.by_task
+        #: conditioned estimates (None: one estimate per action)
+        self.cond = self.learn.cond
+        #: keep a log of the episode (for schemes that learn use by use, whole tasks, or
+        #: conditioned estimates: those learn step by step)
+        self.log = self.learn.scheme.sequential or self.learn.by_task or self.cond is not None
         self.detector = DETECTORS.of(opt)
         self.detect = self.detector.active
         if self.detect and st.detector is None:
@@ -233,9 +236,12 @@ class Engine:
         g = ep.group
         n = g.n
         self._traced_now = self._traced(g)
+        if self.cond is not None:
+            ep.node = np.full(n, self.cond.start[self.c], dtype=np.int64)
+            ep.clean = np.ones(n, dtype=bool)
         if not self.sampling:
             ep.sample = Sample(self.lay, tab, self.c, self.st, g, rng, self.learn.scheme,
-                               self.learn.by_task)
+                               self.learn.by_task, self.cond, self.learn.estimator, ep.node)
         sim_rng = self.sim.rng if self.sim is not None else None
         act = np.arange(n, dtype=np.int64)       # positions (in the group) of active replicas
         x = np.full(n, self.start, dtype=np.int64)
@@ -294,6 +300,11 @@ class Engine:
                 ep.steps_log.append((everyone, i0 + k))
             if ep.sample is not None:
                 ep.sample.advance(i0 + k, everyone)
+        nodes = None
+        if self.cond is not None:
+            assert ep.node is not None
+            nodes = ep.node.copy()
+            ep.nodes_log.append(nodes)
         for kk in range(K):
             i = i0 + kk
             m = chosen[kk]
@@ -316,16 +327,26 @@ class Engine:
                     m = alive.copy() if m is None else m & alive
                 self._dense_execute(ep, int(tab.terms[i, j]), m,
                                     None if lrow[kk, j] < 0 or Dl is None else Dl[lrow[kk, j]],
-                                    None if Ds is None else Ds[srow[kk, j]], alive)
+                                    None if Ds is None else Ds[srow[kk, j]], alive,
+                                    None if nodes is None else
+                                    self.cond.site[nodes, kk, j])  # type: ignore[union-attr]
+        if nodes is not None:
+            ep.node = self.cond.next_node[nodes, k]  # type: ignore[union-attr]
+            if ep.sample is not None:
+                ep.sample.node = ep.node
         nx = tab.next[i0:i0 + K]
         return np.full(n, nx[0], dtype=np.int64) if (nx == nx[0]).all() else nx[k]
 
     def _dense_execute(self, ep: Episode, e: int, m: np.ndarray | None, u: np.ndarray | None,
-                       u_out: np.ndarray | None, alive: np.ndarray | None) -> None:
-        """Primitive e executed by the replicas m of the group (None: all of them)."""
+                       u_out: np.ndarray | None, alive: np.ndarray | None,
+                       sites: np.ndarray | None = None) -> None:
+        """Primitive e executed by the replicas m of the group (None: all of them); with
+        conditioned estimates, `sites` holds each replica's site of the execution."""
         tab, st, g = self.tab, self.st, ep.group
         a0, K = int(tab.first_act[e]), int(tab.n_act[e])
-        if K > 1 and ep.sample is not None:
+        if K > 1 and ep.sample is not None and sites is not None:
+            c = ep.sample.action_at(sites, e, np.arange(g.n))
+        elif K > 1 and ep.sample is not None:
             c = ep.sample.action(e, slice(None))
         elif K > 1:
             assert u is not None
@@ -362,6 +383,8 @@ class Engine:
             a_pos = np.full(pos.size, a0, dtype=np.int64) if c is None else a0 + c[pos]
             if self.log:
                 ep.exec_log.append((self._step_index, pos, np.full(pos.size, e), a_pos, o[pos]))
+            if sites is not None:
+                self._learn_contexts(ep, pos, a_pos, sites[pos], o[pos])
             if self.detect:
                 self._detect(ep, a_pos, pos, o[pos])
         if ep.run_R is not None:
@@ -443,6 +466,11 @@ class Engine:
             ep.steps_log.append((act, i))
         if ep.sample is not None:
             ep.sample.advance(i, act)
+        nodes = None
+        if self.cond is not None:
+            assert ep.node is not None
+            nodes = ep.node[act]
+            ep.nodes_log.append(nodes)
         for pos, gg in self._traced_now:
             if (hit := np.searchsorted(act, gg)) < m and act[hit] == gg:
                 ip = int(i[hit])
@@ -464,7 +492,14 @@ class Engine:
                 rp, rpg, e = r[pp], rg[pp], tab.terms[i[pp], j]
             a = tab.first_act[e]
             na = tab.n_act[e]
-            if na.max() > 1 and ep.sample is not None:
+            sites = None
+            if nodes is not None:
+                assert self.cond is not None
+                sites = (self.cond.site[nodes, k, j] if pp is None
+                         else self.cond.site[nodes[pp], k[pp], j])
+            if na.max() > 1 and ep.sample is not None and sites is not None:
+                a = a + ep.sample.action_at(sites, e, act if pp is None else act[pp])
+            elif na.max() > 1 and ep.sample is not None:
                 a = a + ep.sample.action(e, act if pp is None else act[pp])
             elif na.max() > 1:
                 u = rng.random(rp.size)
@@ -500,6 +535,8 @@ class Engine:
                 ap = act if pp is None else act[pp]
                 if self.log:
                     ep.exec_log.append((self._step_index, ap, e, a, o))
+                if sites is not None:
+                    self._learn_contexts(ep, ap, a, sites, o)
                 if self.detect:
                     self._detect(ep, a, ap, o)
             flat = (s * A + a) * N + rp
@@ -515,7 +552,22 @@ class Engine:
                 ap = act if pp is None else act[pp]
                 if (hit := np.searchsorted(ap, gg)) < ap.size and ap[hit] == gg:
                     self.trace[pos].executions.append((int(a[hit]), bool(o[hit])))
+        if nodes is not None:
+            assert self.cond is not None and ep.node is not None
+            ep.node[act] = self.cond.next_node[nodes, k]
         return tab.next[i]
+
+    def _learn_contexts(self, ep: Episode, pos: np.ndarray, a: np.ndarray, sites: np.ndarray,
+                        o: np.ndarray) -> None:
+        """Step a in the contexts of executions (the replicas at positions pos ran actions a
+        at those sites, with outcomes o); an execution is clean when every action before it
+        in the episode succeeded."""
+        assert self.cond is not None and ep.clean is not None
+        ep.sites_log.append(sites)              # beside exec_log's entry
+        if pos.size == 0:
+            return
+        self.cond.learn(ep.s, ep.rid[pos], a, sites, o, ep.clean[pos])
+        ep.clean[pos] &= o
 
     def _count(self, ep: Episode) -> None:
         """The counters of the gathered steps' uses, executions and successes."""

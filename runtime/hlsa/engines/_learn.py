@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, Literal, Protocol
 
 import numpy as np
 
+from ..errors import OptionsError
+from ..learning.estimators import ESTIMATORS
 from ..learning.options import Options
 from ..learning.schemes import SCHEMES, EstimatorScheme, RewardScheme, reward_bounds
 from ..learning.state import LearningState
@@ -34,6 +36,7 @@ from ._hulls import GroupHulls
 from ._tables import Tables
 
 if TYPE_CHECKING:
+    from ._conditioned import Conditioned
     from ._episode import Episode
 
 __all__ = ["Learning", "Listener", "Listeners", "tie_block"]
@@ -155,6 +158,17 @@ class Learning:
         #: the scheme and the valuation the options name
         self.scheme = SCHEMES.of(opt)
         self.by_task = VALUATIONS.of(opt).whole_task
+        #: the reliability estimator, and its conditioned estimates (None: per action)
+        self.estimator = ESTIMATORS.of(opt)
+        contexts = self.estimator.contexts(lay)
+        self.cond: Conditioned | None = None
+        if contexts is not None:
+            from ._conditioned import Conditioned
+
+            if st.R_ctx is None or st.R_ctx.shape[1] != contexts.n_slots:
+                raise OptionsError("conditioned estimates need a learning state with their "
+                                   "arrays (LearningState.with_contexts(slots))")
+            self.cond = Conditioned(lay, tab, opt, st, self.estimator, contexts)
         #: per primitive, the largest rho*C of its actions (a reward scheme's action rewards)
         self.top_cost = np.array([max(lay.rho * lay.cost_list[a] for a in r)
                                   for r in lay.primitive_actions])
@@ -292,10 +306,12 @@ class Learning:
         """Steps b and c for one group's episode (step a happened during it), then the
         restarts the change detector asked for."""
         g = ep.group
-        closed_b = not self.scheme.sequential
+        closed_b = not self.scheme.sequential and self.cond is None
         closed_c = closed_b and not self.by_task
-        if not closed_b:
+        if self.scheme.sequential:
             self._sequential_b(ep)
+        elif not closed_b:
+            self._conditioned_b(ep)
         rows_e, (e, r, k) = self._rows(g, ep.rows_e, ep.ex_e, ep.ex_r, self.pairs_e, self.E)
         # b in closed form, and the estimates of everything executed (R changed; q too)
         for e_row, k_row in rows_e.items():
@@ -320,6 +336,8 @@ class Learning:
         self.st.episodes[g.s, g.sl] += 1
         for a, pos in ep.fired:
             self._restart(g, a, pos)
+            if self.cond is not None:
+                self.cond.restart(g.s, a, g.rid[pos])
 
     # -- schemes that learn execution by execution, use by use -------------------------
 
@@ -354,6 +372,30 @@ class Learning:
                     self.listener.changed_pairs(s, "q", rows, rs, old, new)
             self.pending_q.reshape(-1)[wflat] = True
 
+    def _conditioned_b(self, ep: Episode) -> None:
+        """Step b of an estimator scheme with conditioned estimates: every execution of a
+        multi-action primitive, in order, towards the action of least J at its site."""
+        tab, N, A, opt, cond = self.tab, self.N, self.A, self.opt, self.cond
+        assert cond is not None
+        s = ep.s
+        qf, Wf = self.st.q.reshape(-1), self.st.W_q.reshape(-1)
+        for (_k, pos, e, _a, _o), sites in zip(ep.exec_log, ep.sites_log, strict=True):
+            several = tab.n_act[e] > 1
+            if not several.any():
+                continue
+            if not several.all():
+                pos, e, sites = pos[several], e[several], sites[several]
+            r = ep.rid[pos]
+            for K, sel in by_value(tab.n_act[e]):
+                es, rs, ss = (e, r, sites) if sel is None else (e[sel], r[sel], sites[sel])
+                rows = tab.first_act[es] + np.arange(K)[:, None]
+                R = cond.reliability(s, cond.first[ss] + np.arange(K)[:, None], rs)
+                lam = tie_block((1.0 - R) + self.rho * tab.cost[rows])
+                self._learn_pairs(Wf, (s * self.E + es) * N + rs, qf, (s * A + rows) * N + rs,
+                                  lam, np.ones(rs.size, dtype=np.int64), opt.f_q, s, "q", rows,
+                                  rs)
+            self.pending_q.reshape(-1)[(s * self.E + e) * N + r] = True
+
     def _sequential_c(self, ep: Episode) -> None:
         """Step c use by use, in derivation order: a reward scheme, and any scheme valuing
         whole tasks (a use's lambda then depends on the prefix before it)."""
@@ -361,37 +403,50 @@ class Learning:
         g, s = ep.group, ep.s
         n = g.n
         pf, Wf = self.st.p.reshape(-1), self.st.W_p.reshape(-1)
-        by_task, scheme = self.by_task, self.scheme
+        by_task, scheme, cond = self.by_task, self.scheme, self.cond
         hulls = None
+        SR = SC = None                  # conditioned: the group's values of every site
+        if cond is not None and isinstance(scheme, EstimatorScheme):
+            SR, SC = cond.group_values(g, self.command)
         if by_task and isinstance(scheme, EstimatorScheme):
-            R = g.block(self.R3, 0, self.E1)
-            C = g.block(self.C3, 0, self.E1)
-            hulls = GroupHulls(lay, tab, self.command, R, C)
+            if cond is None:
+                R = g.block(self.R3, 0, self.E1)
+                C = g.block(self.C3, 0, self.E1)
+                hulls = GroupHulls(lay, tab, self.command, R, C)
+            else:
+                assert SR is not None and SC is not None
+                hulls = GroupHulls(lay, tab, self.command, SR, SC,
+                                   cond.ctx.graphs[self.command], ("contexts", self.command))
         R_pre, C_pre = np.ones(n), np.zeros(n)
         empty = np.ones(n, dtype=bool)
         realized = self._realized(ep) if isinstance(scheme, RewardScheme) else None
         for k, (pos, i) in enumerate(ep.steps_log):
             x = tab.prod_nt[i]
             conf = tab.n_alt[x] > 1
+            nodes = ep.nodes_log[k] if cond is not None else x
             if conf.any():
                 cp = pos[conf] if not conf.all() else pos
-                ci, cx = (i[conf], x[conf]) if not conf.all() else (i, x)
+                ci, cx, cn = ((i[conf], x[conf], nodes[conf]) if not conf.all()
+                              else (i, x, nodes))
                 r = g.rid[cp]
                 wflat = (s * self.X + cx) * N + r
                 for K, sel in by_value(tab.n_alt[cx]):
-                    ps_, is_, xs, rs = (cp, ci, cx, r) if sel is None else (cp[sel], ci[sel],
-                                                                            cx[sel], r[sel])
+                    ps_, is_, xs, rs, ns = ((cp, ci, cx, r, cn) if sel is None else
+                                            (cp[sel], ci[sel], cx[sel], r[sel], cn[sel]))
                     rows = tab.first_prod[xs] + np.arange(K)[:, None]
                     flat = (s * P + rows) * N + rs
                     old = pf[flat]
                     onehot = (rows == is_).astype(np.float64)
                     if isinstance(scheme, EstimatorScheme):
-                        if hulls is not None:
+                        if hulls is not None:            # by node: a nonterminal, or a context
                             J = np.empty(rows.shape)
-                            for xx in np.unique(xs).tolist():
-                                m = np.flatnonzero(xs == xx)
+                            for xx in np.unique(ns).tolist():
+                                m = np.flatnonzero(ns == xx)
                                 J[:, m] = hulls.alternatives(xx, ps_[m], R_pre[ps_[m]],
                                                              C_pre[ps_[m]], empty[ps_[m]])
+                        elif cond is not None:
+                            assert SR is not None and SC is not None
+                            J = self._site_costs(SR, SC, ns, ps_, rows)
                         else:
                             J = self.production_costs(s, rows, rs)
                         wsel = (s * self.X + xs) * N + rs
@@ -409,7 +464,19 @@ class Learning:
                 if scheme.sequential:          # an estimator scheme's move counted the use
                     Wf[wflat] = opt.f_p * Wf[wflat] + 1.0
                 self.pending_p.reshape(-1)[wflat] = True
-            if by_task:                          # extend the prefixes by the productions taken
+            if by_task and SR is not None:       # extend the prefixes by the sites taken
+                assert cond is not None and SC is not None
+                sites = cond.site[nodes, tab.alt[i]]                    # [m, L]
+                for j in range(tab.max_terms):
+                    e = sites[:, j]
+                    has = e >= 0
+                    if not has.any():
+                        break
+                    pp = pos[has]
+                    R_pre[pp] *= SR[e[has], pp]
+                    C_pre[pp] += SC[e[has], pp]
+                    empty[pp] = False
+            elif by_task:                        # extend the prefixes by the productions taken
                 for j in range(tab.max_terms):
                     e = tab.terms[i, j]
                     has = e >= 0
@@ -420,6 +487,25 @@ class Learning:
                     R_pre[pp] *= self.Rest[flat]
                     C_pre[pp] += self.Cest[flat]
                     empty[pp] = False
+
+    def _site_costs(self, SR: np.ndarray, SC: np.ndarray, nodes: np.ndarray,
+                    pos: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """[K, m] J of productions `rows` (ids, [K, m]) valued by their own terminals where
+        they would run: the sites of each replica's node (at group positions pos)."""
+        assert self.cond is not None
+        K = rows.shape[0]
+        sites = self.cond.site[nodes][:, :K, :]                            # [m, K, L]
+        sites = np.where(sites >= 0, sites, self.cond.n_sites).transpose(1, 0, 2)
+        R = SR[sites[..., 0], pos]
+        C = SC[sites[..., 0], pos]
+        for j in range(1, sites.shape[2]):
+            R *= SR[sites[..., j], pos]        # the sentinel row: R 1, C 0, exactly
+            C += SC[sites[..., j], pos]
+        J = (1.0 - R) + self.rho * C
+        none = self.tab.n_terms[rows] == 0
+        if none.any():
+            J[none] = self.null_J
+        return J
 
     def _realized(self, ep: Episode):
         """For a reward scheme: the realized J of a use's production (by its own terminals:

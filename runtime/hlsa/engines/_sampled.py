@@ -7,11 +7,16 @@ R with weight W). Its choices in that episode are then the least sampled J:
 of a primitive task's actions, J = 1 - theta + rho*C; of a subset's
 productions, the J of their own terminals (with each primitive task's best
 sampled action) or, valuing whole tasks, the best whole task through them
-under the sample, after the prefix derived so far. The reference learner
+under the sample, after the prefix derived so far. With conditioned
+estimates, every clean context slot is sampled too, given its action's theta
+(the estimator's `draw`), and a primitive task is valued, and its action
+chosen, by the sample of the site where it runs. The reference learner
 decides the same way.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,7 +25,12 @@ from ..learning.state import LearningState
 from ..model.layout import Layout
 from ._group import Group
 from ._hulls import GroupHulls
+from ._learn import by_value
 from ._tables import Tables
+
+if TYPE_CHECKING:
+    from ..learning.estimators import Estimator
+    from ._conditioned import Conditioned
 
 __all__ = ["Sample", "first_min"]
 
@@ -46,24 +56,53 @@ class Sample:
     """A group's sampled reliabilities and the choices they make."""
 
     def __init__(self, lay: Layout, tab: Tables, command: int, st: LearningState, g: Group,
-                 rng: np.random.Generator, scheme: Scheme, by_task: bool) -> None:
+                 rng: np.random.Generator, scheme: Scheme, by_task: bool,
+                 cond: Conditioned | None = None, estimator: Estimator | None = None,
+                 node: np.ndarray | None = None) -> None:
         self.lay, self.tab, self.g = lay, tab, g
         R = g.block(st.R, 0, lay.n_actions)
         W = g.block(st.W_R, 0, lay.n_actions)
         self.theta = scheme.draw(rng, R, W)                               # [A, n]
         self.J_act = (1.0 - self.theta) + lay.rho * tab.cost[:, None]     # [A, n]
         E, n = lay.n_primitives, g.n
-        # each primitive's best sampled action (the first on a tie), its theta and cost
-        self.best = np.empty((E, n), dtype=np.int64)
-        for e in range(E):
-            a0, K = int(tab.first_act[e]), int(tab.n_act[e])
-            self.best[e] = a0 + first_min(self.J_act[a0:a0 + K])
         cols = np.arange(n)
-        self.R = np.ones((E + 1, n))                                       # row E: sentinel
-        self.C = np.zeros((E + 1, n))
-        self.R[:E] = self.theta[self.best, cols]
-        self.C[:E] = tab.cost[self.best]
-        self.hulls = GroupHulls(lay, tab, command, self.R, self.C) if by_task else None
+        self.cond = cond
+        #: with conditioned estimates, every replica's node (the engine's array)
+        self.node = node
+        if cond is None:
+            # each primitive's best sampled action (the first on a tie), its theta and cost
+            self.best = np.empty((E, n), dtype=np.int64)
+            for e in range(E):
+                a0, K = int(tab.first_act[e]), int(tab.n_act[e])
+                self.best[e] = a0 + first_min(self.J_act[a0:a0 + K])
+            self.R = np.ones((E + 1, n))                                   # row E: sentinel
+            self.C = np.zeros((E + 1, n))
+            self.R[:E] = self.theta[self.best, cols]
+            self.C[:E] = tab.cost[self.best]
+            self.hulls = GroupHulls(lay, tab, command, self.R, self.C) if by_task else None
+        else:
+            assert estimator is not None and st.R_ctx is not None and st.W_ctx is not None
+            half = cond.half
+            act = cond.slot_action[:half]
+            theta_c = estimator.draw(rng, self.theta[act], g.block(st.R_ctx, 0, half),
+                                     g.block(st.W_ctx, 0, half))           # [half, n]
+            J_c = (1.0 - theta_c) + lay.rho * tab.cost[act][:, None]
+            # each site's best sampled action (the first on a tie), its theta and cost
+            sites = np.asarray(cond.ctx.site_range[command], dtype=np.int64)
+            self.best = np.zeros((cond.n_sites, n), dtype=np.int64)
+            self.R = np.ones((cond.n_sites + 1, n))                        # last: sentinel
+            self.C = np.zeros((cond.n_sites + 1, n))
+            for K, sel in by_value(tab.n_act[cond.site_prim[sites]]) if sites.size else []:
+                ss = sites if sel is None else sites[sel]
+                slots = cond.first[ss][None, :] + np.arange(K)[:, None]     # [K, m]
+                k = first_min(J_c[slots].reshape(K, -1)).reshape(ss.size, n)
+                chosen = slots[k, np.arange(ss.size)[:, None]]              # [m, n]
+                self.best[ss] = cond.slot_action[chosen]
+                self.R[ss] = theta_c[chosen, cols[None, :]]
+                self.C[ss] = tab.cost[self.best[ss]]
+            self.hulls = (GroupHulls(lay, tab, command, self.R, self.C,
+                                     cond.ctx.graphs[command], ("contexts", command))
+                          if by_task else None)
         if by_task:
             self.R_pre, self.C_pre = np.ones(n), np.zeros(n)
             self.empty = np.ones(n, dtype=bool)
@@ -72,34 +111,59 @@ class Sample:
         """Index (within its primitive's actions) of the action each replica at pos runs."""
         return self.best[e, pos] - self.tab.first_act[e]
 
+    def action_at(self, sites: np.ndarray, e: np.ndarray | int, pos: np.ndarray) -> np.ndarray:
+        """The same with conditioned estimates: the replicas at pos run primitives e at
+        these sites."""
+        return self.best[sites, pos] - self.tab.first_act[e]
+
     def production(self, x: int, pos: np.ndarray) -> np.ndarray:
         """Index of the production of x each replica at pos (group positions) chooses."""
+        if self.cond is None:
+            return first_min(self._costs(x, x, pos, self.lay.production_terminals))
+        assert self.node is not None
+        nodes = self.node[pos]
+        out = np.empty(pos.size, dtype=np.int64)
+        for nd in np.unique(nodes).tolist():
+            sel = np.flatnonzero(nodes == nd)
+            out[sel] = first_min(self._costs(x, nd, pos[sel], None))
+        return out
+
+    def _costs(self, x: int, node: int, pos: np.ndarray,
+               terminals: tuple[tuple[int, ...], ...] | None) -> np.ndarray:
+        """[K, m] J of the productions of x at a node (its nonterminal, without contexts)."""
         lay = self.lay
-        prods = lay.nonterminal_productions[x]
         if self.hulls is not None:
-            J = self.hulls.alternatives(x, pos, self.R_pre[pos], self.C_pre[pos],
-                                        self.empty[pos])
-        else:
-            null = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
-            J = np.empty((len(prods), pos.size))
-            for k, i in enumerate(prods):
-                terms = lay.production_terminals[i]
-                if not terms:
-                    J[k] = null
-                    continue
-                Rp, Cp = self.R[terms[0], pos], self.C[terms[0], pos]
-                for e in terms[1:]:
-                    Rp *= self.R[e, pos]
-                    Cp += self.C[e, pos]
-                J[k] = (1.0 - Rp) + lay.rho * Cp
-        return first_min(J)
+            return self.hulls.alternatives(node, pos, self.R_pre[pos], self.C_pre[pos],
+                                           self.empty[pos])
+        prods = lay.nonterminal_productions[x]
+        null = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
+        J = np.empty((len(prods), pos.size))
+        for k, i in enumerate(prods):
+            if terminals is not None:
+                terms: tuple[int, ...] = terminals[i]
+            else:
+                assert self.cond is not None
+                row = self.cond.site[node, k]
+                terms = tuple(row[row >= 0].tolist())
+            if not terms:
+                J[k] = null
+                continue
+            Rp, Cp = self.R[terms[0], pos], self.C[terms[0], pos]
+            for e in terms[1:]:
+                Rp *= self.R[e, pos]
+                Cp += self.C[e, pos]
+            J[k] = (1.0 - Rp) + lay.rho * Cp
+        return J
 
     def advance(self, i: np.ndarray, pos: np.ndarray) -> None:
         """The replicas at pos took productions i: extend their prefixes (task valuation)."""
         if self.hulls is None:
             return
+        if self.cond is not None:
+            assert self.node is not None
+            sites = self.cond.site[self.node[pos], self.tab.alt[i]]           # [m, L]
         for j in range(self.tab.max_terms):
-            e = self.tab.terms[i, j]
+            e = self.tab.terms[i, j] if self.cond is None else sites[:, j]
             has = e >= 0
             if not has.any():
                 break

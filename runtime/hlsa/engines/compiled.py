@@ -27,6 +27,7 @@ import numpy as np
 
 from ..errors import DerivationLimitError, OptionsError
 from ..learning.detectors import DETECTORS
+from ..learning.estimators import ESTIMATORS
 from ..learning.options import Options
 from ..learning.registry import Registry
 from ..learning.schemes import SCHEMES
@@ -74,7 +75,8 @@ def kernels_cached() -> bool | None:
 def covers(opt: Options) -> str | None:
     """Why the compiled engine cannot run with these options, or None when it can (what
     it covers is said by each scheme, valuation and change detector: `compiled`)."""
-    unsupported = [why for family in (SCHEMES, VALUATIONS) if (why := _uncovered(family, opt))]
+    unsupported = [why for family in (SCHEMES, VALUATIONS, ESTIMATORS)
+                   if (why := _uncovered(family, opt))]
     if not DETECTORS[opt.detect].compiled:
         unsupported.append("the change detector")
     if not unsupported:

@@ -40,9 +40,11 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from ..errors import DerivationLimitError, OptionsError, StoreRefusedError
+from ..learning.contexts import Contexts, Graph
 from ..learning.detectors import DETECTORS
 from ..learning.estimates import action_cost, primitive_estimate, production_cost, tie_lambda
-from ..learning.options import Options
+from ..learning.estimators import ESTIMATORS
+from ..learning.options import Options, Propagation
 from ..learning.schemes import SCHEMES, EstimatorScheme, RewardScheme, action_reward, reward_bounds
 from ..learning.state import LearningState
 from ..learning.valuation import Hulls, task_value
@@ -130,11 +132,16 @@ class Learner:
         self.scheme = SCHEMES.of(self.options)
         self.valuation = VALUATIONS.of(self.options)
         self.detector = DETECTORS.of(self.options)
+        self.estimator = ESTIMATORS.of(self.options)
+        #: the contexts of the conditioned estimates (None: one estimate per action)
+        self.contexts = self.estimator.contexts(self.layout)
         given = state is not None
         if state is None:
             state = LearningState.initial(self.layout, 1)
         if self.detector.active:
             state = state.with_detector()
+        if self.contexts is not None:
+            state = state.with_contexts(self.contexts.n_slots)
         state.check(self.layout)
         if state.n_replicas != 1:
             raise OptionsError(f"a Learner holds one replica; the state has {state.n_replicas} "
@@ -178,8 +185,11 @@ class Learner:
         limit = self.options.max_derivation
         theta = self._sample_theta(s) if self.scheme.samples else None
         chooser = None if theta is None else _SampledChoice(self, c, s, theta)
+        graph = _graph(lay, self.contexts, c)
         derivation: list[int] = []
+        sites: list[int] = []                   # of the terminals so far (primitives, plain)
         x = lay.command_start[c]
+        node = graph.start
         while x >= 0:
             if len(derivation) >= limit:
                 raise DerivationLimitError(
@@ -189,23 +199,36 @@ class Learner:
             if len(prods) == 1:
                 i = prods.start
             elif chooser is not None:
-                i = chooser.production(x, derivation)
+                i = chooser.production(node, sites)
             else:
                 i = _sample(p, prods, self.rng.random())
             derivation.append(i)
+            _i, here, node = graph.productions(node)[i - prods.start]
+            sites.extend(here)
             x = lay.production_next_list[i]
         self.state.belief[0] = s
         ep = Episode(self, c, s, derivation)
         ep._theta = theta
+        ep._theta_sites = None if chooser is None else chooser.best
         ep._before = (belief, rng_state)
         self._open = ep
         return ep
 
     def _sample_theta(self, s: int) -> list[float]:
         """A sampling scheme's reliabilities of every action of state s for one episode,
-        drawn from the estimates R and their weights W."""
+        drawn from the estimates R and their weights W; with conditioned estimates, then
+        those of every clean context slot, drawn given their actions' (the list holds the
+        A actions' reliabilities, then the slots')."""
         R, W = self.state.R[s, :, 0], self.state.W_R[s, :, 0]
-        return self.scheme.draw(self.rng, R, W).tolist()
+        theta = self.scheme.draw(self.rng, R, W)
+        ctx = self.contexts
+        if ctx is None:
+            return theta.tolist()
+        half = ctx.half
+        assert self.state.R_ctx is not None and self.state.W_ctx is not None
+        Rc, Wc = self.state.R_ctx[s, :half, 0], self.state.W_ctx[s, :half, 0]
+        of = theta[np.asarray(ctx.slot_action[:half], dtype=np.int64)]
+        return theta.tolist() + self.estimator.draw(self.rng, of, Rc, Wc).tolist()
 
     def run_episode(self, execute: Callable[[str, str], bool],
                     state: str | None = None) -> EpisodeRecord:
@@ -319,14 +342,19 @@ class Episode:
         self._s = s
         self._derivation = derivation
         self._task = [e for i in derivation for e in lay.production_terminals[i]]
+        ctx = learner.contexts
+        #: with conditioned estimates, the site (context) of every primitive task of the task
+        self._sites = None if ctx is None else ctx.sites_of(command, derivation)
         self._pos = 0
         self._pending: int | None = None
         self._executions: list[tuple[int, int, bool]] = []
         self._aborted = False
         self._closed = False
         self._q: list[float] | None = None
-        #: a sampling scheme's reliabilities for this episode (None for the other schemes)
+        #: a sampling scheme's reliabilities for this episode (None for the other schemes),
+        #: and with conditioned estimates the action each site's sample prefers
         self._theta: list[float] | None = None
+        self._theta_sites: Mapping[int, int] | None = None
         #: belief and random generator state before `begin`, put back by `discard`
         self._before: tuple[int, Mapping[str, Any]] | None = None
         self.index = learner.episodes
@@ -397,6 +425,8 @@ class Episode:
         acts = lay.primitive_actions[e]
         if len(acts) == 1:
             self._pending = acts.start
+        elif self._theta_sites is not None and self._sites is not None:
+            self._pending = self._theta_sites[self._sites[self._pos]]
         elif self._theta is not None:
             self._pending = _least_sampled(lay, self._theta, acts)
         else:
@@ -406,47 +436,60 @@ class Episode:
         return Step(lay.primitives[e], lay.actions[self._pending])
 
     def _learn_productions(self, R: list[float], q: list[float], p: list[float],
-                           W_p: list[float]) -> dict[str, dict[str, float]]:
+                           W_p: list[float], cond: _Conditioned | None
+                           ) -> dict[str, dict[str, float]]:
         """Step c: every use of a conflicting nonterminal in the derivation, in order, by the
-        scheme and the valuation (estimates after steps a and b); the J of the productions
-        of every subset used (at its first use)."""
+        scheme and the valuation (estimates after steps a and b; with conditioned estimates,
+        those of the contexts where the productions' terminals would run); the J of the
+        productions of every subset used (at its first use)."""
         learner = self._learner
         lay, opt, scheme = learner.layout, learner.options, learner.scheme
         by_task = learner.valuation.whole_task
         cache: dict[int, tuple[float, float]] = {}
-        values = {e: primitive_estimate(lay, R, q, e, opt.propagation)
-                  for e in lay.used_primitives(self._command)}
-        hulls = Hulls(lay, self._command, values) if by_task else None
+        graph = _graph(lay, learner.contexts, self._command)
+        values: Mapping[int, tuple[float, float]]
+        if cond is None:
+            values = {e: primitive_estimate(lay, R, q, e, opt.propagation)
+                      for e in lay.used_primitives(self._command)}
+        else:
+            values = cond.values(q, opt.propagation)
+        hulls = Hulls(lay, self._command, values, graph) if by_task else None
         rewarded = isinstance(scheme, RewardScheme)
         bounds = reward_bounds(lay, self._command, by_task) if rewarded else {}
         realized = self._realized() if rewarded else []
         pcost: dict[str, dict[str, float]] = {}
         local: dict[int, list[float]] = {}
+        node = graph.start
+        sites: list[int] = []                   # of the terminals before this use
         for k, i in enumerate(self._derivation):
             x = lay.production_nonterminal_list[i]
             prods = lay.nonterminal_productions[x]
-            if len(prods) == 1:
-                continue
-            if hulls is not None:
-                costs = hulls.alternatives(x, *_prefix(lay, self._derivation[:k], values))
-            else:
-                if x not in local:
-                    local[x] = [production_cost(lay, R, q, j, opt.propagation, cache)
-                                for j in prods]
-                costs = local[x]
-            name = lay.nonterminals[x]
-            if name not in pcost:
-                pcost[name] = {lay.production_text[j]: c
-                               for j, c in zip(prods, costs, strict=True)}
-            W_p[x] = opt.f_p * W_p[x] + 1.0
-            if isinstance(scheme, EstimatorScheme):
-                scheme.update(p, prods, tie_lambda(costs), W_p[x])
-            else:
-                assert isinstance(scheme, RewardScheme)
-                J = realized[-1] if by_task else realized[k]
-                if J is not None:
-                    beta = max(0.0, 1.0 - J / bounds[x])
-                    scheme.update(p, prods, i - prods.start, beta)
+            edges = graph.productions(node)
+            if len(prods) > 1:
+                if hulls is not None:
+                    costs = hulls.alternatives(node, *_prefix(sites, values))
+                elif cond is not None:
+                    costs = [_sites_cost(lay, values, here) for _j, here, _n in edges]
+                else:
+                    if x not in local:
+                        local[x] = [production_cost(lay, R, q, j, opt.propagation, cache)
+                                    for j in prods]
+                    costs = local[x]
+                name = lay.nonterminals[x]
+                if name not in pcost:
+                    pcost[name] = {lay.production_text[j]: c
+                                   for j, c in zip(prods, costs, strict=True)}
+                W_p[x] = opt.f_p * W_p[x] + 1.0
+                if isinstance(scheme, EstimatorScheme):
+                    scheme.update(p, prods, tie_lambda(costs), W_p[x])
+                else:
+                    assert isinstance(scheme, RewardScheme)
+                    J = realized[-1] if by_task else realized[k]
+                    if J is not None:
+                        beta = max(0.0, 1.0 - J / bounds[x])
+                        scheme.update(p, prods, i - prods.start, beta)
+            _i, here, node = edges[i - prods.start]
+            sites.extend(here)
         return pcost
 
     def _realized(self) -> list[float | None]:
@@ -514,34 +557,44 @@ class Episode:
         R, W_R = st.R[s, :, 0].tolist(), st.W_R[s, :, 0].tolist()
         q, W_q = st.q[s, :, 0].tolist(), st.W_q[s, :, 0].tolist()
         p, W_p = st.p[s, :, 0].tolist(), st.W_p[s, :, 0].tolist()
-        # a. every execution's reliability update, in execution order (and the detector)
+        cond = None if learner.contexts is None else _Conditioned(learner, s, R)
+        # a. every execution's reliability update, in execution order (and the detector);
+        # with conditioned estimates also its context's, clean until an action failed
         ex, ok = st.executions[s, :, 0].tolist(), st.successes[s, :, 0].tolist()
         fired: list[int] = []
-        for _e, a, o in self._executions:
+        clean = True
+        for t, (_e, a, o) in enumerate(self._executions):
             W_R[a] = opt.f_R * W_R[a] + 1.0
             R[a] += (float(o) - R[a]) / W_R[a]
             ex[a] += 1
             ok[a] += o
+            if cond is not None:
+                assert self._sites is not None
+                cond.learn(self._sites[t], a, o, clean, opt.f_R)
+                clean = clean and o
             if detector.active:
                 assert st.detector is not None
                 if detector.update(st.detector[:, s, a:a + 1, 0], np.array([o]))[0]:
                     fired.append(a)
         # b. every execution of a multi-action primitive, by the scheme
         lambdas: dict[int, list[float]] = {}
-        for e, a, o in self._executions:
+        for t, (e, a, o) in enumerate(self._executions):
             acts = lay.primitive_actions[e]
             if len(acts) == 1:
                 continue
             W_q[e] = opt.f_q * W_q[e] + 1.0
             if isinstance(scheme, EstimatorScheme):
-                if e not in lambdas:
-                    lambdas[e] = tie_lambda([action_cost(lay, R, b) for b in acts])
-                scheme.update(q, acts, lambdas[e], W_q[e])
+                # towards the action of least J where it ran (conditioned: at its site)
+                key = e if self._sites is None else self._sites[t]
+                if key not in lambdas:
+                    Rv = R if cond is None else cond.view(key)
+                    lambdas[key] = tie_lambda([action_cost(lay, Rv, b) for b in acts])
+                scheme.update(q, acts, lambdas[key], W_q[e])
             else:
                 assert isinstance(scheme, RewardScheme)
                 scheme.update(q, acts, a - acts.start, action_reward(lay, a, o))
         # c. every use of a conflicting nonterminal, by the scheme and the valuation
-        pcost = self._learn_productions(R, q, p, W_p)
+        pcost = self._learn_productions(R, q, p, W_p, cond)
         uses = st.uses[s, :, 0].tolist()
         for i in self._derivation:
             uses[i] += 1
@@ -549,9 +602,11 @@ class Episode:
         st.q[s, :, 0], st.W_q[s, :, 0] = q, W_q
         st.p[s, :, 0], st.W_p[s, :, 0] = p, W_p
         st.executions[s, :, 0], st.successes[s, :, 0], st.uses[s, :, 0] = ex, ok, uses
+        if cond is not None:
+            cond.store(st, s)
         st.episodes[s, 0] += 1
         for a in fired:                         # d. restart what the detector says changed
-            restart(lay, self._command, st, s, a, 0)
+            restart(lay, self._command, st, s, a, 0, learner.contexts)
         self._closed = True
         learner._open = None
         return EpisodeRecord(
@@ -575,47 +630,140 @@ def _least_sampled(lay: Layout, theta: list[float], acts: range) -> int:
 
 class _SampledChoice:
     """A sampling scheme's choices of productions: the least J under the sampled
-    reliabilities."""
+    reliabilities (with conditioned estimates, those of the contexts where the terminals
+    would run)."""
 
     def __init__(self, learner: Learner, command: int, s: int, theta: list[float]) -> None:
         lay = learner.layout
         self.lay, self.theta, self.options = lay, theta, learner.options
-        # each primitive's R and C under the sample: those of its action of least sampled J
-        self.values = {e: (theta[a], lay.cost_list[a]) for e in lay.used_primitives(command)
-                       for a in [_least_sampled(lay, theta, lay.primitive_actions[e])]}
-        self.hulls = Hulls(lay, command, self.values) if learner.valuation.whole_task else None
-
-    def production(self, x: int, derivation: list[int]) -> int:
-        lay = self.lay
-        prods = lay.nonterminal_productions[x]
-        if self.hulls is None:
-            costs = [task_value(lay, lay.production_terminals[i], self.values) for i in prods]
+        ctx = learner.contexts
+        #: with conditioned estimates, each site's action of least sampled J
+        self.best: dict[int, int] | None = None
+        if ctx is None:
+            # each primitive's R and C under the sample: those of its action of least J
+            self.values = {e: (theta[a], lay.cost_list[a]) for e in lay.used_primitives(command)
+                           for a in [_least_sampled(lay, theta, lay.primitive_actions[e])]}
         else:
-            R_pre, C_pre, empty = _prefix(lay, derivation, self.values)
-            costs = self.hulls.alternatives(x, R_pre, C_pre, empty)
-        return prods.start + min(range(len(costs)), key=lambda k: (costs[k], k))
+            A = lay.n_actions
+            self.best, self.values = {}, {}
+            for site in ctx.site_range[command]:
+                acts = lay.primitive_actions[ctx.site_primitive[site]]
+                first = A + ctx.slot(site, acts.start)
+                a = min(acts, key=lambda b: ((1.0 - theta[first + b - acts.start])
+                                             + lay.rho * lay.cost_list[b], b))
+                self.best[site] = a
+                self.values[site] = (theta[first + a - acts.start], lay.cost_list[a])
+        self.graph = _graph(lay, ctx, command)
+        self.hulls = (Hulls(lay, command, self.values, self.graph)
+                      if learner.valuation.whole_task else None)
+
+    def production(self, node: int, sites: list[int]) -> int:
+        """The production taken at a node after the terminals of these sites."""
+        edges = self.graph.productions(node)
+        if self.hulls is None:
+            costs = [task_value(self.lay, here, self.values) for _i, here, _n in edges]
+        else:
+            R_pre, C_pre, empty = _prefix(sites, self.values)
+            costs = self.hulls.alternatives(node, R_pre, C_pre, empty)
+        return edges[min(range(len(costs)), key=lambda k: (costs[k], k))][0]
 
 
-def _prefix(lay: Layout, derivation: Iterable[int], values: Mapping[int, tuple[float, float]]
+def _graph(lay: Layout, contexts: Contexts | None, command: int) -> Graph:
+    """The derivation graph valuations run on: the nonterminals, or the contexts'."""
+    return Graph.plain(lay, command) if contexts is None else contexts.graphs[command]
+
+
+def _prefix(sites: Iterable[int], values: Mapping[int, tuple[float, float]]
             ) -> tuple[float, float, bool]:
-    """R (product, in order), C (sum) of the terminals of a derivation so far; and whether
-    it has none."""
+    """R (product, in order), C (sum) of the terminals derived so far (their sites); and
+    whether there are none."""
     R, C, empty = 1.0, 0.0, True
-    for i in derivation:
-        for e in lay.production_terminals[i]:
-            r, c = values[e]
-            R *= r
-            C += c
-            empty = False
+    for e in sites:
+        r, c = values[e]
+        R *= r
+        C += c
+        empty = False
     return R, C, empty
 
 
-def restart(lay: Layout, command: int, st: LearningState, s: int, a: int, r: int) -> None:
+def _sites_cost(lay: Layout, values: Mapping[int, tuple[float, float]],
+                sites: tuple[int, ...]) -> float:
+    """J of a production valued by its own terminals' sites (as `string_cost` adds)."""
+    if not sites:
+        return (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
+    R, C = values[sites[0]]
+    for site in sites[1:]:
+        r, c = values[site]
+        R = R * r
+        C = C + c
+    return (1.0 - R) + lay.rho * C
+
+
+class _Conditioned:
+    """One replica's conditioned estimates in one state, as Python floats (the reference
+    arithmetic, which the numpy engine repeats)."""
+
+    def __init__(self, learner: Learner, s: int, R: list[float]) -> None:
+        st = learner.state
+        assert learner.contexts is not None and st.R_ctx is not None and st.W_ctx is not None
+        self.lay, self.ctx, self.est = learner.layout, learner.contexts, learner.estimator
+        self.R = R                              # the actions' own estimates, updated in step a
+        self.Rc, self.Wc = st.R_ctx[s, :, 0].tolist(), st.W_ctx[s, :, 0].tolist()
+
+    def learn(self, site: int, a: int, outcome: bool, clean: bool, f_R: float) -> None:
+        """Step a in the context of one execution."""
+        m = self.ctx.slot(site, a, clean)
+        self.Wc[m] = f_R * self.Wc[m] + 1.0
+        self.Rc[m] += (float(outcome) - self.Rc[m]) / self.Wc[m]
+
+    def reliability(self, site: int, a: int) -> float:
+        """The estimate of action a at a site (clean: every action before it succeeded)."""
+        m = self.ctx.slot(site, a)
+        return self.est.combine(self.R[a], self.Rc[m], self.Wc[m])
+
+    def view(self, site: int) -> dict[int, float]:
+        """The estimates of the site's primitive's actions there, by action id."""
+        acts = self.lay.primitive_actions[self.ctx.site_primitive[site]]
+        return {a: self.reliability(site, a) for a in acts}
+
+    def values(self, q: list[float], propagation: Propagation
+               ) -> Mapping[int, tuple[float, float]]:
+        """R and C of each site's primitive task there (computed when first asked for)."""
+        lay, ctx = self.lay, self.ctx
+        out = _Lazy(lambda site: primitive_estimate(lay, self.view(site), q,
+                                                    ctx.site_primitive[site], propagation))
+        return out
+
+    def store(self, st: LearningState, s: int) -> None:
+        assert st.R_ctx is not None and st.W_ctx is not None
+        st.R_ctx[s, :, 0], st.W_ctx[s, :, 0] = self.Rc, self.Wc
+
+
+class _Lazy(dict[int, tuple[float, float]]):
+    """Values computed by a function of the key when first read."""
+
+    def __init__(self, make: Callable[[int], tuple[float, float]]) -> None:
+        super().__init__()
+        self._make = make
+
+    def __missing__(self, key: int) -> tuple[float, float]:
+        value = self[key] = self._make(key)
+        return value
+
+
+def restart(lay: Layout, command: int, st: LearningState, s: int, a: int, r: int,
+            contexts: Contexts | None = None) -> None:
     """After the change detector fired for action a of replica r in state s: a's estimate
-    back to its prior and confidence, its primitive's q and every conflicting subset of the
-    command valuing that primitive back to their initial values."""
+    back to its prior and confidence (and its conditioned estimates to no data), its
+    primitive's q and every conflicting subset of the command valuing that primitive back
+    to their initial values."""
     st.R[s, a, r] = lay.prior[s, a]
     st.W_R[s, a, r] = lay.confidence[s, a]
+    if contexts is not None:
+        assert st.R_ctx is not None and st.W_ctx is not None
+        slots = contexts.slots_of_action(a)
+        st.R_ctx[s, slots, r] = 0.0
+        st.W_ctx[s, slots, r] = 0.0
     e = int(lay.action_primitive[a])
     acts = lay.primitive_actions[e]
     st.q[s, acts.start:acts.stop, r] = lay.q0[s, acts.start:acts.stop]

@@ -56,6 +56,7 @@ import numpy as np
 from ..backends.base import BatchEnvironment
 from ..errors import OptionsError, ScenarioError
 from ..learning.detectors import DETECTORS
+from ..learning.estimators import ESTIMATORS
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
@@ -140,6 +141,9 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
         state = state.copy()
     if DETECTORS.of(opt).active:
         state = state.with_detector()
+    contexts = ESTIMATORS.of(opt).contexts(lay)
+    if contexts is not None:
+        state = state.with_contexts(contexts.n_slots)
     kinds = _kinds(record)
     keep = _snapshots(snapshots, T)
     traced = sorted(set(int(r) for r in trace_replicas)) if trace is not None else []

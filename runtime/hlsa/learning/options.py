@@ -7,10 +7,10 @@ defaults are the paper's scheme, exactly.
 
 Every field is described once, by a `Param` in `FIELDS` (its default, its
 check, its help and its flag on the command line): the fields of the
-learning schemes, valuations and change detectors come from their own
-modules (`hlsa.learning.schemes`, `.valuations`, `.detectors`), whose
-registries also give the names the `scheme`, `valuation` and `detect`
-fields accept.
+learning schemes, valuations, reliability estimators and change detectors
+come from their own modules (`hlsa.learning.schemes`, `.valuations`,
+`.estimators`, `.detectors`), whose registries also give the names the
+`scheme`, `valuation`, `estimates` and `detect` fields accept.
 
 >>> o = Options(f_R=0.95, f_q=0.95)
 >>> Options.from_dict(o.to_dict()) == o
@@ -28,6 +28,7 @@ from typing import Any, Literal
 
 from ..errors import OptionsError
 from .detectors import DETECTORS
+from .estimators import ESTIMATORS
 from .params import Choice, Number, Param, Whole, short
 from .schemes import SCHEMES
 from .valuations import VALUATIONS
@@ -38,8 +39,9 @@ Propagation = Literal["expected", "greedy"]
 OnFailure = Literal["continue", "abort"]
 
 
-#: The families of variants an option names: learning schemes, valuations, change detectors.
-FAMILIES = (SCHEMES, VALUATIONS, DETECTORS)
+#: The families of variants an option names: learning schemes, valuations, reliability
+#: estimators, change detectors.
+FAMILIES = (SCHEMES, VALUATIONS, ESTIMATORS, DETECTORS)
 
 
 def _factor(name: str, help: str, flag: str, flag_help: str = "") -> Number:
@@ -52,6 +54,9 @@ FIELDS: tuple[Param, ...] = (
     Choice("scheme", "paper", "how the automata learn", among=SCHEMES, suggest=True),
     Choice("valuation", "production", "how a production is valued",
            among=VALUATIONS),
+    Choice("estimates", "action", "what an action's reliability estimate depends on: "
+           "action (one per action, the paper's) or context (one per context of the "
+           "episode, shrunk towards the action's)", among=ESTIMATORS),
     Choice("propagation", "expected", "how a primitive task's R and C come from its actions: "
            "expected (q-weighted means) or greedy (those of its action of least J)",
            among=("expected", "greedy")),
@@ -70,6 +75,7 @@ FIELDS: tuple[Param, ...] = (
            among=DETECTORS),
     *DETECTORS.parameters(),
     *VALUATIONS.parameters(),
+    *ESTIMATORS.parameters(),
     Whole("max_derivation", 10000, "most productions one task derivation may use",
           minimum=1, what="a positive whole number of productions", metavar="N"),
 )

@@ -31,7 +31,9 @@ from ..model.layout import Layout
 __all__ = ["LearningState"]
 
 _MAGIC = b"HLSA-STATE 1\n"
-_FLOAT = ("R", "W_R", "q", "W_q", "p", "W_p", "detector")
+_FLOAT = ("R", "W_R", "q", "W_q", "p", "W_p", "detector", "R_ctx", "W_ctx")
+#: The arrays a state has only with some options, in the order they are serialised.
+_OPTIONAL = ("detector", "R_ctx", "W_ctx")
 _INT = ("executions", "successes", "uses", "episodes", "belief")
 
 
@@ -54,6 +56,10 @@ class LearningState:
     #: outcomes seen since its last restart, their mean, the two Page-Hinkley sums and
     #: their extremes, and how often it fired (see `hlsa.learning.detect`)
     detector: np.ndarray | None = None
+    #: [S, M, N] conditioned estimates (with `estimates = "context"` only): per context slot
+    #: (`hlsa.learning.contexts`) the running mean of its outcomes and its weight
+    R_ctx: np.ndarray | None = None
+    W_ctx: np.ndarray | None = None
 
     @classmethod
     def initial(cls, layout: Layout, replicas: int = 1) -> LearningState:
@@ -89,7 +95,7 @@ class LearningState:
         return int(self.belief.shape[0])
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """Every array by field name (the detector's only when there is one)."""
+        """Every array by field name (the optional ones only when there are)."""
         return {f.name: a for f in fields(self) if (a := getattr(self, f.name)) is not None}
 
     def with_detector(self) -> LearningState:
@@ -98,6 +104,20 @@ class LearningState:
             return self
         S, A, N = self.R.shape
         return LearningState(**self.arrays(), detector=np.zeros((7, S, A, N)))
+
+    def with_contexts(self, slots: int) -> LearningState:
+        """The state with conditioned estimates of `slots` context slots (fresh ones, no
+        data, if it had none; OptionsError if it has them for another number of slots)."""
+        if self.R_ctx is not None and self.W_ctx is not None:
+            if self.R_ctx.shape[1] != slots:
+                raise OptionsError(f"the learning state has conditioned estimates of "
+                                   f"{self.R_ctx.shape[1]} context slots, these options "
+                                   f"have {slots} (another context_depth?)")
+            return self
+        S, _, N = self.R.shape
+        return LearningState(**{k: v for k, v in self.arrays().items()
+                                if k not in ("R_ctx", "W_ctx")},
+                             R_ctx=np.zeros((S, slots, N)), W_ctx=np.zeros((S, slots, N)))
 
     def copy(self) -> LearningState:
         return LearningState(**{k: v.copy() for k, v in self.arrays().items()})
@@ -117,7 +137,8 @@ class LearningState:
             raise OptionsError("stack needs at least one state")
         names = states[0].arrays().keys()
         if any(s.arrays().keys() != names for s in states):
-            raise OptionsError("stack: some states have a change detector and some do not")
+            raise OptionsError("stack: some states have a change detector or conditioned "
+                               "estimates and some do not")
         return cls(**{k: np.concatenate([getattr(s, k) for s in states], axis=-1)
                       for k in names})
 
@@ -137,6 +158,11 @@ class LearningState:
                 "successes": (S, A, n), "uses": (S, P, n), "episodes": (S, n), "belief": (n,)}
         if self.detector is not None:
             want["detector"] = (7, S, A, n)
+        if (self.R_ctx is None) != (self.W_ctx is None):
+            raise StoreError("learning state has only one of R_ctx and W_ctx")
+        if self.R_ctx is not None:
+            slots = self.R_ctx.shape[1] if self.R_ctx.ndim == 3 else -1
+            want["R_ctx"] = want["W_ctx"] = (S, slots, n)
         for k, shape in want.items():
             a = getattr(self, k)
             dtype = np.float64 if k in _FLOAT else np.int64
@@ -177,6 +203,10 @@ class LearningState:
             bad("W_R", self.W_R < 0, "a negative weight")
             bad("W_q", ~(self.W_q > 0), "a weight that is not positive")
             bad("W_p", ~(self.W_p > 0), "a weight that is not positive")
+            if self.R_ctx is not None and self.W_ctx is not None:
+                bad("R_ctx", (self.R_ctx < 0) | (self.R_ctx > 1),
+                    "a reliability estimate outside [0, 1]")
+                bad("W_ctx", self.W_ctx < 0, "a negative weight")
             for k, groups, axes in (("q", layout.primitive_actions, "sEr"),
                                     ("p", layout.nonterminal_productions, "sXr")):
                 a = getattr(self, k)
@@ -257,10 +287,10 @@ class LearningState:
 _HEADER_LIMIT = 1 << 16
 _ITEMSIZE = 8
 _AXES = {"R": "sar", "W_R": "sar", "q": "sar", "W_q": "sEr", "p": "sPr", "W_p": "sXr",
-         "detector": "ksar",
+         "detector": "ksar", "R_ctx": "smr", "W_ctx": "smr",
          "executions": "sar", "successes": "sar", "uses": "sPr", "episodes": "sr", "belief": "r"}
-_RANK = {"R": 3, "W_R": 3, "q": 3, "W_q": 3, "p": 3, "W_p": 3, "detector": 4, "executions": 3,
-         "successes": 3, "uses": 3, "episodes": 2, "belief": 1}
+_RANK = {"R": 3, "W_R": 3, "q": 3, "W_q": 3, "p": 3, "W_p": 3, "detector": 4, "R_ctx": 3,
+         "W_ctx": 3, "executions": 3, "successes": 3, "uses": 3, "episodes": 2, "belief": 1}
 #: Largest size of one axis `from_bytes` accepts (far above any machine or replica count).
 _MAX_AXIS = 1 << 31
 #: A group of probabilities sums to 1 within this.
@@ -272,12 +302,19 @@ def _header_specs(header: object) -> list[tuple[str, np.dtype, tuple[int, ...]]]
     def bad(why: str) -> StoreError:
         return StoreError(f"corrupt serialised learning state: header: {why}")
 
-    names = [f.name for f in fields(LearningState) if f.name != "detector"]
-    if isinstance(header, list) and len(header) == len(names) + 1:
-        names.append("detector")  # optional, last: the change detector's statistics
-    if not isinstance(header, list) or len(header) != len(names):
+    names = [f.name for f in fields(LearningState) if f.name not in _OPTIONAL]
+    if not isinstance(header, list) or not len(names) <= len(header) <= len(names) + \
+            len(_OPTIONAL):
         raise bad(f"expected a list of the {len(names)} arrays {', '.join(names)} (and "
-                  f"detector)")
+                  f"those of {', '.join(_OPTIONAL)} the options need)")
+    # the optional arrays, last, in their order: the change detector's statistics, the
+    # conditioned estimates
+    extra = [item.get("name") if isinstance(item, dict) else None
+             for item in header[len(names):]]
+    present = [k for k in _OPTIONAL if k in extra]
+    if present != extra:
+        raise bad(f"after {names[-1]}, expected some of {', '.join(_OPTIONAL)} in that order")
+    names += present
     specs = []
     n = None
     for name, item in zip(names, header, strict=True):
@@ -310,7 +347,7 @@ class _Names:
         pools = {"s": ("state", lay.states), "a": ("action", lay.actions),
                  "E": ("primitive", lay.primitives), "P": ("production", lay.production_text),
                  "X": ("nonterminal", lay.nonterminals), "r": ("replica", None),
-                 "k": ("statistic", None)}
+                 "k": ("statistic", None), "m": ("context slot", None)}
         parts = []
         for axis, i in zip(axes, where, strict=False):
             word, pool = pools[axis]

@@ -30,6 +30,7 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 from ..model.layout import Layout
+from .contexts import Graph
 
 __all__ = ["Best", "Hulls", "best_task", "enumerate_tasks", "task_value"]
 
@@ -79,24 +80,29 @@ def _hull(points: list[Point]) -> list[Point]:
 
 
 class Hulls:
-    """The hull of every nonterminal of a command, for per-primitive values (R_e, C_e)."""
+    """The hull of every node of a command's derivation graph, for per-site values (R, C).
+
+    By default the graph is the command's nonterminals and a site is a primitive task
+    (`values[e]`); with conditioned estimates it is the context graph of
+    `hlsa.learning.contexts` and a site is a primitive task in a context. The dynamic
+    programme and its arithmetic are the same either way."""
 
     def __init__(self, lay: Layout, command: int,
-                 values: Mapping[int, tuple[float, float]]) -> None:
+                 values: Mapping[int, tuple[float, float]], graph: Graph | None = None) -> None:
         self.lay = lay
         self.command = command
         self.rho = lay.rho
-        nts = lay.reachable(command)
+        self.graph = graph = Graph.plain(lay, command) if graph is None else graph
+        nts = graph.nodes
         self.values = values
-        # the shortest derivation of the empty string from each nonterminal, if any
+        # the shortest derivation of the empty string from each node, if any
         empty: dict[int, tuple[int, ...]] = {}
         for _ in range(len(nts) + 1):
             grew = False
             for x in nts:
-                for i in lay.nonterminal_productions[x]:
-                    if lay.production_terminals[i]:
+                for i, sites, nxt in graph.productions(x):
+                    if sites:
                         continue
-                    nxt = int(lay.production_next[i])
                     if nxt < 0:
                         cand: tuple[int, ...] | None = (i,)
                     else:
@@ -119,17 +125,18 @@ class Hulls:
                 break
         self.hulls = hulls
 
+    def _own(self, sites: tuple[int, ...]) -> tuple[float, float]:
+        Rb, Cb = 1.0, 0.0
+        for e in sites:
+            r, c = self.values[e]
+            Rb *= r
+            Cb += c
+        return Rb, Cb
+
     def _candidates(self, x: int, hulls: dict[int, list[Point]]) -> list[Point]:
-        lay = self.lay
         out = []
-        for i in lay.nonterminal_productions[x]:
-            terms = lay.production_terminals[i]
-            Rb, Cb = 1.0, 0.0
-            for e in terms:
-                r, c = self.values[e]
-                Rb *= r
-                Cb += c
-            nxt = int(lay.production_next[i])
+        for i, terms, nxt in self.graph.productions(x):
+            Rb, Cb = self._own(terms)
             if nxt < 0:
                 if terms:
                     out.append(Point(Rb, Cb, (i,)))
@@ -142,24 +149,19 @@ class Hulls:
 
     def alternatives(self, x: int, R_pre: float, C_pre: float, empty_prefix: bool
                      ) -> list[float]:
-        """J of each production of x valued by the best whole task through it, after a
-        prefix of reliability R_pre and cost C_pre (`empty_prefix`: no primitive yet);
-        inf for a production that leads to no task. The arithmetic is fixed (both engines
-        compute it in this order): sigma = R_pre * R_b, then sigma * R_w, and
-        (C_pre + C_b) + C_w, for the production's own terminals b and a continuation w."""
+        """J of each production of node x (a nonterminal, in the plain graph) valued by the
+        best whole task through it, after a prefix of reliability R_pre and cost C_pre
+        (`empty_prefix`: no primitive yet); inf for a production that leads to no task.
+        The arithmetic is fixed (both engines compute it in this order): sigma = R_pre *
+        R_b, then sigma * R_w, and (C_pre + C_b) + C_w, for the production's own terminals
+        b and a continuation w."""
         lay, rho = self.lay, self.rho
         null = (1.0 - lay.null_reliability) + rho * lay.null_cost
         out = []
-        for i in lay.nonterminal_productions[x]:
-            terms = lay.production_terminals[i]
-            Rb, Cb = 1.0, 0.0
-            for e in terms:
-                r, c = self.values[e]
-                Rb *= r
-                Cb += c
+        for _i, terms, nxt in self.graph.productions(x):
+            Rb, Cb = self._own(terms)
             sigma, c0 = R_pre * Rb, C_pre + Cb
             empty = empty_prefix and not terms
-            nxt = int(lay.production_next[i])
             best = float("inf")
             if nxt < 0 or nxt in self.empty:
                 best = null if empty else (1.0 - sigma) + rho * c0
@@ -172,10 +174,10 @@ class Hulls:
         return out
 
     def best(self, x: int | None = None) -> Best | None:
-        """The least-J task derived from x (default: the start symbol); None if x derives
+        """The least-J task derived from node x (default: the start); None if x derives
         no task."""
         lay = self.lay
-        x = lay.command_start[self.command] if x is None else x
+        x = self.graph.start if x is None else x
         cands = [((1.0 - p.R) + self.rho * p.C, p) for p in self.hulls[x]]
         if x in self.empty:
             null = (1.0 - lay.null_reliability) + self.rho * lay.null_cost
