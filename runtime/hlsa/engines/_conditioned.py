@@ -32,7 +32,7 @@ class Conditioned:
     """The context tables of a machine and the conditioned estimates of a learning state."""
 
     def __init__(self, lay: Layout, tab: Tables, opt: Options, st: LearningState,
-                 estimator: Estimator, contexts: Contexts) -> None:
+                 estimator: Estimator, contexts: Contexts, samples: bool = False) -> None:
         self.lay, self.tab, self.opt, self.st = lay, tab, opt, st
         self.est, self.ctx = estimator, contexts
         n_nodes = len(contexts.node_x)
@@ -54,7 +54,9 @@ class Conditioned:
         self.slot_action = np.asarray(contexts.slot_action, dtype=np.int64)
         self.half, self.M = contexts.half, contexts.n_slots
         self.N = st.n_replicas
-        self.greedy = opt.propagation == "greedy"
+        # a scheme that samples chooses the action of least J where it runs (its lambda
+        # there), whatever q says: its primitive tasks are valued so
+        self.greedy = opt.propagation == "greedy" or samples
 
     def slots(self, sites: np.ndarray, a: np.ndarray, clean: np.ndarray | None = None
               ) -> np.ndarray:

@@ -94,6 +94,8 @@ class Engine:
         self.log = self.learn.scheme.sequential or self.learn.by_task or self.cond is not None
         self.detector = DETECTORS.of(opt)
         self.detect = self.detector.active
+        #: the detector watches prediction errors, not outcomes
+        self.errors = self.detect and self.detector.errors()
         if self.detect and st.detector is None:
             raise OptionsError("the change detector needs a learning state with its "
                                "statistics (LearningState.with_detector())")
@@ -240,8 +242,7 @@ class Engine:
             ep.node = np.full(n, self.cond.start[self.c], dtype=np.int64)
             ep.clean = np.ones(n, dtype=bool)
         if not self.sampling:
-            ep.sample = Sample(self.lay, tab, self.c, self.st, g, rng, self.learn.scheme,
-                               self.learn.by_task, self.cond, self.learn.estimator, ep.node)
+            ep.sample = self._sample(ep)
         sim_rng = self.sim.rng if self.sim is not None else None
         act = np.arange(n, dtype=np.int64)       # positions (in the group) of active replicas
         x = np.full(n, self.start, dtype=np.int64)
@@ -271,6 +272,48 @@ class Engine:
             same = bool(x.size) and bool((x == x[0]).all())
         ep.steps = steps
         self._count(ep)
+
+    def _sample(self, ep: Episode) -> Sample:
+        """A sampling scheme's sample for the group's episode; with top-two sampling, where
+        a uniform is at least `leader`, that of the first of up to `challenges` new samples
+        whose best task differs from the first sample's (each drawn for the replicas still
+        looking)."""
+        lay, tab, st, g, rng, cond = self.lay, self.tab, self.st, ep.group, self.rng, self.cond
+        A = lay.n_actions
+        R, W = g.block(st.R, 0, A), g.block(st.W_R, 0, A)
+        Rc = Wc = None
+        if cond is not None:
+            assert st.R_ctx is not None and st.W_ctx is not None
+            Rc, Wc = g.block(st.R_ctx, 0, cond.half), g.block(st.W_ctx, 0, cond.half)
+        scheme, by_task, est = self.learn.scheme, self.learn.by_task, self.learn.estimator
+
+        def make(cols: np.ndarray | slice, node: np.ndarray | None,
+                 theta: np.ndarray | None = None, theta_c: np.ndarray | None = None) -> Sample:
+            return Sample(lay, tab, self.c, R[:, cols], W[:, cols], rng, scheme, by_task, cond,
+                          est, node, None if Rc is None else Rc[:, cols],
+                          None if Wc is None else Wc[:, cols], theta, theta_c)
+
+        first = make(slice(None), ep.node)
+        if not scheme.challenges:
+            return first
+        todo = np.flatnonzero(rng.random(g.n) >= self.opt.leader)
+        if not todo.size:
+            return first
+        theta = first.theta.copy()
+        theta_c = None if first.theta_c is None else first.theta_c.copy()
+        lead = first.plan(self.limit)
+        for _ in range(self.opt.challenges):
+            other = make(todo, None)
+            differs = other.plan(self.limit) != lead[todo]
+            won = todo[differs]
+            theta[:, won] = other.theta[:, differs]
+            if theta_c is not None:
+                assert other.theta_c is not None
+                theta_c[:, won] = other.theta_c[:, differs]
+            todo = todo[~differs]
+            if not todo.size:
+                break
+        return make(slice(None), ep.node, theta, theta_c)
 
     # -- a step where the whole group is at one nonterminal: whole rows ---------------
 
@@ -383,10 +426,10 @@ class Engine:
             a_pos = np.full(pos.size, a0, dtype=np.int64) if c is None else a0 + c[pos]
             if self.log:
                 ep.exec_log.append((self._step_index, pos, np.full(pos.size, e), a_pos, o[pos]))
+            if self.detect:
+                self._detect(ep, a_pos, pos, o[pos], None if sites is None else sites[pos])
             if sites is not None:
                 self._learn_contexts(ep, pos, a_pos, sites[pos], o[pos])
-            if self.detect:
-                self._detect(ep, a_pos, pos, o[pos])
         if ep.run_R is not None:
             pos = np.arange(g.n) if m is None else np.flatnonzero(m)
             self._measure_run(ep, pos, (a0 if c is None else a0 + c[pos]) +
@@ -535,10 +578,10 @@ class Engine:
                 ap = act if pp is None else act[pp]
                 if self.log:
                     ep.exec_log.append((self._step_index, ap, e, a, o))
+                if self.detect:
+                    self._detect(ep, a, ap, o, sites)
                 if sites is not None:
                     self._learn_contexts(ep, ap, a, sites, o)
-                if self.detect:
-                    self._detect(ep, a, ap, o)
             flat = (s * A + a) * N + rp
             self._apply(flat, o)
             ep.executed.append(flat)
@@ -577,15 +620,26 @@ class Engine:
             if flats:
                 np.add.at(arr.reshape(-1), np.concatenate(flats), 1)
 
-    def _detect(self, ep: Episode, a: np.ndarray, pos: np.ndarray, o: np.ndarray) -> None:
-        """Feed the outcomes to the change detectors of (action, replica)."""
+    def _detect(self, ep: Episode, a: np.ndarray, pos: np.ndarray, o: np.ndarray,
+                sites: np.ndarray | None = None) -> None:
+        """Feed the outcomes (or their prediction errors, before anything learns from them)
+        to the change detectors of (action, replica); `sites`: their sites, with
+        conditioned estimates."""
         if pos.size == 0:
             return
         det = self.st.detector
         assert det is not None
         r = ep.rid[pos]
+        watched: np.ndarray = o
+        if self.errors:
+            if self.cond is None or sites is None:
+                pred = self.st.R[ep.s, a, r]
+            else:
+                assert ep.clean is not None
+                pred = self.cond.reliability(ep.s, self.cond.slots(sites, a, ep.clean[pos]), r)
+            watched = o - pred
         stats = det[:, ep.s, a, r]
-        fired = self.detector.update(stats, o)
+        fired = self.detector.update(stats, watched)
         det[:, ep.s, a, r] = stats
         if fired.any():
             ep.fired.append((a[fired], pos[fired]))

@@ -38,6 +38,7 @@ from ._tables import Tables
 if TYPE_CHECKING:
     from ._conditioned import Conditioned
     from ._episode import Episode
+    from ._sampled import Targets
 
 __all__ = ["Learning", "Listener", "Listeners", "tie_block"]
 
@@ -168,7 +169,8 @@ class Learning:
             if st.R_ctx is None or st.R_ctx.shape[1] != contexts.n_slots:
                 raise OptionsError("conditioned estimates need a learning state with their "
                                    "arrays (LearningState.with_contexts(slots))")
-            self.cond = Conditioned(lay, tab, opt, st, self.estimator, contexts)
+            self.cond = Conditioned(lay, tab, opt, st, self.estimator, contexts,
+                                    self.scheme.samples)
         #: per primitive, the largest rho*C of its actions (a reward scheme's action rewards)
         self.top_cost = np.array([max(lay.rho * lay.cost_list[a] for a in r)
                                   for r in lay.primitive_actions])
@@ -308,10 +310,13 @@ class Learning:
         g = ep.group
         closed_b = not self.scheme.sequential and self.cond is None
         closed_c = closed_b and not self.by_task
+        plan = None
+        if self.cond is not None and self.scheme.samples:
+            plan = self._targets(ep)
         if self.scheme.sequential:
             self._sequential_b(ep)
         elif not closed_b:
-            self._conditioned_b(ep)
+            self._conditioned_b(ep, plan)
         rows_e, (e, r, k) = self._rows(g, ep.rows_e, ep.ex_e, ep.ex_r, self.pairs_e, self.E)
         # b in closed form, and the estimates of everything executed (R changed; q too)
         for e_row, k_row in rows_e.items():
@@ -332,7 +337,7 @@ class Learning:
             if x.size:
                 self._learn_p_pairs(g.s, x, r, k)
         else:
-            self._sequential_c(ep)
+            self._sequential_c(ep, plan)
         self.st.episodes[g.s, g.sl] += 1
         for a, pos in ep.fired:
             self._restart(g, a, pos)
@@ -372,9 +377,25 @@ class Learning:
                     self.listener.changed_pairs(s, "q", rows, rs, old, new)
             self.pending_q.reshape(-1)[wflat] = True
 
-    def _conditioned_b(self, ep: Episode) -> None:
+    def _targets(self, ep: Episode) -> tuple[Targets, np.ndarray, np.ndarray]:
+        """A sampling scheme with conditioned estimates: where the task the estimates make
+        best runs each primitive and subset (after step a), and the group's site values."""
+        from ._sampled import Sample
+
+        cond, g = self.cond, ep.group
+        assert cond is not None
+        SR, SC = cond.group_values(g, self.command)
+        theta = g.block(self.st.R, 0, self.A).copy()
+        theta_c = cond.reliability(g.s, np.arange(cond.half)[:, None], g.rid[None, :])
+        smp = Sample(self.lay, self.tab, self.command, theta, theta, None, self.scheme,
+                     self.by_task, cond, self.estimator, None, theta=theta, theta_c=theta_c)
+        return smp.targets(self.opt.max_derivation, SR, SC), SR, SC
+
+    def _conditioned_b(self, ep: Episode,
+                       plan: tuple[Targets, np.ndarray, np.ndarray] | None) -> None:
         """Step b of an estimator scheme with conditioned estimates: every execution of a
-        multi-action primitive, in order, towards the action of least J at its site."""
+        multi-action primitive, in order, towards the action of least J at its site (a
+        sampling scheme: where the estimates' best task runs the primitive, if it does)."""
         tab, N, A, opt, cond = self.tab, self.N, self.A, self.opt, self.cond
         assert cond is not None
         s = ep.s
@@ -385,6 +406,9 @@ class Learning:
                 continue
             if not several.all():
                 pos, e, sites = pos[several], e[several], sites[several]
+            if plan is not None:
+                there = plan[0].site[e, pos]
+                sites = np.where(there >= 0, there, sites)
             r = ep.rid[pos]
             for K, sel in by_value(tab.n_act[e]):
                 es, rs, ss = (e, r, sites) if sel is None else (e[sel], r[sel], sites[sel])
@@ -396,7 +420,8 @@ class Learning:
                                   rs)
             self.pending_q.reshape(-1)[(s * self.E + e) * N + r] = True
 
-    def _sequential_c(self, ep: Episode) -> None:
+    def _sequential_c(self, ep: Episode,
+                      plan: tuple[Targets, np.ndarray, np.ndarray] | None = None) -> None:
         """Step c use by use, in derivation order: a reward scheme, and any scheme valuing
         whole tasks (a use's lambda then depends on the prefix before it)."""
         tab, N, P, opt, lay = self.tab, self.N, self.P, self.opt, self.lay
@@ -406,7 +431,9 @@ class Learning:
         by_task, scheme, cond = self.by_task, self.scheme, self.cond
         hulls = None
         SR = SC = None                  # conditioned: the group's values of every site
-        if cond is not None and isinstance(scheme, EstimatorScheme):
+        if plan is not None:
+            _, SR, SC = plan
+        elif cond is not None and isinstance(scheme, EstimatorScheme):
             SR, SC = cond.group_values(g, self.command)
         if by_task and isinstance(scheme, EstimatorScheme):
             if cond is None:
@@ -438,15 +465,24 @@ class Learning:
                     old = pf[flat]
                     onehot = (rows == is_).astype(np.float64)
                     if isinstance(scheme, EstimatorScheme):
+                        at = ns
+                        pR, pC, pE = R_pre[ps_], C_pre[ps_], empty[ps_]
+                        if plan is not None:             # where the estimates' best task is
+                            tg = plan[0]
+                            there = tg.node[xs, ps_]
+                            on = there >= 0
+                            at = np.where(on, there, ns)
+                            pR = np.where(on, tg.R_pre[xs, ps_], pR)
+                            pC = np.where(on, tg.C_pre[xs, ps_], pC)
+                            pE = np.where(on, tg.empty[xs, ps_], pE)
                         if hulls is not None:            # by node: a nonterminal, or a context
                             J = np.empty(rows.shape)
-                            for xx in np.unique(ns).tolist():
-                                m = np.flatnonzero(ns == xx)
-                                J[:, m] = hulls.alternatives(xx, ps_[m], R_pre[ps_[m]],
-                                                             C_pre[ps_[m]], empty[ps_[m]])
+                            for xx in np.unique(at).tolist():
+                                m = np.flatnonzero(at == xx)
+                                J[:, m] = hulls.alternatives(xx, ps_[m], pR[m], pC[m], pE[m])
                         elif cond is not None:
                             assert SR is not None and SC is not None
-                            J = self._site_costs(SR, SC, ns, ps_, rows)
+                            J = self._site_costs(SR, SC, at, ps_, rows)
                         else:
                             J = self.production_costs(s, rows, rs)
                         wsel = (s * self.X + xs) * N + rs

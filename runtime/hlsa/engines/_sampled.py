@@ -16,14 +16,13 @@ decides the same way.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..learning.schemes import Scheme
-from ..learning.state import LearningState
 from ..model.layout import Layout
-from ._group import Group
 from ._hulls import GroupHulls
 from ._learn import by_value
 from ._tables import Tables
@@ -32,7 +31,7 @@ if TYPE_CHECKING:
     from ..learning.estimators import Estimator
     from ._conditioned import Conditioned
 
-__all__ = ["Sample", "first_min"]
+__all__ = ["Sample", "Targets", "first_min"]
 
 
 def first_min(J: np.ndarray) -> np.ndarray:
@@ -55,18 +54,24 @@ def first_min(J: np.ndarray) -> np.ndarray:
 class Sample:
     """A group's sampled reliabilities and the choices they make."""
 
-    def __init__(self, lay: Layout, tab: Tables, command: int, st: LearningState, g: Group,
-                 rng: np.random.Generator, scheme: Scheme, by_task: bool,
+    def __init__(self, lay: Layout, tab: Tables, command: int, R: np.ndarray, W: np.ndarray,
+                 rng: np.random.Generator | None, scheme: Scheme, by_task: bool,
                  cond: Conditioned | None = None, estimator: Estimator | None = None,
-                 node: np.ndarray | None = None) -> None:
-        self.lay, self.tab, self.g = lay, tab, g
-        R = g.block(st.R, 0, lay.n_actions)
-        W = g.block(st.W_R, 0, lay.n_actions)
-        self.theta = scheme.draw(rng, R, W)                               # [A, n]
+                 node: np.ndarray | None = None, Rc: np.ndarray | None = None,
+                 Wc: np.ndarray | None = None, theta: np.ndarray | None = None,
+                 theta_c: np.ndarray | None = None) -> None:
+        """From the estimates R, W ([A, n], and with conditioned estimates the clean slots'
+        Rc, Wc) of n replicas, or from given samples `theta` (and `theta_c`)."""
+        self.lay, self.tab, self.command = lay, tab, command
+        if theta is None:
+            assert rng is not None
+            theta = scheme.draw(rng, R, W)
+        self.theta = theta                                                # [A, n]
         self.J_act = (1.0 - self.theta) + lay.rho * tab.cost[:, None]     # [A, n]
-        E, n = lay.n_primitives, g.n
+        E, n = lay.n_primitives, R.shape[1]
         cols = np.arange(n)
         self.cond = cond
+        self.theta_c: np.ndarray | None = None
         #: with conditioned estimates, every replica's node (the engine's array)
         self.node = node
         if cond is None:
@@ -81,11 +86,13 @@ class Sample:
             self.C[:E] = tab.cost[self.best]
             self.hulls = GroupHulls(lay, tab, command, self.R, self.C) if by_task else None
         else:
-            assert estimator is not None and st.R_ctx is not None and st.W_ctx is not None
             half = cond.half
             act = cond.slot_action[:half]
-            theta_c = estimator.draw(rng, self.theta[act], g.block(st.R_ctx, 0, half),
-                                     g.block(st.W_ctx, 0, half))           # [half, n]
+            if theta_c is None:
+                assert rng is not None and estimator is not None and Rc is not None \
+                    and Wc is not None
+                theta_c = estimator.draw(rng, self.theta[act], Rc, Wc)     # [half, n]
+            self.theta_c = theta_c
             J_c = (1.0 - theta_c) + lay.rho * tab.cost[act][:, None]
             # each site's best sampled action (the first on a tie), its theta and cost
             sites = np.asarray(cond.ctx.site_range[command], dtype=np.int64)
@@ -171,3 +178,125 @@ class Sample:
             self.R_pre[p] *= self.R[e[has], p]
             self.C_pre[p] += self.C[e[has], p]
             self.empty[p] = False
+
+    def plan(self, limit: int) -> np.ndarray:
+        """[n] a digest of the task each replica's sample makes best: its derivation's
+        productions and the action of each of its terminals (a 64-bit polynomial hash, the
+        derivation cut at `limit` productions). Leaves this sample's prefixes and nodes as
+        the walk ended them: a sample used for this is thrown away."""
+        lay, tab, cond = self.lay, self.tab, self.cond
+        n = self.theta.shape[1]
+        h = np.zeros(n, dtype=np.uint64)
+        if self.hulls is not None:
+            self.R_pre, self.C_pre = np.ones(n), np.zeros(n)
+            self.empty = np.ones(n, dtype=bool)
+        pos = np.arange(n, dtype=np.int64)
+        x = np.full(n, lay.command_start[self.command], dtype=np.int64)
+        if cond is not None:
+            self.node = np.full(n, cond.start[self.command], dtype=np.int64)
+        for _ in range(limit):
+            if not pos.size:
+                break
+            k = np.zeros(pos.size, dtype=np.int64)
+            for xx in np.unique(x).tolist():
+                if tab.n_alt[xx] > 1:
+                    sel = np.flatnonzero(x == xx)
+                    k[sel] = self.production(xx, pos[sel])
+            i = tab.first_prod[x] + k
+            h[pos] = h[pos] * _MUL + (i + 1).astype(np.uint64)
+            self.advance(i, pos)
+            for j in range(tab.max_terms):
+                e = tab.terms[i, j]
+                has = np.flatnonzero(e >= 0)
+                if not has.size:
+                    break
+                eh, ph = e[has], pos[has]
+                a = tab.first_act[eh].copy()
+                several = tab.n_act[eh] > 1
+                if several.any():
+                    if cond is not None:
+                        assert self.node is not None
+                        sites = cond.site[self.node[ph], k[has], j]
+                        a[several] += self.action_at(sites[several], eh[several],
+                                                     ph[several])
+                    else:
+                        a[several] += self.action(eh[several], ph[several])
+                h[ph] = h[ph] * _MUL + (a + 1).astype(np.uint64)
+            if cond is not None:
+                assert self.node is not None
+                self.node[pos] = cond.next_node[self.node[pos], k]
+            nxt = tab.next[i]
+            keep = nxt >= 0
+            pos, x = pos[keep], nxt[keep]
+        return h
+
+    def targets(self, limit: int, SR: np.ndarray, SC: np.ndarray) -> Targets:
+        """Where the task this sample makes best runs each primitive task and subset (with
+        conditioned estimates): see `Targets`; the prefixes are valued by SR, SC ([sites + 1,
+        n], the values step c uses). Leaves this sample's prefixes and nodes as the walk
+        ended them."""
+        lay, tab, cond = self.lay, self.tab, self.cond
+        assert cond is not None
+        n = self.theta.shape[1]
+        out = Targets(np.full((lay.n_primitives, n), -1, dtype=np.int64),
+                      np.full((lay.n_nonterminals, n), -1, dtype=np.int64),
+                      np.ones((lay.n_nonterminals, n)), np.zeros((lay.n_nonterminals, n)),
+                      np.ones((lay.n_nonterminals, n), dtype=bool))
+        acc_R, acc_C, acc_empty = np.ones(n), np.zeros(n), np.ones(n, dtype=bool)
+        if self.hulls is not None:
+            self.R_pre, self.C_pre = np.ones(n), np.zeros(n)
+            self.empty = np.ones(n, dtype=bool)
+        pos = np.arange(n, dtype=np.int64)
+        x = np.full(n, lay.command_start[self.command], dtype=np.int64)
+        self.node = node = np.full(n, cond.start[self.command], dtype=np.int64)
+        for _ in range(limit):
+            if not pos.size:
+                break
+            new = out.node[x, pos] < 0
+            if new.any():
+                xn, pn = x[new], pos[new]
+                out.node[xn, pn] = node[pn]
+                out.R_pre[xn, pn], out.C_pre[xn, pn] = acc_R[pn], acc_C[pn]
+                out.empty[xn, pn] = acc_empty[pn]
+            k = np.zeros(pos.size, dtype=np.int64)
+            for xx in np.unique(x).tolist():
+                if tab.n_alt[xx] > 1:
+                    sel = np.flatnonzero(x == xx)
+                    k[sel] = self.production(xx, pos[sel])
+            i = tab.first_prod[x] + k
+            self.advance(i, pos)
+            for j in range(tab.max_terms):
+                e = tab.terms[i, j]
+                has = np.flatnonzero(e >= 0)
+                if not has.size:
+                    break
+                eh, ph = e[has], pos[has]
+                sites = cond.site[node[ph], k[has], j]
+                first = out.site[eh, ph] < 0
+                out.site[eh[first], ph[first]] = sites[first]
+                acc_R[ph] *= SR[sites, ph]
+                acc_C[ph] += SC[sites, ph]
+                acc_empty[ph] = False
+            node[pos] = cond.next_node[node[pos], k]
+            nxt = tab.next[i]
+            keep = nxt >= 0
+            pos, x = pos[keep], nxt[keep]
+        return out
+
+
+@dataclass
+class Targets:
+    """Per primitive task and replica, the first site where the task a sample makes best
+    runs it (-1: it does not); per nonterminal and replica, the node where that task first
+    derives it (-1: it does not) and the R, C (and emptiness) of the terminals before it,
+    valued as step c values them."""
+
+    site: np.ndarray        # [E, n]
+    node: np.ndarray        # [X, n]
+    R_pre: np.ndarray       # [X, n]
+    C_pre: np.ndarray
+    empty: np.ndarray
+
+
+#: The multiplier of `Sample.plan`'s hash (a large odd 64-bit number).
+_MUL = np.uint64(0x9E3779B97F4A7C15)

@@ -185,6 +185,9 @@ class Learner:
         limit = self.options.max_derivation
         theta = self._sample_theta(s) if self.scheme.samples else None
         chooser = None if theta is None else _SampledChoice(self, c, s, theta)
+        if chooser is not None and self.scheme.challenges:
+            chooser = self._challenge(c, s, chooser)
+            theta = chooser.theta
         graph = _graph(lay, self.contexts, c)
         derivation: list[int] = []
         sites: list[int] = []                   # of the terminals so far (primitives, plain)
@@ -213,6 +216,18 @@ class Learner:
         ep._before = (belief, rng_state)
         self._open = ep
         return ep
+
+    def _challenge(self, c: int, s: int, leader: _SampledChoice) -> _SampledChoice:
+        """Top-two sampling: the leader's sample with probability `leader`, else the first of
+        up to `challenges` new samples whose best task differs (the leader's if none)."""
+        if self.rng.random() < self.options.leader:
+            return leader
+        lead = _plan(self, leader, c)
+        for _ in range(self.options.challenges):
+            other = _SampledChoice(self, c, s, self._sample_theta(s))
+            if _plan(self, other, c) != lead:
+                return other
+        return leader
 
     def _sample_theta(self, s: int) -> list[float]:
         """A sampling scheme's reliabilities of every action of state s for one episode,
@@ -436,8 +451,8 @@ class Episode:
         return Step(lay.primitives[e], lay.actions[self._pending])
 
     def _learn_productions(self, R: list[float], q: list[float], p: list[float],
-                           W_p: list[float], cond: _Conditioned | None
-                           ) -> dict[str, dict[str, float]]:
+                           W_p: list[float], cond: _Conditioned | None,
+                           plan: _Targets | None = None) -> dict[str, dict[str, float]]:
         """Step c: every use of a conflicting nonterminal in the derivation, in order, by the
         scheme and the valuation (estimates after steps a and b; with conditioned estimates,
         those of the contexts where the productions' terminals would run); the J of the
@@ -452,7 +467,9 @@ class Episode:
             values = {e: primitive_estimate(lay, R, q, e, opt.propagation)
                       for e in lay.used_primitives(self._command)}
         else:
-            values = cond.values(q, opt.propagation)
+            # a scheme that samples chooses the action of least J where it runs (its lambda
+            # there), whatever q says: its primitive tasks are valued so
+            values = cond.values(q, "greedy" if scheme.samples else opt.propagation)
         hulls = Hulls(lay, self._command, values, graph) if by_task else None
         rewarded = isinstance(scheme, RewardScheme)
         bounds = reward_bounds(lay, self._command, by_task) if rewarded else {}
@@ -466,10 +483,14 @@ class Episode:
             prods = lay.nonterminal_productions[x]
             edges = graph.productions(node)
             if len(prods) > 1:
+                at, before = node, sites
+                if plan is not None and x in plan.node:
+                    at, before = plan.node[x], plan.before[x]
                 if hulls is not None:
-                    costs = hulls.alternatives(node, *_prefix(sites, values))
+                    costs = hulls.alternatives(at, *_prefix(before, values))
                 elif cond is not None:
-                    costs = [_sites_cost(lay, values, here) for _j, here, _n in edges]
+                    costs = [_sites_cost(lay, values, here)
+                             for _j, here, _n in graph.productions(at)]
                 else:
                     if x not in local:
                         local[x] = [production_cost(lay, R, q, j, opt.propagation, cache)
@@ -563,7 +584,13 @@ class Episode:
         ex, ok = st.executions[s, :, 0].tolist(), st.successes[s, :, 0].tolist()
         fired: list[int] = []
         clean = True
+        errors = detector.active and detector.errors()
         for t, (_e, a, o) in enumerate(self._executions):
+            watched: float | bool = o
+            if errors:                          # the prediction error, before learning
+                watched = float(o) - (R[a] if cond is None else
+                                      cond.prediction(self._sites[t], a,  # type: ignore[index]
+                                                      clean))
             W_R[a] = opt.f_R * W_R[a] + 1.0
             R[a] += (float(o) - R[a]) / W_R[a]
             ex[a] += 1
@@ -574,8 +601,12 @@ class Episode:
                 clean = clean and o
             if detector.active:
                 assert st.detector is not None
-                if detector.update(st.detector[:, s, a:a + 1, 0], np.array([o]))[0]:
+                if detector.update(st.detector[:, s, a:a + 1, 0], np.array([watched]))[0]:
                     fired.append(a)
+        # with conditioned estimates, a sampling scheme's p and q say what the estimates
+        # favour where the task they make best runs each subset and primitive
+        plan = (_Targets(learner, self._command, s, cond)
+                if cond is not None and scheme.samples else None)
         # b. every execution of a multi-action primitive, by the scheme
         lambdas: dict[int, list[float]] = {}
         for t, (e, a, o) in enumerate(self._executions):
@@ -584,8 +615,11 @@ class Episode:
                 continue
             W_q[e] = opt.f_q * W_q[e] + 1.0
             if isinstance(scheme, EstimatorScheme):
-                # towards the action of least J where it ran (conditioned: at its site)
+                # towards the action of least J where it ran (conditioned: at its site, or
+                # where the estimates' best task runs it)
                 key = e if self._sites is None else self._sites[t]
+                if plan is not None:
+                    key = plan.site.get(e, key)
                 if key not in lambdas:
                     Rv = R if cond is None else cond.view(key)
                     lambdas[key] = tie_lambda([action_cost(lay, Rv, b) for b in acts])
@@ -594,7 +628,7 @@ class Episode:
                 assert isinstance(scheme, RewardScheme)
                 scheme.update(q, acts, a - acts.start, action_reward(lay, a, o))
         # c. every use of a conflicting nonterminal, by the scheme and the valuation
-        pcost = self._learn_productions(R, q, p, W_p, cond)
+        pcost = self._learn_productions(R, q, p, W_p, cond, plan)
         uses = st.uses[s, :, 0].tolist()
         for i in self._derivation:
             uses[i] += 1
@@ -668,6 +702,35 @@ class _SampledChoice:
         return edges[min(range(len(costs)), key=lambda k: (costs[k], k))][0]
 
 
+def _plan(learner: Learner, chooser: _SampledChoice, command: int) -> tuple[int, ...]:
+    """The task a sample makes best: its derivation's productions, each followed by the
+    actions of its terminals (as -1 - action), up to the derivation limit."""
+    lay = learner.layout
+    graph = chooser.graph
+    x, node = lay.command_start[command], graph.start
+    sites: list[int] = []
+    out: list[int] = []
+    steps = 0
+    while x >= 0 and steps < learner.options.max_derivation:
+        steps += 1
+        prods = lay.nonterminal_productions[x]
+        i = prods.start if len(prods) == 1 else chooser.production(node, sites)
+        out.append(i)
+        _i, here, node = graph.productions(node)[i - prods.start]
+        for site, e in zip(here, lay.production_terminals[i], strict=True):
+            acts = lay.primitive_actions[e]
+            if len(acts) == 1:
+                a = acts.start
+            elif chooser.best is not None:
+                a = chooser.best[site]
+            else:
+                a = _least_sampled(lay, chooser.theta, acts)
+            out.append(-1 - a)
+        sites.extend(here)
+        x = lay.production_next_list[i]
+    return tuple(out)
+
+
 def _graph(lay: Layout, contexts: Contexts | None, command: int) -> Graph:
     """The derivation graph valuations run on: the nonterminals, or the contexts'."""
     return Graph.plain(lay, command) if contexts is None else contexts.graphs[command]
@@ -699,6 +762,37 @@ def _sites_cost(lay: Layout, values: Mapping[int, tuple[float, float]],
     return (1.0 - R) + lay.rho * C
 
 
+class _Targets:
+    """Where the task the estimates make best (the least J under the estimates themselves,
+    each site valued by its action of least J) runs each primitive task (`site`: its first
+    site) and each subset (`node`, and `before`: the sites of the terminals before it), for
+    a sampling scheme's p and q with conditioned estimates."""
+
+    def __init__(self, learner: Learner, command: int, s: int, cond: _Conditioned) -> None:
+        lay, ctx = learner.layout, cond.ctx
+        theta = cond.R + [cond.est.combine(cond.R[a], cond.Rc[m], cond.Wc[m])
+                          for m, a in enumerate(ctx.slot_action[:ctx.half])]
+        chooser = _SampledChoice(learner, command, s, theta)
+        graph = chooser.graph
+        self.site: dict[int, int] = {}
+        self.node: dict[int, int] = {}
+        self.before: dict[int, list[int]] = {}
+        x, node = lay.command_start[command], graph.start
+        sites: list[int] = []
+        for _ in range(learner.options.max_derivation):
+            if x < 0:
+                break
+            prods = lay.nonterminal_productions[x]
+            if x not in self.node:
+                self.node[x], self.before[x] = node, list(sites)
+            i = prods.start if len(prods) == 1 else chooser.production(node, sites)
+            _i, here, node = graph.productions(node)[i - prods.start]
+            for site, e in zip(here, lay.production_terminals[i], strict=True):
+                self.site.setdefault(e, site)
+            sites.extend(here)
+            x = lay.production_next_list[i]
+
+
 class _Conditioned:
     """One replica's conditioned estimates in one state, as Python floats (the reference
     arithmetic, which the numpy engine repeats)."""
@@ -718,7 +812,11 @@ class _Conditioned:
 
     def reliability(self, site: int, a: int) -> float:
         """The estimate of action a at a site (clean: every action before it succeeded)."""
-        m = self.ctx.slot(site, a)
+        return self.prediction(site, a, True)
+
+    def prediction(self, site: int, a: int, clean: bool) -> float:
+        """The estimate of action a at a site, clean or after a failure."""
+        m = self.ctx.slot(site, a, clean)
         return self.est.combine(self.R[a], self.Rc[m], self.Wc[m])
 
     def view(self, site: int) -> dict[int, float]:

@@ -3,7 +3,9 @@
 A detector keeps its statistics in `LearningState.detector` ([7, S, A, N]:
 seven numbers per action, believed state and replica; a detector uses the
 rows it needs, and row `ALARMS`, the last, counts how often it fired). Both
-engines feed it every execution's outcome after the reliability update; when
+engines feed it every execution's outcome (or, when it asks for `errors`,
+the outcome minus the action's estimate where it ran, taken before the
+execution is learned from) after the reliability update; when
 it fires for action a in state s, the learner restarts, after that episode's
 learning, a's estimate (back to its prior and confidence), the q of a's
 primitive task and the p of every conflicting subset valuing it (back to
@@ -34,6 +36,11 @@ class Detector(Variant, ABC):
 
     #: whether it watches the outcomes at all (`none` does not: no statistics are kept)
     active: ClassVar[bool] = True
+
+    def errors(self) -> bool:
+        """Whether the engines feed it prediction errors (the outcome minus the action's
+        estimate where it ran, before learning from it) instead of the outcomes."""
+        return False
 
     @abstractmethod
     def update(self, stats: np.ndarray, outcome: np.ndarray) -> np.ndarray:

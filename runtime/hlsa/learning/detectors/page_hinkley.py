@@ -8,7 +8,11 @@ detector's last restart, with m_t their running mean, the detector keeps
 and fires when U_t - min U > lambda (the action got better) or
 L_t - min L > lambda (it got worse), delta (`ph_delta`) being the change it
 tolerates and lambda (`ph_threshold`) the evidence it needs (Page 1954;
-Hinkley 1971). Its statistics, per action: count, mean, U, min U, L, min L,
+Hinkley 1971). With `ph_on = "error"` the x are the prediction errors
+`o - R` (R: the action's estimate where it ran, before learning from o), the
+innovations of a CUSUM on a model's residuals: with conditioned estimates
+they stay centred when what runs before an action changes, which the
+outcomes themselves do not. Its statistics, per action: count, mean, U, min U, L, min L,
 and how often it fired. `update` works on any arrays of those values (one
 column per execution), so both engines share it.
 
@@ -23,16 +27,20 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import Number
+from ..params import Choice, Number
 from .base import ALARMS, DETECTORS, Detector
 
-__all__ = ["ALARMS", "PH_DELTA", "PH_THRESHOLD", "PageHinkley", "update"]
+__all__ = ["ALARMS", "PH_DELTA", "PH_ON", "PH_THRESHOLD", "PageHinkley", "update"]
 
 N_, MEAN, UP, UP_MIN, DN, DN_MIN = range(ALARMS)
 
 PH_DELTA = Number("ph_delta", 0.1, "the change the detector tolerates", low=0.0, metavar="D")
 PH_THRESHOLD = Number("ph_threshold", 8.0, "how much evidence makes the detector fire",
                       low=0.0, low_open=True, metavar="L")
+PH_ON = Choice("ph_on", "outcome", "what the detector watches: each action's outcomes "
+               "(outcome) or their prediction errors, the outcome minus the action's estimate "
+               "where it ran (error: with conditioned estimates, a change of what runs before "
+               "an action is no alarm)", among=("outcome", "error"))
 
 
 def update(stats: np.ndarray, outcome: np.ndarray, delta: float,
@@ -62,7 +70,10 @@ class PageHinkley(Detector):
     name = "page-hinkley"
     help = ("a two-sided Page-Hinkley test on every action's outcomes that restarts what a "
             "change invalidates")
-    parameters = (PH_DELTA, PH_THRESHOLD)
+    parameters = (PH_DELTA, PH_THRESHOLD, PH_ON)
+
+    def errors(self) -> bool:
+        return bool(self.options.ph_on == "error")
 
     def update(self, stats: np.ndarray, outcome: np.ndarray) -> np.ndarray:
         return update(stats, outcome, self.options.ph_delta, self.options.ph_threshold)

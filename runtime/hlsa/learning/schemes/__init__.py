@@ -7,7 +7,7 @@ them, the default first. Adding one is adding its module and its name here.
 """
 
 # isort: off
-from . import paper, lri, pursuit, thompson  # noqa: F401  (each registers itself)
+from . import paper, lri, pursuit, thompson, top_two  # noqa: F401  (each registers itself)
 # isort: on
 from .base import (
     SCHEMES,

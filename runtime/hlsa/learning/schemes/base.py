@@ -17,7 +17,9 @@ families:
   `reward_bounds` say what the reward is.
 
 A scheme that `samples` chooses by the least J under reliabilities it draws
-(`draw`) at the start of each episode, instead of sampling p and q.
+(`draw`) at the start of each episode, instead of sampling p and q; one that
+also `challenges` runs, some of the time, the best task of another draw
+(top-two sampling).
 
 Each scheme is a class in its own module of this package, registered in
 `SCHEMES` (`@SCHEMES.register`) and imported by the package's `__init__`.
@@ -50,6 +52,9 @@ class Scheme(Variant):
     sequential: ClassVar[bool] = False
     #: chooses by the least J under reliabilities drawn by `draw`, not by sampling p and q
     samples: ClassVar[bool] = False
+    #: a sampling scheme that, with probability 1 - `leader`, draws again (up to
+    #: `challenges` times) until another task is best, and runs that one (top-two sampling)
+    challenges: ClassVar[bool] = False
 
     def draw(self, rng: np.random.Generator, R: np.ndarray, W: np.ndarray) -> np.ndarray:
         """Reliabilities to choose by in one episode, from the estimates R and their weights
