@@ -287,11 +287,17 @@ class Engine:
             Rc, Wc = g.block(st.R_ctx, 0, cond.half), g.block(st.W_ctx, 0, cond.half)
         scheme, by_task, est = self.learn.scheme, self.learn.by_task, self.learn.estimator
 
+        explore = self.opt.explore
+        uses = g.block(st.uses, 0, lay.n_productions).copy() if explore else None
+        execs = g.block(st.executions, 0, A).copy() if explore else None
+
         def make(cols: np.ndarray | slice, node: np.ndarray | None,
                  theta: np.ndarray | None = None, theta_c: np.ndarray | None = None) -> Sample:
             return Sample(lay, tab, self.c, R[:, cols], W[:, cols], rng, scheme, by_task, cond,
                           est, node, None if Rc is None else Rc[:, cols],
-                          None if Wc is None else Wc[:, cols], theta, theta_c)
+                          None if Wc is None else Wc[:, cols], theta, theta_c, explore,
+                          None if uses is None else uses[:, cols],
+                          None if execs is None else execs[:, cols])
 
         first = make(slice(None), ep.node)
         if not scheme.challenges:

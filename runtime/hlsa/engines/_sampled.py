@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..learning.schemes import Scheme
+from ..learning.schemes.thompson import forced
 from ..model.layout import Layout
 from ._hulls import GroupHulls
 from ._learn import by_value
@@ -59,10 +60,15 @@ class Sample:
                  cond: Conditioned | None = None, estimator: Estimator | None = None,
                  node: np.ndarray | None = None, Rc: np.ndarray | None = None,
                  Wc: np.ndarray | None = None, theta: np.ndarray | None = None,
-                 theta_c: np.ndarray | None = None) -> None:
+                 theta_c: np.ndarray | None = None, explore: float = 0.0,
+                 uses: np.ndarray | None = None, executions: np.ndarray | None = None
+                 ) -> None:
         """From the estimates R, W ([A, n], and with conditioned estimates the clean slots'
-        Rc, Wc) of n replicas, or from given samples `theta` (and `theta_c`)."""
+        Rc, Wc) of n replicas, or from given samples `theta` (and `theta_c`); with forced
+        exploration (`explore` > 0), the counts of uses ([P, n]) and executions ([A, n]) at
+        the start of the episode."""
         self.lay, self.tab, self.command = lay, tab, command
+        self.explore, self.uses, self.executions = explore, uses, executions
         if theta is None:
             assert rng is not None
             theta = scheme.draw(rng, R, W)
@@ -116,23 +122,53 @@ class Sample:
 
     def action(self, e: np.ndarray | int, pos: np.ndarray | slice) -> np.ndarray:
         """Index (within its primitive's actions) of the action each replica at pos runs."""
-        return self.best[e, pos] - self.tab.first_act[e]
+        return self._force_actions(e, pos, self.best[e, pos] - self.tab.first_act[e])
 
     def action_at(self, sites: np.ndarray, e: np.ndarray | int, pos: np.ndarray) -> np.ndarray:
         """The same with conditioned estimates: the replicas at pos run primitives e at
         these sites."""
-        return self.best[sites, pos] - self.tab.first_act[e]
+        return self._force_actions(e, pos, self.best[sites, pos] - self.tab.first_act[e])
+
+    def _force_actions(self, e: np.ndarray | int, pos: np.ndarray | slice,
+                       k: np.ndarray) -> np.ndarray:
+        """Forced exploration of the actions chosen (indices k within their primitives)."""
+        if not self.explore:
+            return k
+        assert self.executions is not None
+        tab = self.tab
+        n = self.theta.shape[1]
+        cols = np.arange(n)[pos]
+        es = np.broadcast_to(np.asarray(e, dtype=np.int64), cols.shape)
+        k = k.copy()
+        for K, sel in by_value(tab.n_act[es]) if cols.size else []:
+            if K < 2:
+                continue
+            ee, cc = (es, cols) if sel is None else (es[sel], cols[sel])
+            rows = tab.first_act[ee] + np.arange(K)[:, None]
+            f = forced(self.executions[rows, cc], self.explore)
+            hit = f >= 0
+            if sel is None:
+                k[hit] = f[hit]
+            else:
+                k[sel[hit]] = f[hit]
+        return k
 
     def production(self, x: int, pos: np.ndarray) -> np.ndarray:
         """Index of the production of x each replica at pos (group positions) chooses."""
         if self.cond is None:
-            return first_min(self._costs(x, x, pos, self.lay.production_terminals))
-        assert self.node is not None
-        nodes = self.node[pos]
-        out = np.empty(pos.size, dtype=np.int64)
-        for nd in np.unique(nodes).tolist():
-            sel = np.flatnonzero(nodes == nd)
-            out[sel] = first_min(self._costs(x, nd, pos[sel], None))
+            out = first_min(self._costs(x, x, pos, self.lay.production_terminals))
+        else:
+            assert self.node is not None
+            nodes = self.node[pos]
+            out = np.empty(pos.size, dtype=np.int64)
+            for nd in np.unique(nodes).tolist():
+                sel = np.flatnonzero(nodes == nd)
+                out[sel] = first_min(self._costs(x, nd, pos[sel], None))
+        if self.explore:
+            assert self.uses is not None
+            i0, K = int(self.tab.first_prod[x]), int(self.tab.n_alt[x])
+            f = forced(self.uses[i0:i0 + K, pos], self.explore)
+            out = np.where(f >= 0, f, out)
         return out
 
     def _costs(self, x: int, node: int, pos: np.ndarray,

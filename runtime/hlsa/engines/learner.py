@@ -32,6 +32,7 @@ still updates p.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -212,7 +213,7 @@ class Learner:
         self.state.belief[0] = s
         ep = Episode(self, c, s, derivation)
         ep._theta = theta
-        ep._theta_sites = None if chooser is None else chooser.best
+        ep._chooser = chooser
         ep._before = (belief, rng_state)
         self._open = ep
         return ep
@@ -366,10 +367,10 @@ class Episode:
         self._aborted = False
         self._closed = False
         self._q: list[float] | None = None
-        #: a sampling scheme's reliabilities for this episode (None for the other schemes),
-        #: and with conditioned estimates the action each site's sample prefers
+        #: a sampling scheme's reliabilities for this episode and its choices (None for the
+        #: other schemes)
         self._theta: list[float] | None = None
-        self._theta_sites: Mapping[int, int] | None = None
+        self._chooser: _SampledChoice | None = None
         #: belief and random generator state before `begin`, put back by `discard`
         self._before: tuple[int, Mapping[str, Any]] | None = None
         self.index = learner.episodes
@@ -440,10 +441,9 @@ class Episode:
         acts = lay.primitive_actions[e]
         if len(acts) == 1:
             self._pending = acts.start
-        elif self._theta_sites is not None and self._sites is not None:
-            self._pending = self._theta_sites[self._sites[self._pos]]
-        elif self._theta is not None:
-            self._pending = _least_sampled(lay, self._theta, acts)
+        elif self._chooser is not None:
+            self._pending = self._chooser.action(e, e if self._sites is None
+                                                 else self._sites[self._pos])
         else:
             if self._q is None:
                 self._q = st.q[self._s, :, 0].tolist()
@@ -667,7 +667,8 @@ class _SampledChoice:
     reliabilities (with conditioned estimates, those of the contexts where the terminals
     would run)."""
 
-    def __init__(self, learner: Learner, command: int, s: int, theta: list[float]) -> None:
+    def __init__(self, learner: Learner, command: int, s: int, theta: list[float],
+                 forcing: bool = True) -> None:
         lay = learner.layout
         self.lay, self.theta, self.options = lay, theta, learner.options
         ctx = learner.contexts
@@ -690,16 +691,45 @@ class _SampledChoice:
         self.graph = _graph(lay, ctx, command)
         self.hulls = (Hulls(lay, command, self.values, self.graph)
                       if learner.valuation.whole_task else None)
+        #: forced exploration: the counts at the start of the episode (None: none)
+        self.explore = learner.options.explore if forcing else 0.0
+        self.uses = learner.state.uses[s, :, 0].tolist() if self.explore else []
+        self.executions = learner.state.executions[s, :, 0].tolist() if self.explore else []
 
     def production(self, node: int, sites: list[int]) -> int:
         """The production taken at a node after the terminals of these sites."""
         edges = self.graph.productions(node)
+        if self.explore:
+            k = _forced([self.uses[i] for i, _h, _n in edges], self.explore)
+            if k >= 0:
+                return edges[k][0]
         if self.hulls is None:
             costs = [task_value(self.lay, here, self.values) for _i, here, _n in edges]
         else:
             R_pre, C_pre, empty = _prefix(sites, self.values)
             costs = self.hulls.alternatives(node, R_pre, C_pre, empty)
         return edges[min(range(len(costs)), key=lambda k: (costs[k], k))][0]
+
+    def action(self, e: int, site: int) -> int:
+        """The action run for primitive e (several actions) at a site (the primitive, without
+        contexts)."""
+        acts = self.lay.primitive_actions[e]
+        if self.explore:
+            k = _forced([self.executions[a] for a in acts], self.explore)
+            if k >= 0:
+                return acts.start + k
+        if self.best is not None:
+            return self.best[site]
+        return _least_sampled(self.lay, self.theta, acts)
+
+
+def _forced(counts: list[int], explore: float) -> int:
+    """`hlsa.learning.schemes.thompson.forced` for one choice: the least-taken index (the
+    first) if it was taken fewer than explore*sqrt(total) times, else -1."""
+    low = min(counts)
+    if low < explore * math.sqrt(float(sum(counts))):
+        return counts.index(low)
+    return -1
 
 
 def _plan(learner: Learner, chooser: _SampledChoice, command: int) -> tuple[int, ...]:
@@ -719,13 +749,7 @@ def _plan(learner: Learner, chooser: _SampledChoice, command: int) -> tuple[int,
         _i, here, node = graph.productions(node)[i - prods.start]
         for site, e in zip(here, lay.production_terminals[i], strict=True):
             acts = lay.primitive_actions[e]
-            if len(acts) == 1:
-                a = acts.start
-            elif chooser.best is not None:
-                a = chooser.best[site]
-            else:
-                a = _least_sampled(lay, chooser.theta, acts)
-            out.append(-1 - a)
+            out.append(-1 - (acts.start if len(acts) == 1 else chooser.action(e, site)))
         sites.extend(here)
         x = lay.production_next_list[i]
     return tuple(out)
@@ -772,7 +796,7 @@ class _Targets:
         lay, ctx = learner.layout, cond.ctx
         theta = cond.R + [cond.est.combine(cond.R[a], cond.Rc[m], cond.Wc[m])
                           for m, a in enumerate(ctx.slot_action[:ctx.half])]
-        chooser = _SampledChoice(learner, command, s, theta)
+        chooser = _SampledChoice(learner, command, s, theta, forcing=False)
         graph = chooser.graph
         self.site: dict[int, int] = {}
         self.node: dict[int, int] = {}

@@ -4,7 +4,11 @@ At the start of an episode each replica draws, for every action, a
 reliability from `Beta(1 + R*W, 1 + (1 - R)*W)`: the estimate R with its
 weight W counted as that many observations (Thompson 1933; Agrawal & Goyal
 2012). The engines then choose the actions and productions of least J under
-the sample. After each update a group is lambda itself (a pursuit step of 1),
+the sample. With `explore` c > 0, a choice that was taken fewer than
+c*sqrt(n) times among the n of its subset (primitive) so far, counted at the
+start of the episode, is taken instead (the forced exploration of Garivier &
+Kaufmann 2016): early failures can then no longer hide an action for
+thousands of episodes. After each update a group is lambda itself (a pursuit step of 1),
 so that p and q say which choice the current estimates favour.
 
 >>> from hlsa import Options
@@ -19,9 +23,24 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ..params import Number
 from .base import SCHEMES, EstimatorScheme, renormalise
 
-__all__ = ["Thompson"]
+__all__ = ["EXPLORE", "Thompson", "forced"]
+
+EXPLORE = Number("explore", 0.0, "thompson, top-two: forced exploration, every production of "
+                 "a subset (action of a primitive) taken at least explore*sqrt(n) times, n the "
+                 "subset's uses (the primitive's executions); 0: none", low=0.0, metavar="C")
+
+
+def forced(counts: np.ndarray, explore: float) -> np.ndarray:
+    """Forced exploration (Garivier & Kaufmann 2016): for each column of `counts` ([K, n]:
+    how often each of K choices was taken), the least-taken choice (the first on a tie)
+    where it was taken fewer than `explore * sqrt(total)` times, else -1."""
+    least = np.argmin(counts, axis=0)
+    total = counts.sum(axis=0).astype(np.float64)
+    short = counts.min(axis=0) < explore * np.sqrt(total)
+    return np.where(short, least, -1)
 
 
 @SCHEMES.register
@@ -32,6 +51,11 @@ class Thompson(EstimatorScheme):
     help = ("the least J under reliabilities sampled from Beta posteriors; p and q say what "
             "the estimates favour")
     samples = True
+    parameters = (EXPLORE,)
+
+    def describe(self) -> str:
+        c = self.options.explore
+        return self.name + (f" explore={c:g}" if c else "")
 
     def draw(self, rng: np.random.Generator, R: np.ndarray, W: np.ndarray) -> np.ndarray:
         return rng.beta(1.0 + R * W, 1.0 + (1.0 - R) * W)

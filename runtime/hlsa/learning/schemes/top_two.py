@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from ..params import Number, Whole
 from .base import SCHEMES
-from .thompson import Thompson
+from .thompson import EXPLORE, Thompson
 
 __all__ = ["CHALLENGES", "LEADER", "TopTwo"]
 
@@ -40,5 +40,9 @@ class TopTwo(Thompson):
     name = "top-two"
     help = ("top-two Thompson sampling: the sampled best task, or with probability 1 - leader "
             "the best task of another sample")
-    parameters = (LEADER, CHALLENGES)
+    parameters = (EXPLORE, LEADER, CHALLENGES)
+
+    def describe(self) -> str:
+        o = self.options
+        return (super().describe() + f" leader={o.leader:g} challenges={o.challenges}")
     challenges = True
