@@ -9,12 +9,15 @@ and fires when U_t - min U > lambda (the action got better) or
 L_t - min L > lambda (it got worse), delta (`ph_delta`) being the change it
 tolerates and lambda (`ph_threshold`) the evidence it needs (Page 1954;
 Hinkley 1971). With `ph_on = "error"` the x are the prediction errors
-`o - R` (R: the action's estimate where it ran, before learning from o), the
-innovations of a CUSUM on a model's residuals: with conditioned estimates
-they stay centred when what runs before an action changes, which the
-outcomes themselves do not. Its statistics, per action: count, mean, U, min U, L, min L,
-and how often it fired. `update` works on any arrays of those values (one
-column per execution), so both engines share it.
+`o - R` (R: the action's estimate where it ran, before learning from o) and
+the sums are taken around 0 instead of m (Page's CUSUM with a known mean, on
+the innovations of the model): with conditioned estimates the errors stay
+centred when what runs before an action changes, which the outcomes
+themselves do not, so a change of policy is no alarm; and a real change
+counts in full, not against a mean that drifts with it. Its statistics, per
+action: count, mean, U, min U, L, min L, and how often it fired. `update`
+works on any arrays of those values (one column per execution), so both
+engines share it.
 
 >>> import numpy as np
 >>> st = np.zeros((7, 1))           # one action of one replica
@@ -44,12 +47,14 @@ PH_ON = Choice("ph_on", "outcome", "what the detector watches: each action's out
 
 
 def update(stats: np.ndarray, outcome: np.ndarray, delta: float,
-           threshold: float) -> np.ndarray:
+           threshold: float, centred: bool = False) -> np.ndarray:
     """Add one outcome to each column of `stats` ([7, m], updated in place); True where
-    the detector fires (its statistics then restart, and its alarm count grows)."""
+    the detector fires (its statistics then restart, and its alarm count grows). With
+    `centred`, the values are prediction errors whose mean is 0 when nothing changed, and
+    the sums are taken around 0 instead of their running mean."""
     x = outcome.astype(np.float64)
     n = stats[N_] + 1.0
-    mean = stats[MEAN] + (x - stats[MEAN]) / n
+    mean = stats[MEAN] * 0.0 if centred else stats[MEAN] + (x - stats[MEAN]) / n
     up = stats[UP] + ((x - mean) - delta)
     dn = stats[DN] + ((mean - x) - delta)
     up_min = np.minimum(stats[UP_MIN], up)
@@ -76,4 +81,5 @@ class PageHinkley(Detector):
         return bool(self.options.ph_on == "error")
 
     def update(self, stats: np.ndarray, outcome: np.ndarray) -> np.ndarray:
-        return update(stats, outcome, self.options.ph_delta, self.options.ph_threshold)
+        return update(stats, outcome, self.options.ph_delta, self.options.ph_threshold,
+                      self.errors())

@@ -43,7 +43,7 @@ __all__ = ["CONTEXT_DEPTH", "SHRINKAGE", "ContextEstimates"]
 CONTEXT_DEPTH = Whole("context_depth", 1, "conditioned estimates: how many of the last choices "
                       "of conflicting subsets a context remembers",
                       minimum=0, what="a whole number >= 0", metavar="D")
-SHRINKAGE = Number("shrinkage", 4.0, "conditioned estimates: the weight, in pseudo-"
+SHRINKAGE = Number("shrinkage", 0.25, "conditioned estimates: the weight, in pseudo-"
                    "observations, of the action's own estimate in each context's", low=0.0,
                    low_open=True, metavar="K")
 
