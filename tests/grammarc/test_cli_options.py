@@ -51,7 +51,8 @@ def test_the_flags_set_their_fields() -> None:
     (["--forgetting", "1.5"], "--forgetting: forgetting factor f_R must lie in (0, 1], not 1.5"),
     (["--forgetting-top", "x"], "--forgetting-top: not a number: 'x'"),
     (["--scheme", "thomson"], "--scheme: scheme must be 'paper' or 'lri' or 'pursuit' or "
-                              "'thompson', not 'thomson' (did you mean 'thompson'?)"),
+                              "'thompson' or 'top-two', not 'thomson' (did you mean "
+                              "'thompson'?)"),
     (["--step", "0"], "--step: step must be a number in (0, 1], not 0.0"),
     (["--step", "nan"], "--step: step must be a number in (0, 1], not nan"),
     (["--resolution", "2.5"], "--resolution: not a whole number: '2.5'"),

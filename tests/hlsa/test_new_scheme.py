@@ -46,14 +46,14 @@ def test_options_accept_it_only_while_registered(registered: None) -> None:
     o = Options(scheme=NAME, step=0.2)
     assert o.scheme == NAME and Options.from_dict(o.to_dict()) == o
     assert SCHEMES.of(o).describe() == f"{NAME} step=0.2"
-    with pytest.raises(OptionsError, match=f"'thompson' or '{NAME}', not 'epsilon'"):
+    with pytest.raises(OptionsError, match=f"'top-two' or '{NAME}', not 'epsilon'"):
         Options(scheme="epsilon")
 
 
 def test_unregistered_it_is_refused() -> None:
     assert NAME not in SCHEMES
     with pytest.raises(OptionsError, match="scheme must be 'paper' or 'lri' or 'pursuit' or "
-                                           "'thompson', not 'epsilon-greedy'"):
+                                           "'thompson' or 'top-two', not 'epsilon-greedy'"):
         Options(scheme=NAME)
 
 
@@ -101,7 +101,7 @@ def test_the_command_line_offers_and_runs_it(registered: None,
     with pytest.raises(SystemExit):
         main(["run", "--help"])
     out = " ".join(capsys.readouterr().out.split()).replace("- ", "-")   # unwrapped
-    assert "{paper,lri,pursuit,thompson,epsilon-greedy}" in out
+    assert "{paper,lri,pursuit,thompson,top-two,epsilon-greedy}" in out
     assert f"{NAME}: the estimates' best choice" in out
     assert "used by lri, pursuit, epsilon-greedy" in out
     status = main(["run", str(SPECS / "grab_strut.hgd"), "--scenario",
@@ -152,7 +152,7 @@ def test_a_scheme_is_one_module() -> None:
     """The toy touches nothing but its own module: its source names no runtime file."""
     text = Path(__file__).with_name("toy_scheme.py").read_text(encoding="utf-8")
     assert "register(" not in text.split('"""', 2)[2]       # registered by the tests only
-    assert SCHEMES.names() == ("paper", "lri", "pursuit", "thompson")
+    assert SCHEMES.names() == ("paper", "lri", "pursuit", "thompson", "top-two")
 
 
 def test_a_parameter_must_be_the_fields_own(registered: None) -> None:

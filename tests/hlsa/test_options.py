@@ -10,10 +10,12 @@ from hlsa import Options, OptionsError
 
 def test_defaults_are_the_paper_semantics() -> None:
     o = Options()
-    assert o.to_dict() == {"scheme": "paper", "valuation": "production",
+    assert o.to_dict() == {"scheme": "paper", "valuation": "production", "estimates": "action",
                            "propagation": "expected", "on_failure": "continue", "f_R": 1.0,
                            "f_q": 1.0, "f_p": 1.0, "step": 0.1, "resolution": 0,
+                           "explore": 0.0, "leader": 0.5, "challenges": 10,
                            "detect": "none", "ph_delta": 0.1, "ph_threshold": 8.0,
+                           "ph_on": "outcome", "context_depth": 1, "shrinkage": 0.25,
                            "max_derivation": 10000}
 
 
@@ -30,8 +32,8 @@ def test_from_dict_fills_defaults() -> None:
 
 @pytest.mark.parametrize(("kwargs", "message"), [
     ({"propagation": "best"}, "propagation must be 'expected' or 'greedy', not 'best'"),
-    ({"scheme": "thomson"}, "scheme must be 'paper' or 'lri' or 'pursuit' or 'thompson', not "
-                            "'thomson' (did you mean 'thompson'?)"),
+    ({"scheme": "thomson"}, "scheme must be 'paper' or 'lri' or 'pursuit' or 'thompson' or "
+                            "'top-two', not 'thomson' (did you mean 'thompson'?)"),
     ({"valuation": "whole"}, "valuation must be 'production' or 'task', not 'whole'"),
     ({"step": 0}, "step must be a number in (0, 1], not 0"),
     ({"step": 1.5}, "step must be a number in (0, 1], not 1.5"),
@@ -59,7 +61,7 @@ def test_unknown_keys_suggest_the_nearest() -> None:
     with pytest.raises(OptionsError, match=r"unknown option 'f_r' \(did you mean f_R\?\)"):
         Options.from_dict({"f_r": 0.9})
     with pytest.raises(OptionsError, match=r"unknown option 'zzz' .known: scheme, valuation, "
-                                           r"propagation"):
+                                           r"estimates, propagation"):
         Options.from_dict({"zzz": 1})
     with pytest.raises(OptionsError, match="did you mean on_failure"):
         Options().replace(on_failur="abort")

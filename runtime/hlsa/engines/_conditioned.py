@@ -21,8 +21,8 @@ from ..learning.estimators import Estimator
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
+from ._blocks import by_value, tie_block
 from ._group import Group
-from ._learn import by_value, tie_block
 from ._tables import Tables
 
 __all__ = ["Conditioned"]

@@ -31,6 +31,7 @@ from ..learning.schemes import SCHEMES, EstimatorScheme, RewardScheme, reward_bo
 from ..learning.state import LearningState
 from ..learning.valuations import VALUATIONS
 from ..model.layout import Layout
+from ._blocks import by_value, tie_block
 from ._group import Group
 from ._hulls import GroupHulls
 from ._tables import Tables
@@ -89,27 +90,6 @@ class Listeners:
                           g: Group | None) -> None:
         for x in self.all:
             x.changed_estimates(s, e, r, g)
-
-
-def tie_block(J: np.ndarray) -> np.ndarray:
-    """`tie` on a [K, n] block of costs: one-hot of the argmin of each column, ties sharing."""
-    if J.shape[0] == 2:
-        lam = np.empty_like(J)
-        both = np.less(J[0], J[1]).view(np.uint8) + np.less_equal(J[0], J[1]).view(np.uint8)
-        np.multiply(both, 0.5, out=lam[0])      # 1 where the first is less, 0.5 on a tie
-        np.subtract(1.0, lam[0], out=lam[1])
-        return lam
-    flags = J.min(axis=0) == J
-    return flags * (1.0 / flags.sum(axis=0))
-
-
-def by_value(v: np.ndarray) -> list[tuple[int, np.ndarray | None]]:
-    """The distinct values of a small-integer array with where each occurs (None: all)."""
-    lo, hi = int(v.min()), int(v.max())
-    if lo == hi:
-        return [(lo, None)]
-    counts = np.bincount(v - lo)
-    return [(lo + int(c), np.flatnonzero(v == lo + c)) for c in np.flatnonzero(counts)]
 
 
 class _Pairs:

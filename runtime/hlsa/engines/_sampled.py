@@ -24,8 +24,8 @@ import numpy as np
 from ..learning.schemes import Scheme
 from ..learning.schemes.thompson import forced
 from ..model.layout import Layout
+from ._blocks import by_value
 from ._hulls import GroupHulls
-from ._learn import by_value
 from ._tables import Tables
 
 if TYPE_CHECKING:
