@@ -49,6 +49,7 @@ import numpy as np
 
 from ..learning.detectors import DETECTORS
 from ..learning.estimates import Cache, action_cost, production_cost
+from ..learning.estimators import ESTIMATORS
 from ..learning.schemes import SCHEMES
 from .run_result import RunResult
 
@@ -127,6 +128,7 @@ def format_report(result: RunResult) -> str:
                              _num(float(np.mean(J))),
                              *([_num(float(truth.action_cost[t, a]))] if truth else [])])
         lines += _table(rows, {3, 4, 5})
+        lines += _contexts(r, s)
         task = r.most_probable_task(s)
         if task.task is None:
             lines.append("  most probable task: none (its derivation never ends)")
@@ -246,6 +248,9 @@ def _header(r: RunResult, what: str, source: str) -> list[str]:
     scheme = SCHEMES.of(opt).describe()
     detector = DETECTORS.of(opt)
     detect = f" detect={detector.describe()}" if detector.active else ""
+    estimator = ESTIMATORS.of(opt)
+    if estimator.conditioned:
+        detect += f" estimates={estimator.describe()}"
     lines = [
         f"{r.layout.machine.name} / {r.command_name}: {what}, seed {r.seed}"
         f"{'' if r.engine == 'numpy' else f' ({r.engine} engine)'}, {source}",
@@ -261,6 +266,28 @@ def _header(r: RunResult, what: str, source: str) -> list[str]:
     if r.scenario is not None and r.scenario.transitions is not None:
         lines.append(f"Markov state transitions "
                      f"({'observed' if r.scenario.transitions_observed else 'unobserved'})")
+    return lines
+
+
+#: Most contexts a state's block of the report lists.
+_CONTEXT_LINES = 6
+
+
+def _contexts(r: RunResult, s: int) -> list[str]:
+    """With conditioned estimates: the contexts whose estimate differs most from their
+    action's own, over all actions (at most `_CONTEXT_LINES`)."""
+    found = [(a, c) for a, cs in r.contexts(s, top=_CONTEXT_LINES).items() for c in cs]
+    if not found:
+        return []
+    found.sort(key=lambda ac: -abs(ac[1]["estimate"] - ac[1]["action_estimate"]))
+    many = r.replicas > 1
+    lines = ["  contexts that matter (estimate there, against the action's own"
+             + (", means over replicas" if many else "") + "):"]
+    for a, c in found[:_CONTEXT_LINES]:
+        lines.append(f"    {a} {c['estimate']:.3f} against {c['action_estimate']:.3f}: "
+                     f"{c['context']} (n = {c['weight']:.1f}"
+                     + (f", data in {100 * c['replicas_with_data']:.0f}% of replicas)"
+                        if many else ")"))
     return lines
 
 
@@ -328,6 +355,7 @@ def _format_single(r: RunResult) -> str:
                              _num(float(np.mean(J))),
                              *([_num(float(truth.action_cost[t, a]))] if truth else [])])
         lines += _table(rows, {3, 4, 5, 6, 7})
+        lines += _contexts(r, s)
         task = r.most_probable_task(s)
         if task.task is None:
             lines.append("  most probable task: none (its derivation never ends)")

@@ -41,7 +41,11 @@ fraction}, "at_optimum_where_used": {STATE: fraction}, "preferences": {STATE:
 "judged_in", "true_J", "optimum": {"production": {"task", "actions",
 "true_J", "share"}, "task": {...}}}}, "judgements": {STATE: {"judged_in",
 "criterion", "at_optimum", "starred": {"productions": {X: [...]}, "actions":
-{e: [...]}}}}}` ("at_optimum_where_used" lists the states believed in the
+{e: [...]}}}}, "contexts": {STATE: {a: [{"context", "estimate",
+"action_estimate", "weight", "replicas_with_data"}]}}}` ("contexts" is null
+unless the estimates are conditioned: then, per state believed and action,
+`contexts()`, the contexts whose estimate differs most from the action's
+own; "at_optimum_where_used" lists the states believed in the
 last episode; "preferences" is `preference()`: the task most replicas prefer,
 with the optimum by each criterion; "judgements" is `judgements()`: for every
 state believed, what the text report and the plot judge against, and its
@@ -65,6 +69,7 @@ import numpy as np
 
 from ..errors import OptionsError
 from ..learning.estimates import string_cost
+from ..learning.estimators import ESTIMATORS
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
@@ -344,6 +349,42 @@ class RunResult:
             }
         return out
 
+    def contexts(self, state: str | int, top: int = 3) -> dict[str, list[dict[str, Any]]]:
+        """With conditioned estimates: per action the command uses, the `top` contexts whose
+        estimate (mean over replicas) differs most from the action's own (its pooled
+        estimate, mean over replicas), among those where some replica has data: the
+        context, both estimates, the mean weight of the context's data (its executions,
+        discounted by f_R) and the share of replicas with data there. Empty without
+        conditioned estimates."""
+        est = ESTIMATORS.of(self.options)
+        ctx = est.contexts(self.layout)
+        st = self.state
+        if ctx is None or st.R_ctx is None or st.W_ctx is None:
+            return {}
+        lay = self.layout
+        s = state if isinstance(state, int) else lay.state_index(state)
+        slots = [m for m in range(ctx.n_slots)
+                 if ctx.slot_site[m] in ctx.site_range[self.command]]
+        act = np.asarray(ctx.slot_action, dtype=np.int64)
+        R = st.R[s][act[slots]]                                  # [m, N] the actions'
+        Rc, Wc = st.R_ctx[s][slots], st.W_ctx[s][slots]
+        conditioned = est.combine(R, Rc, Wc).mean(axis=1)
+        pooled = R.mean(axis=1)
+        weight = Wc.mean(axis=1)
+        share = (Wc > 0).mean(axis=1)
+        out: dict[str, list[dict[str, Any]]] = {}
+        for e in self._primitives():
+            for a in lay.primitive_actions[e]:
+                rows = [k for k, m in enumerate(slots) if act[m] == a and share[k] > 0]
+                rows.sort(key=lambda k: (-abs(conditioned[k] - pooled[k]), slots[k]))
+                out[lay.actions[a]] = [
+                    {"context": ctx.describe_slot(slots[k]),
+                     "estimate": round(float(conditioned[k]), 6),
+                     "action_estimate": round(float(pooled[k]), 6),
+                     "weight": round(float(weight[k]), 3),
+                     "replicas_with_data": round(float(share[k]), 4)} for k in rows[:top]]
+        return out
+
     def most_probable_task(self, state: str | int) -> TaskSummary:
         """The task most probable under the mean production probabilities, with its J."""
         lay = self.layout
@@ -557,4 +598,7 @@ class RunResult:
                                       {s: v["at_optimum"] for s, v in w.items()}),
             "preferences": {name: self.preference(s) for s, name in enumerate(self.states)},
             "judgements": self.judgements(),
+            "contexts": ({name: self.contexts(s) for s, name in enumerate(self.states)
+                          if int(self.state.episodes[s].sum())}
+                         if ESTIMATORS.of(self.options).conditioned else None),
         }
