@@ -1,8 +1,9 @@
 """Every learning scheme and valuation: one semantics in both engines.
 
-For each scheme (and whole-task valuation, and the change detector), every
-replica's trace of a vectorised run is replayed through the reference
-learner's `end()` (R, weights and counters bit for bit, p and q to 1e-12), on
+For each scheme (and whole-task valuation, conditioned estimates, and the
+change detector), every replica's trace of a vectorised run is replayed
+through the reference learner's `end()` (R, weights, conditioned estimates
+and counters bit for bit, p and q to 1e-12), on
 the paper's machine (whole-row steps) and on a generated machine (gathered
 steps, Markov changes of state); and independent learners are compared with
 vectorised replicas statistically (their choices: sampling from p and q, or
@@ -35,6 +36,17 @@ SCHEMES = {
     "thompson-task": Options(scheme="thompson", valuation="task", f_R=0.9),
     "detect": Options(detect="page-hinkley", ph_threshold=1.5, f_R=0.9),
     "detect-lri": Options(scheme="lri", detect="page-hinkley", ph_threshold=1.0),
+    "top-two-task": Options(scheme="top-two", valuation="task", explore=1.5, leader=0.3),
+    "context": Options(estimates="context", f_q=0.9),
+    "thompson-task-context": Options(scheme="thompson", valuation="task", estimates="context",
+                                     f_R=0.9, explore=1.0),
+    "lri-task-abort-context": Options(scheme="lri", step=0.2, valuation="task",
+                                      on_failure="abort", estimates="context"),
+    "top-two-context": Options(scheme="top-two", estimates="context", context_depth=2,
+                               shrinkage=2.0),
+    "detect-error-context": Options(scheme="pursuit", propagation="greedy", valuation="task",
+                                    estimates="context", detect="page-hinkley", ph_on="error",
+                                    ph_threshold=1.0),
 }
 
 
@@ -49,7 +61,8 @@ def _replay_check(m: hlsa.Machine, sc: hlsa.Scenario, options: Options, N: int) 
                list(zip(row["actions"], row["outcomes"], strict=True)))
     for r, learner in enumerate(learners):
         got, want = run.state.replica(r), learner.state
-        for k in ("R", "W_R", "executions", "successes", "uses", "episodes", "belief"):
+        for k in ("R", "W_R", "executions", "successes", "uses", "episodes", "belief",
+                  "R_ctx", "W_ctx"):
             assert np.array_equal(getattr(got, k), getattr(want, k)), (k, r)
         for k in ("q", "p", "W_q", "W_p"):
             np.testing.assert_allclose(getattr(got, k), getattr(want, k), rtol=1e-12,
@@ -71,7 +84,8 @@ def test_replay_on_a_generated_machine(case: str) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", ["pursuit", "lri", "thompson", "thompson-task", "paper-task"])
+@pytest.mark.parametrize("case", ["pursuit", "lri", "thompson", "thompson-task", "paper-task",
+                                  "top-two-task", "thompson-task-context"])
 def test_engines_choose_alike(paper, lights_on, case: str) -> None:
     options = SCHEMES[case]
     N, T = 160, 60
@@ -152,7 +166,9 @@ def refined(paper) -> hlsa.Scenario:
     return hlsa.Scenario.load(SPECS / "grab_strut_refined_pose.toml", paper)
 
 
-@pytest.mark.parametrize("case", ["paper", "lri-task-abort", "thompson-task"])
+@pytest.mark.parametrize("case", ["paper", "lri-task-abort", "thompson-task",
+                                  "thompson-task-context", "top-two-context",
+                                  "detect-error-context"])
 def test_dependent_outcomes_replay(paper, refined, case: str) -> None:
     _replay_check(paper, refined, SCHEMES.get(case, Options()), N=10)
 
