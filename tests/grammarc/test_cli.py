@@ -189,6 +189,9 @@ def test_run_on_the_compiled_engine(capsys: pytest.CaptureFixture[str]) -> None:
 @pytest.mark.parametrize("extra, words", [
     (["--scheme", "lri"], "--engine compiled: the compiled engine does not cover scheme 'lri'"),
     (["--valuation", "task"], "valuation 'task'"),
+    (["--estimates", "context"], "estimates 'context' (it runs 'action')"),
+    (["--scheme", "top-two", "--explore", "1"], "scheme 'top-two'"),
+    (["--detect", "page-hinkley", "--ph-on", "error"], "the change detector"),
     (["--db", "x.db", "-n", "3"], "--engine compiled runs the vectorised simulator's replicas"),
 ])
 def test_run_compiled_engine_refuses_what_it_does_not_cover(

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import subprocess
 import sys
 
@@ -226,10 +227,16 @@ def test_snapshots_and_continuing_from_a_state() -> None:
     (Options(scheme="lri"), "scheme 'lri'"),
     (Options(valuation="task"), "valuation 'task'"),
     (Options(detect="page-hinkley"), "change detector"),
+    (Options(detect="page-hinkley", ph_on="error"), "change detector"),
+    (Options(estimates="context"), "estimates 'context'"),
+    (Options(scheme="top-two", explore=1.0), "scheme 'top-two'"),
+    (Options(estimates="context", scheme="thompson", valuation="task"),
+     "scheme 'thompson' (it runs 'paper'); valuation 'task' (it runs 'production'); "
+     "estimates 'context'"),
 ])
 def test_what_it_does_not_cover_is_refused(options: Options, words: str) -> None:
     m, sc = small()
-    with pytest.raises(hlsa.OptionsError, match=words):
+    with pytest.raises(hlsa.OptionsError, match=re.escape(words)):
         simulate(m, sc, replicas=4, options=options, engine="compiled")
     assert compiled.covers(options) is not None and words in compiled.covers(options)
 
