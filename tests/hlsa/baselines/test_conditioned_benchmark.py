@@ -1,0 +1,50 @@
+"""The benchmark of conditioned estimates runs on a tiny configuration, deterministically."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[3]
+SCRIPT = ROOT / "benchmarks" / "learning" / "conditioned.py"
+TINY = ["--replicas", "4", "--episodes", "25", "--machines", "cell,chain_refine"]
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True,
+                          timeout=300, cwd=ROOT)
+
+
+def _numbers(path: Path) -> dict[str, object]:
+    data = json.loads(path.read_text())
+    for machine in data["machines"].values():
+        for m in machine.values():
+            m.pop("seconds")
+    return data["machines"]
+
+
+def test_a_tiny_run_prints_the_goals_and_is_deterministic(tmp_path: Path) -> None:
+    out = _run(*TINY, "--json", str(tmp_path / "a.json"))
+    assert out.returncode == 0, out.stderr
+    data = json.loads((tmp_path / "a.json").read_text())
+    assert list(data["machines"]) == ["cell", "chain_refine"] and data["replicas"] == 4
+    cell = data["machines"]["cell"]
+    assert "thompson/task context" in cell and "bandit thompson" in cell
+    assert cell["thompson/task context"]["options"]["estimates"] == "context"
+    assert "false_alarms" in cell["thompson/task context detect=error"]
+    assert "paper/production" not in data["machines"]["chain_refine"]
+    goals = [g["goal"] for g in data["goals"]]
+    assert any(g.startswith("dependent outcomes") for g in goals)
+    assert "== the goals" in out.stdout
+    again = _run(*TINY, "--json", str(tmp_path / "b.json"))
+    assert again.returncode == 0, again.stderr
+    assert _numbers(tmp_path / "a.json") == _numbers(tmp_path / "b.json")
+
+
+def test_bad_arguments_are_clear_errors() -> None:
+    out = _run("--machines", "nowhere")
+    assert out.returncode == 2 and "unknown machine nowhere" in out.stderr
+    out = _run("--machines", "worn", "--episodes", "300")
+    assert out.returncode == 2 and "must be above it" in out.stderr
