@@ -67,10 +67,12 @@ STATIONARY_HLSA: dict[str, dict[str, Any]] = {
     "top-two/task context explore": {**_TOP, **_CTX},
     "thompson/task context detect=error": {"scheme": "thompson", "valuation": "task",
                                            **_CTX, **_ERR},
+    "top-two/task context explore detect=error": {**_TOP, **_CTX, **_ERR},
 }
 #: Left out on the generated chains (the paper's scheme has no chance there; top-two is
 #: the slowest configuration, measured on the two cells).
-NOT_ON_CHAINS = ("paper/production", "top-two/task context explore")
+NOT_ON_CHAINS = ("paper/production", "top-two/task context explore",
+                 "top-two/task context explore detect=error")
 #: The HLSA configurations on machines with a switch.
 SWITCH_HLSA: dict[str, dict[str, Any]] = {
     "thompson/task": {"scheme": "thompson", "valuation": "task"},
@@ -140,6 +142,12 @@ def contenders(key: str) -> list[Contender]:
         (STATIONARY_HLSA, STATIONARY_BANDITS)
     out = [Contender(n, "hlsa", o, variant="detect" if "detect" in o else "plain")
            for n, o in hl.items() if not (key in CHAINS and n in NOT_ON_CHAINS)]
+    if key in CHAINS and CHAINS[key]["distance"] > 1:
+        # contexts that remember as far back as the dependency reaches
+        depth = CHAINS[key]["distance"]
+        out.append(Contender(f"thompson/task context depth={depth}", "hlsa",
+                             {"scheme": "thompson", "valuation": "task", **_CTX,
+                              "context_depth": depth}))
     return out + [Contender(f"bandit {p}", "bandit", policy=p) for p in bd]
 
 
@@ -278,6 +286,8 @@ def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict
             continue
         hl = {n: m for n, m in res[k].items() if m["kind"] == "hlsa"}
         bd = {n: m for n, m in res[k].items() if m["kind"] == "bandit"}
+        if not hl or not bd:
+            continue
 
         def after(m: dict[str, Any]) -> float:
             v = m["after_switch95"]["task"]
@@ -307,6 +317,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--machines", default=",".join(KEYS),
                     help=f"comma-separated (default all: {','.join(KEYS)})")
+    ap.add_argument("--only", default=None,
+                    help="comma-separated configurations to run (default: every one)")
     ap.add_argument("--json", type=Path, default=DEFAULT_JSON)
     ap.add_argument("--markdown", type=Path, default=None)
     args = ap.parse_args(argv)
@@ -321,7 +333,9 @@ def main(argv: list[str] | None = None) -> int:
     size = Size(replicas=args.replicas, episodes=args.episodes)
     t0 = time.perf_counter()
     # the large machine first: its runs are the longest
-    jobs = [(k, c) for k in sorted(keys, key=lambda k: k != "large") for c in contenders(k)]
+    only = None if args.only is None else {n.strip() for n in args.only.split(",")}
+    jobs = [(k, c) for k in sorted(keys, key=lambda k: k != "large") for c in contenders(k)
+            if only is None or c.name in only]
     done: dict[int, tuple[Outcome, dict[str, Any]]] = {}
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {pool.submit(_job, k, size, c, args.seed): i
