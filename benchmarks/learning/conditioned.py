@@ -11,8 +11,9 @@ machine with an unannounced switch; and the large generated language.
 Prints a table per machine and the goals with the measured numbers, and
 writes them as JSON. The same seed gives the same numbers.
 
-    python benchmarks/learning/conditioned.py [--replicas N] [--seed S] [--jobs J]
-        [--machines cell,worn,...] [--json FILE] [--markdown FILE]
+    python benchmarks/learning/conditioned.py [--replicas N] [--episodes T] [--seed S]
+        [--jobs J] [--machines cell,worn,...] [--only NAME,...] [--json FILE]
+        [--markdown FILE]
 
 See docs/learning.md for what the numbers mean.
 """
