@@ -8,9 +8,16 @@ detector's last restart, with m_t their running mean, the detector keeps
 and fires when U_t - min U > lambda (the action got better) or
 L_t - min L > lambda (it got worse), delta (`ph_delta`) being the change it
 tolerates and lambda (`ph_threshold`) the evidence it needs (Page 1954;
-Hinkley 1971). Its statistics, per action: count, mean, U, min U, L, min L,
-and how often it fired. `update` works on any arrays of those values (one
-column per execution), so both engines share it.
+Hinkley 1971). With `ph_on = "error"` the x are the prediction errors
+`o - R` (R: the action's estimate where it ran, before learning from o) and
+the sums are taken around 0 instead of m (Page's CUSUM with a known mean, on
+the innovations of the model): with conditioned estimates the errors stay
+centred when what runs before an action changes, which the outcomes
+themselves do not, so a change of policy is no alarm; and a real change
+counts in full, not against a mean that drifts with it. Its statistics, per
+action: count, mean, U, min U, L, min L, and how often it fired. `update`
+works on any arrays of those values (one column per execution), so both
+engines share it.
 
 >>> import numpy as np
 >>> st = np.zeros((7, 1))           # one action of one replica
@@ -23,25 +30,31 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import Number
+from ..params import Choice, Number
 from .base import ALARMS, DETECTORS, Detector
 
-__all__ = ["ALARMS", "PH_DELTA", "PH_THRESHOLD", "PageHinkley", "update"]
+__all__ = ["ALARMS", "PH_DELTA", "PH_ON", "PH_THRESHOLD", "PageHinkley", "update"]
 
 N_, MEAN, UP, UP_MIN, DN, DN_MIN = range(ALARMS)
 
 PH_DELTA = Number("ph_delta", 0.1, "the change the detector tolerates", low=0.0, metavar="D")
 PH_THRESHOLD = Number("ph_threshold", 8.0, "how much evidence makes the detector fire",
                       low=0.0, low_open=True, metavar="L")
+PH_ON = Choice("ph_on", "outcome", "what the detector watches: each action's outcomes "
+               "(outcome) or their prediction errors, the outcome minus the action's estimate "
+               "where it ran (error: with conditioned estimates, a change of what runs before "
+               "an action is no alarm)", among=("outcome", "error"))
 
 
 def update(stats: np.ndarray, outcome: np.ndarray, delta: float,
-           threshold: float) -> np.ndarray:
+           threshold: float, centred: bool = False) -> np.ndarray:
     """Add one outcome to each column of `stats` ([7, m], updated in place); True where
-    the detector fires (its statistics then restart, and its alarm count grows)."""
+    the detector fires (its statistics then restart, and its alarm count grows). With
+    `centred`, the values are prediction errors whose mean is 0 when nothing changed, and
+    the sums are taken around 0 instead of their running mean."""
     x = outcome.astype(np.float64)
     n = stats[N_] + 1.0
-    mean = stats[MEAN] + (x - stats[MEAN]) / n
+    mean = stats[MEAN] * 0.0 if centred else stats[MEAN] + (x - stats[MEAN]) / n
     up = stats[UP] + ((x - mean) - delta)
     dn = stats[DN] + ((mean - x) - delta)
     up_min = np.minimum(stats[UP_MIN], up)
@@ -62,7 +75,11 @@ class PageHinkley(Detector):
     name = "page-hinkley"
     help = ("a two-sided Page-Hinkley test on every action's outcomes that restarts what a "
             "change invalidates")
-    parameters = (PH_DELTA, PH_THRESHOLD)
+    parameters = (PH_DELTA, PH_THRESHOLD, PH_ON)
+
+    def errors(self) -> bool:
+        return bool(self.options.ph_on == "error")
 
     def update(self, stats: np.ndarray, outcome: np.ndarray) -> np.ndarray:
-        return update(stats, outcome, self.options.ph_delta, self.options.ph_threshold)
+        return update(stats, outcome, self.options.ph_delta, self.options.ph_threshold,
+                      self.errors())
