@@ -45,6 +45,7 @@ SCENARIOS = {
     "grab_strut_accelerated.hgd": "grab_strut_lights_off.toml",
     "inspection_retry.hgd": "inspection_retry.toml",
     "pick_and_place.hgd": "pick_and_place.toml",
+    "worn_cell.hgd": "worn_cell.toml",
 }
 #: Context-free specs: exported once the runtime derives with a stack (refused until then).
 CONTEXT_FREE = {"cabinet.hgd", "subassembly.hgd", "tidy.hgd"}
