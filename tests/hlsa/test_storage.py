@@ -568,6 +568,23 @@ def test_a_study_database_of_an_earlier_version_is_read_and_resumed(tmp_path: Pa
     assert sorted(p.name for p in tmp_path.iterdir()) == ["study.db"]
 
 
+def test_options_added_since_leave_an_earlier_study_the_same_study() -> None:
+    """The options the earlier version's study holds are the identity's; those added since
+    are marked, and their defaults left out of it."""
+    import json
+
+    from hlsa.learning.options import FIELDS
+    from hlsa.studies.study import option_defaults
+
+    conn = sqlite3.connect(DATA / "study-v1.db")
+    identity = json.loads(conn.execute("SELECT value FROM meta WHERE key = 'identity'")
+                          .fetchone()[0])
+    conn.close()
+    assert option_defaults() == identity["option_defaults"]
+    added = {p.name for p in FIELDS if p.added}
+    assert added and not added & set(identity["option_defaults"])
+
+
 def test_the_kinds_cover_both_stores() -> None:
     assert {k.terms.damaged for k in KINDS} == {StoreDamagedError, StudyDamagedError}
     assert {k.terms.error for k in KINDS} == {StoreError, StudyError}

@@ -56,7 +56,7 @@ FIELDS: tuple[Param, ...] = (
            among=VALUATIONS),
     Choice("estimates", "action", "what an action's reliability estimate depends on: "
            "action (one per action, the paper's) or context (one per context of the "
-           "episode, shrunk towards the action's)", among=ESTIMATORS),
+           "episode, shrunk towards the action's)", among=ESTIMATORS, added=True),
     Choice("propagation", "expected", "how a primitive task's R and C come from its actions: "
            "expected (q-weighted means) or greedy (those of its action of least J)",
            among=("expected", "greedy")),

@@ -58,6 +58,10 @@ class Param:
     label: str = ""
     #: the flag's help when it is not the field's (a flag that sets several fields)
     flag_help: str = ""
+    #: set on a field added after studies were first stored: its default is how the runtime
+    #: behaved before the field existed, so a study's identity leaves that default out and a
+    #: study database of an earlier version is still the same study
+    added: bool = False
 
     def __post_init__(self) -> None:
         if not self.flag:

@@ -31,7 +31,7 @@ from .._version import __version__
 from ..engines.batch import ENGINES
 from ..engines.compiled import available, covers
 from ..errors import MachineError, OptionsError, StudyError
-from ..learning.options import Options
+from ..learning.options import FIELDS, Options
 from ..model.layout import Layout
 from ..model.machine import Machine
 from ..simulation.scenario import Scenario
@@ -245,7 +245,7 @@ class Study:
             "task_replicas": self.task_replicas,
             "metrics": [m.column for m in self.metrics],
             "engine": self.engine,
-            "option_defaults": Options().to_dict(),
+            "option_defaults": option_defaults(),
             "hlsa": __version__,
         }
 
@@ -329,6 +329,14 @@ class Study:
                     store.abandon()
         ordered = [records[p.key] for p in self.points if p.key in records]
         return StudyResult(self, ordered, stats, resumed=len(done & {p.key for p in self.points}))
+
+
+def option_defaults() -> dict[str, Any]:
+    """The defaults of the options a study's identity holds: every field's but those added
+    after studies were first stored (`Param.added`), whose defaults are how the runtime
+    behaved before they existed."""
+    defaults = Options().to_dict()
+    return {p.name: defaults[p.name] for p in FIELDS if not p.added}
 
 
 def default_metrics() -> tuple[str, ...]:

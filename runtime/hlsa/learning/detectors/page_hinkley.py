@@ -43,7 +43,7 @@ PH_THRESHOLD = Number("ph_threshold", 8.0, "how much evidence makes the detector
 PH_ON = Choice("ph_on", "outcome", "what the detector watches: each action's outcomes "
                "(outcome) or their prediction errors, the outcome minus the action's estimate "
                "where it ran (error: with conditioned estimates, a change of what runs before "
-               "an action is no alarm)", among=("outcome", "error"))
+               "an action is no alarm)", among=("outcome", "error"), added=True)
 
 
 def update(stats: np.ndarray, outcome: np.ndarray, delta: float,

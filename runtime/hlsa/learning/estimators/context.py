@@ -42,10 +42,11 @@ __all__ = ["CONTEXT_DEPTH", "SHRINKAGE", "ContextEstimates"]
 
 CONTEXT_DEPTH = Whole("context_depth", 1, "conditioned estimates: how many of the last choices "
                       "of conflicting subsets a context remembers",
-                      minimum=0, what="a whole number >= 0", metavar="D")
+                      minimum=0, what="a whole number >= 0", metavar="D",
+                      added=True)
 SHRINKAGE = Number("shrinkage", 0.25, "conditioned estimates: the weight, in pseudo-"
                    "observations, of the action's own estimate in each context's", low=0.0,
-                   low_open=True, metavar="K")
+                   low_open=True, metavar="K", added=True)
 
 #: Sampled reliabilities are kept this far inside (0, 1), so that every Beta parameter of a
 #: context without data is positive.

@@ -30,7 +30,8 @@ __all__ = ["EXPLORE", "Thompson", "forced"]
 
 EXPLORE = Number("explore", 0.0, "thompson, top-two: forced exploration, every production of "
                  "a subset (action of a primitive) taken at least explore*sqrt(n) times, n the "
-                 "subset's uses (the primitive's executions); 0: none", low=0.0, metavar="C")
+                 "subset's uses (the primitive's executions); 0: none", low=0.0, metavar="C",
+                 added=True)
 
 
 def forced(counts: np.ndarray, explore: float) -> np.ndarray:

@@ -28,9 +28,10 @@ __all__ = ["CHALLENGES", "LEADER", "TopTwo"]
 
 LEADER = Number("leader", 0.5, "top-two: the probability of running the sampled best task "
                 "(the leader) rather than a challenger", low=0.0, high=1.0, low_open=True,
-                metavar="B")
+                metavar="B", added=True)
 CHALLENGES = Whole("challenges", 10, "top-two: most samples drawn again to find a challenger",
-                   minimum=1, what="a whole number >= 1", metavar="N")
+                   minimum=1, what="a whole number >= 1", metavar="N",
+                   added=True)
 
 
 @SCHEMES.register
