@@ -136,7 +136,7 @@ class Diagram:
         the first state, initial probabilities)."""
         from hlsa import Layout
 
-        lay = Layout.of(machine, context_free=True)  # only drawn
+        lay = Layout.of(machine)
         c = lay.command_index(command)
         vals = values if values is not None else initial_values(lay, 0)
         nts = list(lay.command_nonterminals[c])

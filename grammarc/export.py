@@ -138,7 +138,7 @@ def export_hgd(machine: Machine, state: LearningState | None = None, *,
     """
     from hlsa import Layout
 
-    lay = Layout.of(machine, context_free=True)  # read, not run
+    lay = Layout.of(machine)
     states = list(machine.states)
     S = len(states)
     if state is not None:

@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         machine = load_machine(args.spec, args.color)
     except InputError as exc:
         return exc.status
-    lay = Layout.of(machine, context_free=True)  # drawn, not run
+    lay = Layout.of(machine)
     names = list(lay.commands)
     if args.command is not None and args.command not in names:
         hint = did_you_mean(args.command, names, f"the commands are: {', '.join(names)}")

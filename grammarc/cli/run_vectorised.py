@@ -89,6 +89,12 @@ def learn(args: argparse.Namespace, machine: Machine, scenario: Scenario | None,
     assert scenario is not None
     command = machine.command(args.command).name
     lay = Layout.of(machine)
+    if args.engine == "compiled":
+        from hlsa.engines.compiled import covers
+
+        why = covers(options, lay, lay.command_index(command))
+        if why is not None:
+            raise Exit(2, f"--engine compiled: {why}")
     if args.plot and not lay.learning_nonterminals(lay.command_index(command)):
         raise Exit(2, f"--plot: command {command} has no conflicting subset, so there is "
                       f"nothing to draw")

@@ -380,7 +380,7 @@ def target_machine(data: bytes) -> bool:
         return False
     m.sha256()
     m.to_json()
-    Layout.of(m, context_free=True)
+    Layout.of(m)
     if any(c.context_free for c in m.commands):
         return _refused_until_the_runtime_derives_with_a_stack(m)
     learner = Learner(m, options=Options(max_derivation=200), seed=1)

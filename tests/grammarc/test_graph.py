@@ -38,7 +38,7 @@ def test_best_task_is_the_most_probable_of_every_command_and_state(spec: Path) -
     machine = grammarc.compile_file(spec)
     for c, cmd in enumerate(ir.commands):
         for s, state in enumerate(ir.states):
-            lay = hlsa.Layout.of(machine, context_free=True)  # drawn, not run
+            lay = hlsa.Layout.of(machine)
             from grammarc.diagram import initial_values
 
             d = Diagram.of(machine, cmd.name, initial_values(lay, s))
@@ -58,7 +58,7 @@ def test_the_caption_counts_the_tasks_tied_with_the_best(spec: Path) -> None:
     ir = grammarc.check_file(spec).machine
     assert ir is not None
     machine = grammarc.compile_file(spec)
-    lay = hlsa.Layout.of(machine, context_free=True)
+    lay = hlsa.Layout.of(machine)
     for cmd in ir.commands:
         for s, _ in enumerate(ir.states):
             d = Diagram.of(machine, cmd.name, initial_values(lay, s))

@@ -87,7 +87,7 @@ def test_symbols_and_expectations_belong_to_context_free_commands_only() -> None
 
 
 def test_the_layout_holds_the_symbols_in_order() -> None:
-    lay = Layout.of(Machine.from_data(copy.deepcopy(TIDY)), context_free=True)
+    lay = Layout.of(Machine.from_data(copy.deepcopy(TIDY)))
     assert lay.command_context_free == (True,)
     assert lay.production_symbols == ((0, ~0, 1), (1,))
     assert lay.production_nonterminals == ((0,), ())
@@ -109,7 +109,7 @@ def test_the_runtime_refuses_context_free_commands_in_one_place() -> None:
     why = "command tidy is context-free: the runtime does not run context-free commands yet"
     with pytest.raises(MachineError, match=why):
         Layout.of(m)
-    lay = Layout.of(m, context_free=True)
+    lay = Layout.of(m)
     with pytest.raises(MachineError, match=why):
         Layout.of(lay)  # a layout made for reading is refused too
     with pytest.raises(hlsa.HlsaError, match=why):

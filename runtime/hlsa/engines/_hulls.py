@@ -14,10 +14,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..learning.valuation import Hulls
+from ..model.graph import components as _components
 from ..model.layout import Layout
 from ._tables import Tables
 
-__all__ = ["GroupHulls", "HullOrder"]
+__all__ = ["GroupHulls", "HullOrder", "chain"]
 
 
 class GroupHulls:
@@ -91,51 +92,7 @@ class GroupHulls:
                 Vs.append(np.ones((1, n), dtype=bool))
         if not Rs:
             return np.zeros((0, n)), np.zeros((0, n)), np.zeros(n, dtype=np.int64)
-        R = np.concatenate(Rs)
-        C = np.concatenate(Cs)
-        V = np.concatenate(Vs)
-        R = np.where(V, R, -np.inf)
-        C = np.where(V, C, np.inf)
-        order = np.lexsort((-R, C), axis=0)             # by C, then by greater R
-        R = np.take_along_axis(R, order, 0)
-        C = np.take_along_axis(C, order, 0)
-        V = np.take_along_axis(V, order, 0)
-        before = np.maximum.accumulate(R, axis=0)       # Pareto: more cost, more reliability
-        prev = np.full_like(R, -np.inf)
-        prev[1:] = before[:-1]
-        keep = V & (prev < R)
-        M = R.shape[0]
-        SR, SC = np.zeros((M, n)), np.zeros((M, n))
-        top = np.zeros(n, dtype=np.int64)
-        # the chain's last two points per column (a below b), kept beside SR/SC so that a
-        # test gathers nothing; undefined where the chain is shorter (masked by top)
-        aR, aC, bR, bC = (np.zeros(n) for _ in range(4))
-        for j in range(M):                              # the upper concave chain over C
-            k = keep[j]
-            if not k.any():
-                continue
-            pR, pC = R[j], C[j]
-            while True:
-                ok = k & (top >= 2)
-                if not ok.any():
-                    break
-                with np.errstate(invalid="ignore"):    # columns without a point: masked
-                    pop = ok & ((bR - aR) * (pC - aC) <= (pR - aR) * (bC - aC))
-                w = np.flatnonzero(pop)
-                if not w.size:
-                    break
-                top[w] -= 1                             # b goes: a becomes the last point
-                bR[w], bC[w] = aR[w], aC[w]
-                below = np.maximum(top[w] - 2, 0)
-                aR[w], aC[w] = SR[below, w], SC[below, w]
-            w = np.flatnonzero(k)
-            SR[top[w], w] = pR[w]
-            SC[top[w], w] = pC[w]
-            aR[w], aC[w] = bR[w], bC[w]
-            bR[w], bC[w] = pR[w], pC[w]
-            top[w] += 1
-        H = int(top.max(initial=0))
-        return SR[:H].copy(), SC[:H].copy(), top
+        return chain(np.concatenate(Rs), np.concatenate(Cs), np.concatenate(Vs))
 
     def alternatives(self, x: int, pos: np.ndarray, R_pre: np.ndarray, C_pre: np.ndarray,
                      empty: np.ndarray) -> np.ndarray:
@@ -177,41 +134,50 @@ class HullOrder:
             (comp, len(comp) > 1 or comp[0] in succ[comp[0]]) for comp in _components(succ)]
 
 
-def _components(succ: dict[int, list[int]]) -> list[list[int]]:
-    """Tarjan's strongly connected components, each after every component it leads to."""
-    index: dict[int, int] = {}
-    low: dict[int, int] = {}
-    on: set[int] = set()
-    stack: list[int] = []
-    out: list[list[int]] = []
-    for root in succ:
-        if root in index:
+def chain(R: np.ndarray, C: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The hull of the candidate points (R, C) valid where V ([M, n] each) of every column:
+    its points by C ([H, n] R and C, H the largest hull) and their number per column. The
+    same points, tests and order as `hlsa.learning.valuation`'s hull."""
+    n = R.shape[1]
+    R = np.where(V, R, -np.inf)
+    C = np.where(V, C, np.inf)
+    order = np.lexsort((-R, C), axis=0)             # by C, then by greater R
+    R = np.take_along_axis(R, order, 0)
+    C = np.take_along_axis(C, order, 0)
+    V = np.take_along_axis(V, order, 0)
+    before = np.maximum.accumulate(R, axis=0)       # Pareto: more cost, more reliability
+    prev = np.full_like(R, -np.inf)
+    prev[1:] = before[:-1]
+    keep = V & (prev < R)
+    M = R.shape[0]
+    SR, SC = np.zeros((M, n)), np.zeros((M, n))
+    top = np.zeros(n, dtype=np.int64)
+    # the chain's last two points per column (a below b), kept beside SR/SC so that a
+    # test gathers nothing; undefined where the chain is shorter (masked by top)
+    aR, aC, bR, bC = (np.zeros(n) for _ in range(4))
+    for j in range(M):                              # the upper concave chain over C
+        k = keep[j]
+        if not k.any():
             continue
-        work = [(root, 0)]
-        while work:
-            x, k = work.pop()
-            if k == 0:
-                index[x] = low[x] = len(index)
-                stack.append(x)
-                on.add(x)
-            if k < len(succ[x]):
-                work.append((x, k + 1))
-                y = succ[x][k]
-                if y not in index:
-                    work.append((y, 0))
-                elif y in on:
-                    low[x] = min(low[x], index[y])
-                continue
-            if low[x] == index[x]:
-                comp = []
-                while True:
-                    y = stack.pop()
-                    on.discard(y)
-                    comp.append(y)
-                    if y == x:
-                        break
-                out.append(sorted(comp))
-            if work:
-                parent = work[-1][0]
-                low[parent] = min(low[parent], low[x])
-    return out
+        pR, pC = R[j], C[j]
+        while True:
+            ok = k & (top >= 2)
+            if not ok.any():
+                break
+            with np.errstate(invalid="ignore"):    # columns without a point: masked
+                pop = ok & ((bR - aR) * (pC - aC) <= (pR - aR) * (bC - aC))
+            w = np.flatnonzero(pop)
+            if not w.size:
+                break
+            top[w] -= 1                             # b goes: a becomes the last point
+            bR[w], bC[w] = aR[w], aC[w]
+            below = np.maximum(top[w] - 2, 0)
+            aR[w], aC[w] = SR[below, w], SC[below, w]
+        w = np.flatnonzero(k)
+        SR[top[w], w] = pR[w]
+        SC[top[w], w] = pC[w]
+        aR[w], aC[w] = bR[w], bC[w]
+        bR[w], bC[w] = pR[w], pC[w]
+        top[w] += 1
+    H = int(top.max(initial=0))
+    return SR[:H].copy(), SC[:H].copy(), top

@@ -50,6 +50,7 @@ from ._episode import Episode
 from ._group import Group
 from ._learn import by_value
 from ._sampled import Sample
+from ._stack import StackDerivation
 from ._tables import Tables
 
 if TYPE_CHECKING:
@@ -115,6 +116,8 @@ class Engine:
         #: measure what each replica ran (its true J), for the regret: set by `simulate`
         #: to the [S, A] true reliabilities when the environment tells them
         self.measure: np.ndarray | None = None
+        #: a context-free command's derivation, with a stack per replica (None: regular)
+        self.stack = StackDerivation(self, _pick) if lay.command_context_free[command] else None
 
     def working_nbytes(self) -> int:
         """Bytes of the arrays the engine keeps beside the learning state (caches, pending
@@ -229,6 +232,9 @@ class Engine:
         return touched
 
     def _derive_and_apply(self, ep: Episode) -> None:
+        if self.stack is not None:
+            self.stack.run(ep)
+            return
         tab, rng = self.tab, self.rng
         g = ep.group
         n = g.n
@@ -412,7 +418,7 @@ class Engine:
         lay, tab, st, rng = self.lay, self.tab, self.st, self.rng
         g = ep.group
         s, N = g.s, self.N
-        P, A = lay.n_productions, lay.n_actions
+        P = lay.n_productions
         m = act.size
         r = g.rid[act]                           # columns (for the arrays)
         rg = g.gid[act]                          # replicas (for the environment)
@@ -449,7 +455,6 @@ class Engine:
                 self.trace[pos].derivation.append(ip)
                 self.trace[pos].task.extend(lay.production_terminals[ip])
         nt = tab.n_terms[i]
-        shared = self.sim.shared_state if self.sim is not None else None
         for j in range(int(nt.max(initial=0))):
             if alive is None and nt.min() > j:
                 pp = None
@@ -462,60 +467,73 @@ class Engine:
                 if pp.size == 0:
                     continue
                 rp, rpg, e = r[pp], rg[pp], tab.terms[i[pp], j]
-            a = tab.first_act[e]
-            na = tab.n_act[e]
-            if na.max() > 1 and ep.sample is not None:
-                a = a + ep.sample.action(e, act if pp is None else act[pp])
-            elif na.max() > 1:
-                u = rng.random(rp.size)
-                a = a.copy()
-                for K, sel in by_value(na):
-                    if K < 2:
-                        continue
-                    if sel is None:
-                        a += _pick(st.q, (s * A + a) * N + rp, u, K, N)
-                    else:
-                        a[sel] += _pick(st.q, (s * A + a[sel]) * N + rp[sel], u[sel], K, N)
-            if self.sim is not None:
-                u = self.sim.rng.random(rp.size)
-                ap = act if pp is None else act[pp]
-                if ep.status is not None:
-                    assert self.dep is not None
-                    o = u < self.dep.reliability(a, self._true_states(rpg), ep.status, ap)
-                    self.dep.record(ep.status, e, o, ap)
-                elif shared is not None:
-                    o = u < self._rel[shared].take(a)
-                else:
-                    o = u < self._rel.take(self.sim.true_state[rpg] * A + a)
-            else:
-                o = self._ask(a, rpg)
-            if ep.run_R is not None:
-                self._measure_run(ep, act if pp is None else act[pp], a)
-                if alive is not None:
-                    dead = np.flatnonzero((nt > j) & ~alive[act])
-                    for ee in np.unique(tab.terms[i[dead], j]).tolist() if dead.size else []:
-                        sel = dead[tab.terms[i[dead], j] == ee]
-                        self._measure_expected(ep, int(ee), act[sel])
-            if self.log or self.detect:
-                ap = act if pp is None else act[pp]
-                if self.log:
-                    ep.exec_log.append((self._step_index, ap, e, a, o))
-                if self.detect:
-                    self._detect(ep, a, ap, o)
-            flat = (s * A + a) * N + rp
-            self._apply(flat, o)
-            ep.executed.append(flat)
-            ep.succeeded.append(flat[o])
-            ep.ex_r.append(rp)
-            ep.ex_e.append(e)
-            if alive is not None:
-                died = act[~o] if pp is None else act[pp[~o]]
-                alive[died] = False
-            for pos, gg in self._traced_now:
-                ap = act if pp is None else act[pp]
-                if (hit := np.searchsorted(ap, gg)) < ap.size and ap[hit] == gg:
-                    self.trace[pos].executions.append((int(a[hit]), bool(o[hit])))
+            ap = act if pp is None else act[pp]
+            dead_pos = dead_e = None
+            if ep.run_R is not None and alive is not None:
+                dead = np.flatnonzero((nt > j) & ~alive[act])
+                dead_pos, dead_e = act[dead], tab.terms[i[dead], j]
+            self._execute(ep, ap, rp, rpg, e, self._step_index, alive, dead_pos, dead_e)
         return tab.next[i]
+
+    def _execute(self, ep: Episode, ap: np.ndarray, rp: np.ndarray, rpg: np.ndarray,
+                 e: np.ndarray, step: int | np.ndarray, alive: np.ndarray | None,
+                 dead_pos: np.ndarray | None = None, dead_e: np.ndarray | None = None) -> None:
+        """One execution slot of gathered replicas: the replicas at positions ap of the
+        group (columns rp, global ids rpg) execute primitives e, of the production used at
+        derivation step `step` (an int, or one per replica). Draws, from the learners'
+        stream, one uniform per replica for the action (when some primitive has several),
+        from the simulator's one per replica for the outcome; step a, the logs, the change
+        detector, abort. `dead_pos`, `dead_e`: replicas whose task was aborted before their
+        primitive `dead_e` of this slot (their expected true values are measured)."""
+        tab, st, rng = self.tab, self.st, self.rng
+        s, N, A = ep.s, self.N, self.lay.n_actions
+        shared = self.sim.shared_state if self.sim is not None else None
+        a = tab.first_act[e]
+        na = tab.n_act[e]
+        if na.max() > 1 and ep.sample is not None:
+            a = a + ep.sample.action(e, ap)
+        elif na.max() > 1:
+            u = rng.random(rp.size)
+            a = a.copy()
+            for K, sel in by_value(na):
+                if K < 2:
+                    continue
+                if sel is None:
+                    a += _pick(st.q, (s * A + a) * N + rp, u, K, N)
+                else:
+                    a[sel] += _pick(st.q, (s * A + a[sel]) * N + rp[sel], u[sel], K, N)
+        if self.sim is not None:
+            u = self.sim.rng.random(rp.size)
+            if ep.status is not None:
+                assert self.dep is not None
+                o = u < self.dep.reliability(a, self._true_states(rpg), ep.status, ap)
+                self.dep.record(ep.status, e, o, ap)
+            elif shared is not None:
+                o = u < self._rel[shared].take(a)
+            else:
+                o = u < self._rel.take(self.sim.true_state[rpg] * A + a)
+        else:
+            o = self._ask(a, rpg)
+        if ep.run_R is not None:
+            self._measure_run(ep, ap, a)
+            if dead_pos is not None and dead_e is not None and dead_pos.size:
+                for ee in np.unique(dead_e).tolist():
+                    self._measure_expected(ep, int(ee), dead_pos[dead_e == ee])
+        if self.log:
+            ep.exec_log.append((step, ap, e, a, o))
+        if self.detect:
+            self._detect(ep, a, ap, o)
+        flat = (s * A + a) * N + rp
+        self._apply(flat, o)
+        ep.executed.append(flat)
+        ep.succeeded.append(flat[o])
+        ep.ex_r.append(rp)
+        ep.ex_e.append(e)
+        if alive is not None:
+            alive[ap[~o]] = False
+        for pos, gg in self._traced_now:
+            if (hit := np.searchsorted(ap, gg)) < ap.size and ap[hit] == gg:
+                self.trace[pos].executions.append((int(a[hit]), bool(o[hit])))
 
     def _count(self, ep: Episode) -> None:
         """The counters of the gathered steps' uses, executions and successes."""

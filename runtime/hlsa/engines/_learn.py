@@ -32,6 +32,7 @@ from ..model.layout import Layout
 from ._group import Group
 from ._hulls import GroupHulls
 from ._tables import Tables
+from ._tree_hulls import GroupStack, GroupTreeHulls
 
 if TYPE_CHECKING:
     from ._episode import Episode
@@ -155,6 +156,8 @@ class Learning:
         #: the scheme and the valuation the options name
         self.scheme = SCHEMES.of(opt)
         self.by_task = VALUATIONS.of(opt).whole_task
+        #: a context-free command (derived with a stack: valued by `_tree_hulls`)
+        self.context_free = lay.command_context_free[command]
         #: per primitive, the largest rho*C of its actions (a reward scheme's action rewards)
         self.top_cost = np.array([max(lay.rho * lay.cost_list[a] for a in r)
                                   for r in lay.primitive_actions])
@@ -363,14 +366,21 @@ class Learning:
         pf, Wf = self.st.p.reshape(-1), self.st.W_p.reshape(-1)
         by_task, scheme = self.by_task, self.scheme
         hulls = None
+        walk = None                              # a context-free derivation, replayed
         if by_task and isinstance(scheme, EstimatorScheme):
             R = g.block(self.R3, 0, self.E1)
             C = g.block(self.C3, 0, self.E1)
-            hulls = GroupHulls(lay, tab, self.command, R, C)
+            if self.context_free:
+                walk = GroupStack(GroupTreeHulls(lay, tab, self.command, R, C),
+                                  lay.command_start[self.command])
+            else:
+                hulls = GroupHulls(lay, tab, self.command, R, C)
         R_pre, C_pre = np.ones(n), np.zeros(n)
         empty = np.ones(n, dtype=bool)
         realized = self._realized(ep) if isinstance(scheme, RewardScheme) else None
         for k, (pos, i) in enumerate(ep.steps_log):
+            if walk is not None:
+                walk.next(pos)
             x = tab.prod_nt[i]
             conf = tab.n_alt[x] > 1
             if conf.any():
@@ -392,6 +402,11 @@ class Learning:
                                 m = np.flatnonzero(xs == xx)
                                 J[:, m] = hulls.alternatives(xx, ps_[m], R_pre[ps_[m]],
                                                              C_pre[ps_[m]], empty[ps_[m]])
+                        elif walk is not None:
+                            J = np.empty(rows.shape)
+                            for xx in np.unique(xs).tolist():
+                                m = np.flatnonzero(xs == xx)
+                                J[:, m] = walk.alternatives(xx, ps_[m])
                         else:
                             J = self.production_costs(s, rows, rs)
                         wsel = (s * self.X + xs) * N + rs
@@ -409,7 +424,9 @@ class Learning:
                 if scheme.sequential:          # an estimator scheme's move counted the use
                     Wf[wflat] = opt.f_p * Wf[wflat] + 1.0
                 self.pending_p.reshape(-1)[wflat] = True
-            if by_task:                          # extend the prefixes by the productions taken
+            if walk is not None:
+                walk.expand(pos, i)
+            elif by_task and not self.context_free:   # extend the prefixes by the productions
                 for j in range(tab.max_terms):
                     e = tab.terms[i, j]
                     has = e >= 0

@@ -21,6 +21,7 @@ from ..model.layout import Layout
 from ._group import Group
 from ._hulls import GroupHulls
 from ._tables import Tables
+from ._tree_hulls import GroupStack, GroupTreeHulls
 
 __all__ = ["Sample", "first_min"]
 
@@ -63,7 +64,14 @@ class Sample:
         self.C = np.zeros((E + 1, n))
         self.R[:E] = self.theta[self.best, cols]
         self.C[:E] = tab.cost[self.best]
-        self.hulls = GroupHulls(lay, tab, command, self.R, self.C) if by_task else None
+        self.hulls: GroupHulls | None = None
+        #: a context-free command's derivations followed with their stacks' hulls
+        self.walk: GroupStack | None = None
+        if by_task and lay.command_context_free[command]:
+            self.walk = GroupStack(GroupTreeHulls(lay, tab, command, self.R, self.C),
+                                   lay.command_start[command])
+        elif by_task:
+            self.hulls = GroupHulls(lay, tab, command, self.R, self.C)
         if by_task:
             self.R_pre, self.C_pre = np.ones(n), np.zeros(n)
             self.empty = np.ones(n, dtype=bool)
@@ -76,7 +84,9 @@ class Sample:
         """Index of the production of x each replica at pos (group positions) chooses."""
         lay = self.lay
         prods = lay.nonterminal_productions[x]
-        if self.hulls is not None:
+        if self.walk is not None:
+            J = self.walk.alternatives(x, pos)
+        elif self.hulls is not None:
             J = self.hulls.alternatives(x, pos, self.R_pre[pos], self.C_pre[pos],
                                         self.empty[pos])
         else:
@@ -94,8 +104,16 @@ class Sample:
                 J[k] = (1.0 - Rp) + lay.rho * Cp
         return first_min(J)
 
+    def at(self, pos: np.ndarray) -> None:
+        """The replicas at pos (a context-free command's) pop their next nonterminal."""
+        if self.walk is not None:
+            self.walk.next(pos)
+
     def advance(self, i: np.ndarray, pos: np.ndarray) -> None:
         """The replicas at pos took productions i: extend their prefixes (task valuation)."""
+        if self.walk is not None:
+            self.walk.expand(pos, i)
+            return
         if self.hulls is None:
             return
         for j in range(self.tab.max_terms):

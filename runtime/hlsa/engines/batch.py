@@ -74,8 +74,9 @@ class EngineKind:
 
     name: str
     make: Make
-    #: why it cannot run these options (None: it can), known before the run starts
-    refuses: Callable[[Options], str | None]
+    #: why it cannot run these options on this command of the machine (None: it can),
+    #: known before the run starts
+    refuses: Callable[[Options, Layout, int], str | None]
 
 
 def _numpy(lay: Layout, command: int, opt: Options, st: LearningState,
@@ -91,7 +92,7 @@ def _compiled(lay: Layout, command: int, opt: Options, st: LearningState,
 
 #: The batch engines by name, the default first.
 ENGINES: dict[str, EngineKind] = {k.name: k for k in (
-    EngineKind("numpy", _numpy, lambda opt: None),
+    EngineKind("numpy", _numpy, lambda opt, lay, command: None),
     EngineKind("compiled", _compiled, compiled.covers),
 )}
 

@@ -10,9 +10,9 @@ trace replayed through `Learner` gives the same bits), with its own random
 stream (SplitMix64, seeded from the run's seed): a seed reproduces a run of
 this engine, but not the numpy engine's run of the same seed.
 
-It needs numba (the `compiled` extra) and covers the paper's scheme with
-production valuation against the built-in simulator with independent
-outcomes, with or without forgetting, Markov changes of state, greedy
+It needs numba (the `compiled` extra) and covers regular commands, with the
+paper's scheme and production valuation, against the built-in simulator with
+independent outcomes, with or without forgetting, Markov changes of state, greedy
 propagation, abort on failure, traces, snapshots and every recorded
 trajectory; anything else is refused with a message saying what to drop
 (`check`, `covers`).
@@ -42,7 +42,8 @@ if TYPE_CHECKING:
     from ._metrics import Metrics
     from ._record import Recorder
 
-__all__ = ["COMPILE_SECONDS", "CompiledEngine", "available", "check", "covers", "kernels_cached"]
+__all__ = ["COMPILE_SECONDS", "CONTEXT_FREE", "CompiledEngine", "available", "check", "covers",
+           "kernels_cached"]
 
 _HINT = "pip install 'grammarc[compiled]' (numba)"
 
@@ -71,9 +72,22 @@ def kernels_cached() -> bool | None:
         return None
 
 
-def covers(opt: Options) -> str | None:
-    """Why the compiled engine cannot run with these options, or None when it can (what
-    it covers is said by each scheme, valuation and change detector: `compiled`)."""
+#: Why the compiled engine refuses a context-free command (it derives regular ones only).
+CONTEXT_FREE = ("the compiled engine does not run context-free commands yet; run with engine "
+                "'numpy'")
+
+
+def covers(opt: Options, layout: Layout | None = None, command: int | None = None
+           ) -> str | None:
+    """Why the compiled engine cannot run with these options (and, given the machine's
+    `layout`, its `command`: default every command), or None when it can (what it covers
+    is said by each scheme, valuation and change detector: `compiled`; it derives regular
+    commands only)."""
+    if layout is not None:
+        cmds = range(len(layout.commands)) if command is None else [command]
+        cf = [layout.commands[c] for c in cmds if layout.command_context_free[c]]
+        if cf:
+            return f"command {cf[0]} is context-free: {CONTEXT_FREE}"
     unsupported = [why for family in (SCHEMES, VALUATIONS) if (why := _uncovered(family, opt))]
     if not DETECTORS[opt.detect].compiled:
         unsupported.append("the change detector")
@@ -91,9 +105,11 @@ def _uncovered(family: Registry[Any], opt: Options) -> str | None:
     return f"{family.field} {name!r} (it runs {runs})"
 
 
-def check(opt: Options, env: object) -> None:
-    """OptionsError unless the compiled engine covers this run (options and environment)."""
-    why = covers(opt)
+def check(opt: Options, env: object, layout: Layout | None = None,
+          command: int | None = None) -> None:
+    """OptionsError unless the compiled engine covers this run (options, environment and,
+    when given, the command)."""
+    why = covers(opt, layout, command)
     if why is not None:
         raise OptionsError(why)
     if not isinstance(env, BatchSimulator):
@@ -167,7 +183,7 @@ class CompiledEngine:
 
     def __init__(self, lay: Layout, command: int, opt: Options, st: LearningState,
                  seq: np.random.SeedSequence, env: BatchSimulator) -> None:
-        check(opt, env)
+        check(opt, env, lay, command)
         self.jit = _kernels()
         self.lay, self.c, self.opt, self.st, self.env = lay, command, opt, st, env
         self.tab = tab = Tables(lay)

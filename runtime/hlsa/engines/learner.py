@@ -42,11 +42,14 @@ import numpy as np
 from ..errors import DerivationLimitError, OptionsError, StoreRefusedError
 from ..learning.detectors import DETECTORS
 from ..learning.estimates import action_cost, primitive_estimate, production_cost, tie_lambda
+from ..learning.moments import limit_note
 from ..learning.options import Options
 from ..learning.schemes import SCHEMES, EstimatorScheme, RewardScheme, action_reward, reward_bounds
 from ..learning.state import LearningState
+from ..learning.tree_hulls import TreeHulls, TreeStack
 from ..learning.valuation import Hulls, task_value
 from ..learning.valuations import VALUATIONS
+from ..model.derivation import Stack, yield_of
 from ..model.layout import Layout
 from ..model.machine import Machine
 from ..rng import make_rng
@@ -178,28 +181,63 @@ class Learner:
         limit = self.options.max_derivation
         theta = self._sample_theta(s) if self.scheme.samples else None
         chooser = None if theta is None else _SampledChoice(self, c, s, theta)
-        derivation: list[int] = []
-        x = lay.command_start[c]
-        while x >= 0:
-            if len(derivation) >= limit:
-                raise DerivationLimitError(
-                    f"command {lay.commands[c]}: the derivation of the task used more than "
-                    f"{limit} productions (max_derivation); nothing was learned from it")
-            prods = lay.nonterminal_productions[x]
-            if len(prods) == 1:
-                i = prods.start
-            elif chooser is not None:
-                i = chooser.production(x, derivation)
-            else:
-                i = _sample(p, prods, self.rng.random())
-            derivation.append(i)
-            x = lay.production_next_list[i]
+        if lay.command_context_free[c]:
+            derivation = self._derive_leftmost(c, s, p, chooser)
+        else:
+            derivation = []
+            x = lay.command_start[c]
+            while x >= 0:
+                if len(derivation) >= limit:
+                    self._limit(c, s)
+                prods = lay.nonterminal_productions[x]
+                if len(prods) == 1:
+                    i = prods.start
+                elif chooser is not None:
+                    i = chooser.production(x, derivation)
+                else:
+                    i = _sample(p, prods, self.rng.random())
+                derivation.append(i)
+                x = lay.production_next_list[i]
         self.state.belief[0] = s
         ep = Episode(self, c, s, derivation)
         ep._theta = theta
         ep._before = (belief, rng_state)
         self._open = ep
         return ep
+
+    def _derive_leftmost(self, c: int, s: int, p: list[float],
+                         chooser: _SampledChoice | None) -> list[int]:
+        """A context-free command's derivation: leftmost, with a stack (docs/runtime.md)."""
+        lay = self.layout
+        limit = self.options.max_derivation
+        stack = Stack(lay, lay.command_start[c])
+        walk = None if chooser is None else chooser.walk()
+        while (x := stack.next()) >= 0:
+            if len(stack.derivation) >= limit:
+                self._limit(c, s)
+            if walk is not None:
+                walk.next()
+            prods = lay.nonterminal_productions[x]
+            if len(prods) == 1:
+                i = prods.start
+            elif chooser is not None:
+                i = chooser.production(x, stack.derivation, walk)
+            else:
+                i = _sample(p, prods, self.rng.random())
+            stack.expand(i)
+            if walk is not None:
+                walk.expand(i)
+        return stack.derivation
+
+    def _limit(self, c: int, s: int) -> None:
+        lay = self.layout
+        note = ""
+        if lay.command_context_free[c]:
+            note = limit_note(lay, c, s, self.state.p[s, :, 0])
+        raise DerivationLimitError(
+            f"command {lay.commands[c]}: the derivation of the task used more than "
+            f"{self.options.max_derivation} productions (max_derivation); nothing was learned "
+            f"from it{note}")
 
     def _sample_theta(self, s: int) -> list[float]:
         """A sampling scheme's reliabilities of every action of state s for one episode,
@@ -318,7 +356,13 @@ class Episode:
         self._command = command
         self._s = s
         self._derivation = derivation
-        self._task = [e for i in derivation for e in lay.production_terminals[i]]
+        #: for a context-free command: the position in the derivation of the production
+        #: each primitive task of the task belongs to (None: a regular command's chain)
+        self._owner: list[int] | None = None
+        if lay.command_context_free[command]:
+            self._task, self._owner = yield_of(lay, derivation, lay.command_start[command])
+        else:
+            self._task = [e for i in derivation for e in lay.production_terminals[i]]
         self._pos = 0
         self._pending: int | None = None
         self._executions: list[tuple[int, int, bool]] = []
@@ -416,7 +460,12 @@ class Episode:
         cache: dict[int, tuple[float, float]] = {}
         values = {e: primitive_estimate(lay, R, q, e, opt.propagation)
                   for e in lay.used_primitives(self._command)}
-        hulls = Hulls(lay, self._command, values) if by_task else None
+        cf = lay.command_context_free[self._command]
+        hulls = Hulls(lay, self._command, values) if by_task and not cf else None
+        walk = None
+        if by_task and cf:   # the derivation replayed with the rest of its stack's hulls
+            walk = TreeStack(TreeHulls(lay, self._command, values, track=False),
+                             lay.command_start[self._command])
         rewarded = isinstance(scheme, RewardScheme)
         bounds = reward_bounds(lay, self._command, by_task) if rewarded else {}
         realized = self._realized() if rewarded else []
@@ -425,9 +474,16 @@ class Episode:
         for k, i in enumerate(self._derivation):
             x = lay.production_nonterminal_list[i]
             prods = lay.nonterminal_productions[x]
+            if walk is not None:
+                walk.next()
             if len(prods) == 1:
+                if walk is not None:
+                    walk.expand(i)
                 continue
-            if hulls is not None:
+            if walk is not None:
+                costs = walk.alternatives(x)
+                walk.expand(i)
+            elif hulls is not None:
                 costs = hulls.alternatives(x, *_prefix(lay, self._derivation[:k], values))
             else:
                 if x not in local:
@@ -457,7 +513,9 @@ class Episode:
         out: list[float | None] = []
         pos = 0
         ok_all, cost_all = True, 0.0
-        for i in self._derivation:
+        if self._owner is not None:          # context-free: its terminals lie apart
+            out = self._realized_apart(null)
+        for i in self._derivation if self._owner is None else ():
             terms = lay.production_terminals[i]
             if not terms:
                 out.append(null)
@@ -477,6 +535,32 @@ class Episode:
             out.append(null)
         else:
             out.append((1.0 - float(ok_all)) + lay.rho * cost_all)
+        return out
+
+    def _realized_apart(self, null: float) -> list[float | None]:
+        """`_realized`'s per-production values for a context-free command, whose productions'
+        terminals need not be next to each other in the task."""
+        lay = self._learner.layout
+        assert self._owner is not None
+        done = len(self._executions)
+        ok = [True] * len(self._derivation)
+        cost = [0.0] * len(self._derivation)
+        complete = [True] * len(self._derivation)
+        for j, k in enumerate(self._owner):
+            if j >= done:
+                complete[k] = False
+                continue
+            _e, a, o = self._executions[j]
+            ok[k] = ok[k] and o
+            cost[k] += lay.cost_list[a]
+        out: list[float | None] = []
+        for k, i in enumerate(self._derivation):
+            if not lay.production_terminals[i]:
+                out.append(null)
+            elif not complete[k]:
+                out.append(None)
+            else:
+                out.append((1.0 - float(ok[k])) + lay.rho * cost[k])
         return out
 
     def _step_text(self) -> str:
@@ -583,12 +667,25 @@ class _SampledChoice:
         # each primitive's R and C under the sample: those of its action of least sampled J
         self.values = {e: (theta[a], lay.cost_list[a]) for e in lay.used_primitives(command)
                        for a in [_least_sampled(lay, theta, lay.primitive_actions[e])]}
-        self.hulls = Hulls(lay, command, self.values) if learner.valuation.whole_task else None
+        by_task = learner.valuation.whole_task
+        self.start = lay.command_start[command]
+        self.hulls: Hulls | None = None
+        self.trees: TreeHulls | None = None
+        if by_task and lay.command_context_free[command]:
+            self.trees = TreeHulls(lay, command, self.values, track=False)
+        elif by_task:
+            self.hulls = Hulls(lay, command, self.values)
 
-    def production(self, x: int, derivation: list[int]) -> int:
+    def walk(self) -> TreeStack | None:
+        """A context-free derivation's stack of hulls, valuing whole tasks (else None)."""
+        return None if self.trees is None else TreeStack(self.trees, self.start)
+
+    def production(self, x: int, derivation: list[int], walk: TreeStack | None = None) -> int:
         lay = self.lay
         prods = lay.nonterminal_productions[x]
-        if self.hulls is None:
+        if walk is not None:
+            costs = walk.alternatives(x)
+        elif self.hulls is None:
             costs = [task_value(lay, lay.production_terminals[i], self.values) for i in prods]
         else:
             R_pre, C_pre, empty = _prefix(lay, derivation, self.values)

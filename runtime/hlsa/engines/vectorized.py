@@ -129,7 +129,7 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise OptionsError(f"seed must be a non-negative whole number, not {seed!r}")
     kind = engine_kind(engine)
-    if (why := kind.refuses(opt)) is not None:
+    if (why := kind.refuses(opt, lay, c)) is not None:
         raise OptionsError(why)
     if state is None:
         state = LearningState.initial(lay, replicas)

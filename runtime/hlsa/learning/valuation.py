@@ -190,7 +190,12 @@ class Hulls:
 
 def best_task(lay: Layout, command: int,
               values: Mapping[int, tuple[float, float]]) -> Best | None:
-    """The least-J task of a command for per-primitive (R_e, C_e) (None: no task)."""
+    """The least-J task of a command for per-primitive (R_e, C_e) (None: no task); a
+    context-free command's by the hulls of its derivation trees (`tree_hulls`)."""
+    if lay.command_context_free[command]:
+        from .tree_hulls import TreeHulls
+
+        return TreeHulls(lay, command, values).best()
     return Hulls(lay, command, values).best()
 
 
@@ -210,7 +215,11 @@ def task_value(lay: Layout, task: tuple[int, ...],
 def enumerate_tasks(lay: Layout, command: int, max_productions: int
                     ) -> Iterator[tuple[tuple[int, ...], tuple[int, ...]]]:
     """Every (task, derivation) of at most `max_productions` productions, shortest first
-    (brute force, for checking the optimum on small machines)."""
+    (brute force, for checking the optimum on small machines); leftmost derivations of a
+    context-free command."""
+    if lay.command_context_free[command]:
+        yield from _enumerate_leftmost(lay, command, max_productions)
+        return
     frontier: list[tuple[int, tuple[int, ...]]] = [(lay.command_start[command], ())]
     for _ in range(max_productions):
         nxt_frontier = []
@@ -222,4 +231,29 @@ def enumerate_tasks(lay: Layout, command: int, max_productions: int
                     yield tuple(e for j in d for e in lay.production_terminals[j]), d
                 else:
                     nxt_frontier.append((nxt, d))
+        frontier = nxt_frontier
+
+
+def _enumerate_leftmost(lay: Layout, command: int, max_productions: int
+                        ) -> Iterator[tuple[tuple[int, ...], tuple[int, ...]]]:
+    """`enumerate_tasks` for a context-free command: leftmost derivations by length."""
+    syms = lay.production_symbols
+    # a partial derivation: the task so far, the stack (bottom first), the productions
+    frontier: list[tuple[tuple[int, ...], tuple[int, ...], tuple[int, ...]]] = [
+        ((), (~lay.command_start[command],), ())]
+    for _ in range(max_productions):
+        nxt_frontier = []
+        for task, stack, deriv in frontier:
+            x = ~stack[-1]
+            below = stack[:-1]
+            for i in lay.nonterminal_productions[x]:
+                st = list(below) + list(reversed(syms[i]))
+                t = list(task)
+                while st and st[-1] >= 0:
+                    t.append(st.pop())
+                d = (*deriv, i)
+                if not st:
+                    yield tuple(t), d
+                else:
+                    nxt_frontier.append((tuple(t), tuple(st), d))
         frontier = nxt_frontier

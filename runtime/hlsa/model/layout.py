@@ -6,10 +6,8 @@ and productions flat, grouped by nonterminal. Names are kept for reporting.
 
 A context-free command (version 2) is held too: `command_context_free` says
 which commands are, and `production_symbols` gives every production's whole
-right-hand side in order. Until the engines derive with a stack, `Layout.of`
-refuses a machine with a context-free command unless the caller says it only
-reads the layout (`context_free=True`: the pictures, scenario files): this is
-the one place where the runtime refuses such commands.
+right-hand side in order (the engines derive such a command leftmost, with a
+stack: `hlsa.model.derivation`).
 
 >>> from hlsa.model.machine import EXAMPLE, Machine
 >>> lay = Layout.of(Machine.model_validate(EXAMPLE))
@@ -27,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import MachineError, OptionsError
+from ..errors import OptionsError
 from .machine import Machine
 
 __all__ = ["Layout"]
@@ -77,17 +75,9 @@ class Layout:
     null_cost: float
 
     @classmethod
-    def of(cls, machine: Machine | Layout, *, context_free: bool = False) -> Layout:
-        """Number everything in `machine` (a Layout is returned as it is). A machine with a
-        context-free command is refused (MachineError) unless `context_free` says that the
-        caller only reads the layout: the engines do not derive with a stack yet."""
-        lay = machine if isinstance(machine, Layout) else cls._number(machine)
-        if not context_free:
-            for c, cf in enumerate(lay.command_context_free):
-                if cf:
-                    raise MachineError(f"command {lay.commands[c]} is context-free: the runtime "
-                                       "does not run context-free commands yet")
-        return lay
+    def of(cls, machine: Machine | Layout) -> Layout:
+        """Number everything in `machine` (a Layout is returned as it is)."""
+        return machine if isinstance(machine, Layout) else cls._number(machine)
 
     @classmethod
     def _number(cls, machine: Machine) -> Layout:

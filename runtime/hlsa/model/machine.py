@@ -515,3 +515,17 @@ EXAMPLE: dict[str, Any] = {
         ]},
     ]}],
 }
+
+#: A context-free machine for examples: `S -> e1 S S [0.3] | e2 [0.7]` (a derivation is a tree).
+EXAMPLE_CF: dict[str, Any] = {
+    "format": FORMAT, "version": VERSION_CONTEXT_FREE,
+    "name": "branch",
+    "states": ["nominal"],
+    "primitives": EXAMPLE["primitives"],
+    "commands": [{"name": "grow", "start": "S", "context_free": True, "nonterminals": [
+        {"name": "S", "productions": [
+            {"terminals": ["e1"], "symbols": ["e1", "S", "S"], "probability": [0.3]},
+            {"terminals": ["e2"], "symbols": ["e2"], "probability": [0.7]},
+        ]},
+    ]}],
+}

@@ -85,6 +85,7 @@ def format_report(result: RunResult) -> str:
                     "; the optimum is unknown (the environment gives no true reliabilities)"))
     if truth is not None:
         lines.append(_star_legend(r))
+    lines += _warnings(r)
     known = truth is not None
     nts = lay.learning_nonterminals(r.command)
     prims = lay.used_primitives(r.command)
@@ -134,6 +135,7 @@ def format_report(result: RunResult) -> str:
             lines.append(f"  most probable task: {' '.join(task.task) or 'ε'} "
                          f"(p = {task.probability:.3f}, J = {_num(task.J_mean)} ± "
                          f"{_num(task.J_std)})")
+        lines += _grammar_line(r, s)
         if truth is not None:
             lines += _optima(r, t)
     return "\n".join(lines)
@@ -141,6 +143,29 @@ def format_report(result: RunResult) -> str:
 
 #: How the report names each criterion.
 _CRITERION = {"production": "per production", "task": "as a whole task"}
+
+
+def _warnings(r: RunResult) -> list[str]:
+    """A context-free command's warnings: the states whose learned probabilities took its
+    derivations towards a critical or supercritical grammar."""
+    out = []
+    for name in r.states:
+        g = r.grammar(name)
+        if g is not None and g["warning"] is not None:
+            out.append(f"warning: {g['warning']}")
+    return out
+
+
+def _grammar_line(r: RunResult, s: int) -> list[str]:
+    """What a context-free command's derivations do under the probabilities learned in s."""
+    g = r.grammar(s)
+    if g is None:
+        return []
+    n, length = g["expected_productions"], g["expected_length"]
+    size = ("their expected length is infinite" if n is None or length is None else
+            f"{n:.3g} productions and {length:.3g} primitive tasks on average")
+    return [f"  learned grammar ({g['kind']}): a derivation ends with probability "
+            f"{g['termination']:.6g}; {size}"]
 
 
 def _star_legend(r: RunResult) -> str:
@@ -285,6 +310,7 @@ def _format_single(r: RunResult) -> str:
                  "executions in the state); J est: its estimate")
     if truth is not None:
         lines.append(_star_legend(r))
+    lines += _warnings(r)
     nts = lay.learning_nonterminals(r.command)
     prims = lay.used_primitives(r.command)
     known = truth is not None
@@ -334,6 +360,7 @@ def _format_single(r: RunResult) -> str:
         else:
             lines.append(f"  most probable task: {' '.join(task.task) or 'ε'} "
                          f"(p = {task.probability:.3f}, J = {_num(task.J_mean)})")
+        lines += _grammar_line(r, s)
         if truth is not None:
             lines += _optima(r, t)
     return "\n".join(lines)

@@ -29,7 +29,8 @@ Definitions used throughout (and in the text report and plots):
   is undecided between choices that are all optimal;
 - the *most probable task* in a state is the task of greatest probability
   under the replicas' mean production probabilities (Viterbi over the
-  right-linear grammar); its J is 1 - prod R_e + rho * sum C_e with each
+  right-linear grammar; Knuth's generalisation of Dijkstra's algorithm over
+  a context-free one, whose derivation is a tree); its J is 1 - prod R_e + rho * sum C_e with each
   replica's own estimates, reported as mean and spread over replicas.
 
 `to_json()` gives JSON-ready data of a stable schema: `{"command", "episodes", "replicas", "seed",
@@ -41,7 +42,10 @@ fraction}, "at_optimum_where_used": {STATE: fraction}, "preferences": {STATE:
 "judged_in", "true_J", "optimum": {"production": {"task", "actions",
 "true_J", "share"}, "task": {...}}}}, "judgements": {STATE: {"judged_in",
 "criterion", "at_optimum", "starred": {"productions": {X: [...]}, "actions":
-{e: [...]}}}}}` ("at_optimum_where_used" lists the states believed in the
+{e: [...]}}}}, "grammar": null or {STATE: {"termination", "expected_productions",
+"expected_length", "spectral_radius", "kind", "replicas", "termination_min",
+"warning"}}}` ("grammar": a context-free command's learned grammar, see
+`grammar()`; "at_optimum_where_used" lists the states believed in the
 last episode; "preferences" is `preference()`: the task most replicas prefer,
 with the optimum by each criterion; "judgements" is `judgements()`: for every
 state believed, what the text report and the plot judge against, and its
@@ -65,8 +69,10 @@ import numpy as np
 
 from ..errors import OptionsError
 from ..learning.estimates import string_cost
+from ..learning.moments import GRAMMAR_KINDS, Moments, moments
 from ..learning.options import Options
 from ..learning.state import LearningState
+from ..model.derivation import fixed_derivation, most_probable, yield_of
 from ..model.layout import Layout
 from ..simulation.dependence import Dependence
 from ..simulation.scenario import Scenario, Switch
@@ -349,6 +355,8 @@ class RunResult:
         lay = self.layout
         s = state if isinstance(state, int) else lay.state_index(state)
         mean_p = self.state.p[s].mean(axis=1)
+        if lay.command_context_free[self.command]:
+            return self._most_probable_leftmost(s, mean_p)
         nts = lay.reachable(self.command)
         best = {x: -1.0 for x in nts}     # -1: no terminating derivation found yet
         choice: dict[int, int] = {}
@@ -373,6 +381,17 @@ class RunResult:
         J = string_cost(lay, self.state.R[s], self.state.q[s], task, self.options.propagation)
         return TaskSummary(tuple(lay.primitives[e] for e in task),
                            best[lay.command_start[self.command]], float(J.mean()), float(J.std()))
+
+    def _most_probable_leftmost(self, s: int, mean_p: np.ndarray) -> TaskSummary:
+        """`most_probable_task` of a context-free command (Knuth's algorithm)."""
+        lay, c = self.layout, self.command
+        derivation, probability = most_probable(lay, c, mean_p.tolist())
+        if derivation is None:
+            return TaskSummary(None, 0.0, float("nan"), float("nan"))
+        task, _ = yield_of(lay, derivation, lay.command_start[c])
+        J = string_cost(lay, self.state.R[s], self.state.q[s], task, self.options.propagation)
+        return TaskSummary(tuple(lay.primitives[e] for e in task), probability,
+                           float(J.mean()), float(J.std()))
 
     # -- what was learned, in plain terms -------------------------------------------
 
@@ -399,6 +418,17 @@ class RunResult:
         best_p = {x: best(st.p, lay.nonterminal_productions[x]) for x in lay.reachable(c)}
         best_a = {e: best(st.q, lay.primitive_actions[e]) for e in lay.used_primitives(c)}
         out: list[tuple[tuple[int, ...], tuple[int, ...], bool] | None] = []
+        if lay.command_context_free[c]:
+            for r in range(self.replicas):
+                deriv = fixed_derivation(lay, start, {x: b[0][r] for x, b in best_p.items()})
+                if deriv is None:
+                    out.append(None)
+                    continue
+                task = yield_of(lay, deriv, start)[0]
+                tie = any(bool(best_p[lay.production_nonterminal_list[i]][1][r]) for i in deriv)
+                tie = tie or any(bool(best_a[e][1][r]) for e in task)
+                out.append((tuple(task), tuple(best_a[e][0][r] for e in task), tie))
+            return out
         for r in range(self.replicas):
             x, task, seen, tie = start, [], set(), False
             while x >= 0 and x not in seen:
@@ -539,6 +569,38 @@ class RunResult:
             }
         return out
 
+    # -- a context-free command's learned grammar ------------------------------------
+
+    def grammar(self, state: str | int) -> dict[str, Any] | None:
+        """For a context-free command, what its derivations do under the probabilities
+        learned in `state` (None for a regular command): from the replicas' mean p, the
+        probability that a derivation ends ("termination"), the expected numbers of
+        productions and primitive tasks ("expected_productions", "expected_length"; None
+        when infinite), the largest spectral radius of the first-moment matrices reached
+        ("spectral_radius") and the verdict ("kind", one of `GRAMMAR_KINDS`); per replica,
+        the share of each verdict ("replicas") and the least termination probability
+        ("termination_min"); and a "warning" (None when every replica's grammar and the
+        mean's are subcritical)."""
+        lay, c = self.layout, self.command
+        if not lay.command_context_free[c]:
+            return None
+        s = state if isinstance(state, int) else lay.state_index(state)
+        mean = moments(lay, c, self.state.p[s].mean(axis=1))
+        each = moments(lay, c, self.state.p[s])
+        kinds = each.kinds
+        shares = {k: float((kinds == j).mean()) for j, k in enumerate(GRAMMAR_KINDS)}
+        return {
+            "termination": float(mean.termination),
+            "expected_productions": _finite(float(mean.productions)),
+            "expected_length": _finite(float(mean.length)),
+            "spectral_radius": float(mean.radius),
+            "kind": mean.kind,
+            "replicas": shares,
+            "termination_min": float(each.termination.min()),
+            "warning": _grammar_warning(lay.states[s], mean, shares, self.replicas,
+                                        self.options.max_derivation),
+        }
+
     def to_json(self) -> dict[str, Any]:
         """The stable JSON schema (see the module docstring) as JSON-ready data:
         `json.dumps(result.to_json())` gives the text."""
@@ -557,4 +619,40 @@ class RunResult:
                                       {s: v["at_optimum"] for s, v in w.items()}),
             "preferences": {name: self.preference(s) for s, name in enumerate(self.states)},
             "judgements": self.judgements(),
+            "grammar": (None if not self.layout.command_context_free[self.command] else
+                        {name: self.grammar(s) for s, name in enumerate(self.states)}),
         }
+
+
+def _finite(x: float) -> float | None:
+    return x if np.isfinite(x) else None
+
+
+def _grammar_warning(state: str, mean: Moments, shares: dict[str, float], replicas: int,
+                     limit: int) -> str | None:
+    """What the report says when learning took a context-free command's derivations
+    towards a critical or supercritical grammar (None when it did not)."""
+    where = f"the probabilities learned in state {state}"
+    kind = mean.kind
+    if kind == "supercritical":
+        head = (f"{where} make the grammar supercritical: a derivation ends with probability "
+                f"{float(mean.termination):.6g}, and the others stop at the derivation limit "
+                f"({limit} productions)")
+    elif kind == "critical":
+        head = (f"{where} make the grammar critical: derivations end, but their expected "
+                f"length is infinite")
+    elif kind == "near-critical":
+        head = (f"{where} make the grammar near-critical (spectral radius "
+                f"{float(mean.radius):.6g}): a derivation uses {float(mean.productions):.6g} "
+                f"productions on average, against a limit of {limit}")
+    else:
+        head = None
+    worse = [(k, v) for k, v in shares.items() if k != "subcritical" and v > 0]
+    tail = None
+    if worse and replicas > 1:
+        tail = "; ".join(f"{100 * v:.3g}% of replicas {k}" for k, v in reversed(worse))
+    if head is None and tail is None:
+        return None
+    if head is None:
+        return f"{where}: {tail}"
+    return head if tail is None else f"{head} ({tail})"

@@ -184,7 +184,7 @@ class Scenario:
     def from_data(cls, data: dict[str, Any], machine: Machine | Layout, name: str = "<scenario>",
                   lines: dict[KeyPath, int] | None = None) -> Scenario:
         """Validate already-parsed TOML data (`lines` maps key paths to lines for messages)."""
-        lay = Layout.of(machine, context_free=True)  # a scenario names states and actions only
+        lay = Layout.of(machine)  # a scenario names states and actions only
         v = _Validator(lay, name, lines or {})
         scenario = v.run(data)
         if v.problems:

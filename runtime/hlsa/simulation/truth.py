@@ -50,8 +50,9 @@ from typing import Any
 import numpy as np
 
 from ..learning.options import Options
-from ..learning.valuation import Best, Hulls, enumerate_tasks
+from ..learning.valuation import Best, best_task, enumerate_tasks
 from ..learning.valuations import VALUATIONS
+from ..model.derivation import fixed_derivation, yield_of
 from ..model.layout import Layout
 from .dependence import Dependence
 
@@ -134,12 +135,11 @@ class GroundTruth:
             best_p.append({x: prods[x] for x in nts if len(lay.nonterminal_productions[x]) > 1})
             deriv = _derivation(lay, command, prods)
             derivations.append(deriv)
-            tasks.append(None if deriv is None else
-                         tuple(e for i in deriv for e in lay.production_terminals[i]))
+            tasks.append(None if deriv is None else _task(lay, command, deriv))
             if dependence is None or not dependence.rules:
                 values = {e: (float(r[s, acts[e][0]]), float(lay.cost[acts[e][0]]))
                           for e in prims}
-                whole.append(Hulls(lay, command, values).best())
+                whole.append(best_task(lay, command, values))
             else:
                 whole.append(_enumerated(lay, command, s, dependence))
         for a in (r, J_a, J_p):
@@ -273,9 +273,21 @@ def _dependent_value(lay: Layout, task: tuple[int, ...], s: int, dep: Dependence
     return (1.0 - R) + lay.rho * C, tuple(actions)
 
 
+def _task(lay: Layout, command: int, derivation: tuple[int, ...]) -> tuple[int, ...]:
+    """The task of a derivation of the command."""
+    if lay.command_context_free[command]:
+        return tuple(yield_of(lay, derivation, lay.command_start[command])[0])
+    return tuple(e for i in derivation for e in lay.production_terminals[i])
+
+
 def _derivation(lay: Layout, command: int,
                 prods: dict[int, tuple[int, ...]]) -> tuple[int, ...] | None:
-    """The derivation that always takes the first optimal production (None: endless)."""
+    """The derivation that always takes the first optimal production (None: endless; for a
+    context-free command, a tree: leftmost, None too when it is larger than
+    `FIXED_CAP`)."""
+    if lay.command_context_free[command]:
+        return fixed_derivation(lay, lay.command_start[command],
+                                {x: ids[0] for x, ids in prods.items()})
     x = lay.command_start[command]
     seen: set[int] = set()
     out: list[int] = []

@@ -180,7 +180,7 @@ class Study:
         if self.engine != "compiled":
             return
         for text, setup in self.setups.items():
-            why = covers(setup.options)
+            why = covers(setup.options, self.layout, self.command_index)
             if why is not None:
                 shown = ", ".join(f"{k}={v}" for k, v in json.loads(text).items())
                 raise StudyError(f"{shown}: {why}" if shown else why)
