@@ -25,11 +25,15 @@ True
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from .measure import Figures, grammar_figures, tree_figures
 from .tree import BUILTIN_NODES, CUSTOM_NODES, Mode, Node, Tree, build_trees
 from .values import BtExportError, Values
 from .xml import CUSTOM_MODELS, to_xml
+
+if TYPE_CHECKING:
+    from hlsa import Layout
 
 __all__ = [
     "BUILTIN_NODES",
@@ -46,6 +50,7 @@ __all__ = [
     "build_trees",
     "export_btcpp",
     "grammar_figures",
+    "refuse_context_free",
     "tree_figures",
 ]
 
@@ -70,6 +75,16 @@ class BtExport:
     xml: str
 
 
+def refuse_context_free(lay: Layout) -> None:
+    """BtExportError for a machine with a context-free command: its trees are not drawn yet
+    (a derivation with a stack is not a chain of subtrees)."""
+    for c, cf in enumerate(lay.command_context_free):
+        if cf:
+            raise BtExportError(f"command {lay.commands[c]} is context-free: the "
+                                f"BehaviorTree.CPP export does not cover context-free commands "
+                                f"yet")
+
+
 def export_btcpp(values: Values, mode: Mode, *, on_failure: str = "continue",
                  unroll: int = 2, main: str | None = None,
                  header: tuple[str, ...] = ()) -> BtExport:
@@ -80,6 +95,7 @@ def export_btcpp(values: Values, mode: Mode, *, on_failure: str = "continue",
     failed action); `unroll` how often a deploy tree may enter a cycle again.
     """
     lay = values.layout
+    refuse_context_free(lay)
     main = lay.commands[0] if main is None else main
     if main not in lay.commands:
         raise BtExportError(f"unknown command {main!r}: the machine's commands are "

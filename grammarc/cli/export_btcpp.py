@@ -157,9 +157,13 @@ def _scenario(path: str, machine: Machine) -> Any:
 
 def _export(args: Any) -> tuple[BtExport, str]:
     from .. import __version__
-    from ..btcpp import BtExportError, export_btcpp
+    from ..btcpp import BtExportError, export_btcpp, refuse_context_free
 
     lay, values, on_failure, main, source = _load(args)
+    try:
+        refuse_context_free(lay)
+    except BtExportError as exc:
+        raise _Stop(1, str(exc)) from None
     notes = []
     if args.scenario is not None:
         scenario = _scenario(args.scenario, lay.machine)

@@ -31,7 +31,7 @@ def test_every_spec_is_sound_and_round_trips(spec: Path, tmp_path: Path) -> None
 def test_only_the_retry_spec_and_the_recursive_ones_have_warnings() -> None:
     warned = {s.name: [d.code for d in grammarc.check_file(s).warnings] for s in SPECS}
     assert warned.pop("inspection_retry.hgd") == ["W503"]
-    for name in ("tidy.hgd", "subassembly.hgd", "cabinet.hgd"):  # context-free: they nest
+    for name in ("tidy.hgd", "subassembly.hgd", "cabinet.hgd", "strut_rack.hgd"):  # they nest
         assert warned.pop(name) == ["W503"], name
     assert all(not w for w in warned.values()), warned
 

@@ -47,7 +47,7 @@ SCENARIOS = {
     "pick_and_place.hgd": "pick_and_place.toml",
 }
 #: Context-free specs: exported once the runtime derives with a stack (refused until then).
-CONTEXT_FREE = {"cabinet.hgd", "subassembly.hgd", "tidy.hgd"}
+CONTEXT_FREE = {"cabinet.hgd", "strut_rack.hgd", "subassembly.hgd", "tidy.hgd"}
 TICKS = 10_000
 Z95 = 1.959963984540054
 

@@ -37,12 +37,14 @@ def test_tasks_of_a_context_free_command_best_first(capsys: pytest.CaptureFixtur
                           "--format", "json"], capsys)
     assert status == 0
     tasks = json.loads(out)["tasks"]
-    assert [t["task"] for t in tasks[:2]] == [["done"], ["look", "suction", "done", "place"]]
+    assert [t["task"] for t in tasks[:2]] == [["look", "suction", "done", "place"],
+                                              ["look", "gripper", "done", "place"]]
     fs = [t["f"]["cluttered"] for t in tasks]
-    assert fs == sorted(fs, reverse=True) and fs[0] == pytest.approx(0.6)
-    assert tasks[1]["derivation"] == ["T -> look Pick T place", "Pick -> suction", "T -> done"]
+    assert fs == sorted(fs, reverse=True) and fs[0] == pytest.approx(0.3)
+    assert tasks[0]["derivation"] == ["T -> look Pick Rest place", "Pick -> suction",
+                                      "Rest -> done"]
     two = [t for t in tasks if t["length"] == 7]
-    assert not two or two[0]["task"][-2:] == ["place", "place"]  # n picks, then n places
+    assert two and two[0]["task"][-2:] == ["place", "place"]  # n picks, then n places
 
 
 def test_tasks_note_only_for_the_command_that_is_ambiguous(
@@ -88,19 +90,23 @@ def test_export_writes_a_context_free_command_back() -> None:
     assert a == b
 
 
-def test_compile_writes_version_2_and_run_refuses_clearly(
+def test_compile_writes_version_2_and_run_learns_with_it(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "tidy.json"
     status, _, _ = run(["compile", str(TIDY), "-o", str(out)], capsys)
     assert status == 0
     m = Machine.load(out)
     assert m.version == 2 and m.command().context_free
-    assert m.command().expected_length == pytest.approx([3.0, 3.0])
+    assert m.command().expected_length == pytest.approx([6.0, 6.0])
+    status, text, err = run(["run", str(out), "--scenario", str(ROOT / "specs" / "tidy.toml"),
+                             "--episodes", "3", "--replicas", "4"], capsys)
+    assert status == 0, err
+    assert "learned grammar (subcritical): a derivation ends with probability 1" in text
     status, _, err = run(["run", str(TIDY), "--scenario", str(ROOT / "specs" / "tidy.toml"),
-                          "--episodes", "3"], capsys)
-    assert status == 1
-    assert "command tidy is context-free: the runtime does not run context-free commands " \
-           "yet" in err and "Traceback" not in err
+                          "--episodes", "3", "--engine", "compiled"], capsys)
+    assert status == 2
+    assert "--engine compiled: command tidy is context-free: the compiled engine does not run " \
+           "context-free commands yet; run with engine 'numpy'" in err and "Traceback" not in err
 
 
 def test_check_json_summary_of_a_context_free_command(capsys: pytest.CaptureFixture[str]) -> None:
@@ -108,8 +114,8 @@ def test_check_json_summary_of_a_context_free_command(capsys: pytest.CaptureFixt
     assert status == 0
     c = json.loads(out)["summary"]["commands"][0]
     assert c["context_free"] is True and c["ambiguity"] == "unambiguous"
-    assert c["expected_length"] == {"clear": pytest.approx(3.0), "cluttered": pytest.approx(3.0)}
-    assert c["expected_productions"]["clear"] == pytest.approx(1 / 0.6 + 0.4 / 0.6)
+    assert c["expected_length"] == {"clear": pytest.approx(6.0), "cluttered": pytest.approx(6.0)}
+    assert c["expected_productions"]["clear"] == pytest.approx(2 + 1 / 0.6 + 0.4 / 0.6)
     regular = json.loads(run(["check", "--format", "json", str(ROOT / "specs" /
                                                               "grab_strut.hgd")], capsys)[1])
     assert regular["summary"]["commands"][0]["context_free"] is False
@@ -125,7 +131,7 @@ def test_the_language_server_knows_the_keyword() -> None:
     assert labels == ["context_free"]
     assert a.completions(at + len("context_free") + 1) == []  # before `{`
     cmd = a.hover(a.text.index("tidy \"Tidy"))[0]  # type: ignore[index]
-    assert "context-free" in cmd and "| clear | 2.333 | 3 |" in cmd
+    assert "context-free" in cmd and "| clear | 4.333 | 6 |" in cmd
     assert [c.label for c in Analysis.of("command go ").completions(11)] == ["context_free"]
 
 

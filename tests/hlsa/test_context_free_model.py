@@ -1,5 +1,5 @@
 """The compiled machine's version 2 (context-free commands) and what the Layout holds of it;
-and the one place where the runtime refuses such commands until it derives with a stack."""
+the runtime runs such commands, and the compiled engine refuses them from one place."""
 
 from __future__ import annotations
 
@@ -104,22 +104,29 @@ def test_a_regular_layout_has_its_symbols_too(paper) -> None:
     assert lay.production_nonterminals == ((1,), (1,), (2,), (), ())
 
 
-def test_the_runtime_refuses_context_free_commands_in_one_place() -> None:
+def test_the_runtime_runs_context_free_commands_and_the_compiled_engine_refuses_them() -> None:
+    from hlsa.engines.compiled import CONTEXT_FREE, covers
+
     m = Machine.from_data(copy.deepcopy(TIDY))
-    why = "command tidy is context-free: the runtime does not run context-free commands yet"
-    with pytest.raises(MachineError, match=why):
-        Layout.of(m)
     lay = Layout.of(m)
-    with pytest.raises(MachineError, match=why):
-        Layout.of(lay)  # a layout made for reading is refused too
-    with pytest.raises(hlsa.HlsaError, match=why):
-        Learner(m, seed=1)
+    assert Layout.of(lay) is lay
+    learner = Learner(m, seed=1)
+    for _ in range(20):                      # T -> pick T place | place: n picks, n + 1 places
+        task = learner.run_episode(lambda e, a: True).task
+        n = task.count("pick")
+        assert task == ("pick",) * n + ("place",) * (n + 1)
+    why = f"command tidy is context-free: {CONTEXT_FREE}"
+    assert covers(hlsa.Options(), lay) == why
+    assert covers(hlsa.Options(), lay, 0) == why
 
 
-def test_a_context_free_spec_and_its_scenario_load_but_do_not_run() -> None:
+def test_a_context_free_spec_and_its_scenario_run() -> None:
     import grammarc
 
     m = grammarc.compile_file(SPECS / "tidy.hgd")
-    scenario = hlsa.Scenario.load(SPECS / "tidy.toml", m)  # a scenario only names actions
-    with pytest.raises(hlsa.HlsaError, match="context-free"):
-        simulate(m, scenario, replicas=2, episodes=2, seed=1)
+    scenario = hlsa.Scenario.load(SPECS / "tidy.toml", m)
+    run = simulate(m, scenario, replicas=2, episodes=2, seed=1)
+    assert run.episodes == 2 and run.grammar("clear") is not None
+    with pytest.raises(hlsa.OptionsError, match="command tidy is context-free: the compiled "
+                                                "engine does not run context-free commands"):
+        simulate(m, scenario, replicas=2, episodes=2, seed=1, engine="compiled")

@@ -48,9 +48,6 @@ def _spec_of(scenario: str) -> str:
 
 
 SCENARIOS = sorted(SPECS.glob("*.toml"))
-#: Specs with a context-free command: the runtime does not run them yet (it refuses them with
-#: a clear error); these cases turn into passes, and must be unmarked, when it does.
-CONTEXT_FREE = {"tidy", "subassembly", "cabinet"}
 
 
 def test_every_machine_but_the_papers_variant_has_a_scenario() -> None:
@@ -58,9 +55,7 @@ def test_every_machine_but_the_papers_variant_has_a_scenario() -> None:
         "grab_strut_accelerated"}
 
 
-@pytest.mark.parametrize("path", [
-    pytest.param(p, marks=pytest.mark.xfail(strict=True, reason="context-free runtime not yet"))
-    if _spec_of(p.stem) in CONTEXT_FREE else p for p in SCENARIOS], ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_every_scenario_runs_with_its_machine(path: Path) -> None:
     import hlsa
 
@@ -72,3 +67,39 @@ def test_every_scenario_runs_with_its_machine(path: Path) -> None:
     assert run.episodes == sc.episodes
     at = run.at_optimum
     assert at is not None and all(0.0 <= v <= 1.0 for v in at.values())
+
+
+def _spec(name: str, scenario: str):
+    import hlsa
+
+    import grammarc
+
+    m = grammarc.compile_file(SPECS / f"{name}.hgd")
+    return m, hlsa.Scenario.load(SPECS / f"{scenario}.toml", m)
+
+
+def test_the_rack_turns_to_the_rough_pose_after_the_unobserved_switch() -> None:
+    """The paper's third experiment on its context-free variant: the same story."""
+    m, sc = _spec("strut_rack", "strut_rack_lights_off")
+    run = simulate(m, sc, replicas=200, seed=0, options=Options(f_R=0.95, f_q=0.95))
+    traj = run.trajectories
+    texts = [run.layout.production_text[i] for i in run.productions]
+    s_e3a, s_a = texts.index("S -> e3 A"), texts.index("S -> A")
+    assert traj.p_mean[149, 0, s_e3a] > 0.7
+    assert traj.J_mean[399, 0, s_e3a] > traj.J_mean[399, 0, s_a]
+    assert traj.p_mean[399, 0, s_a] > 0.5
+    assert run.optimal()["lights_off"]["productions"]["S"] == "S -> A"
+    assert run.final()["lights_on"]["productions"]["W"]["W -> B"] > 0.95   # a short reach
+    assert run.grammar("lights_on")["kind"] == "subcritical"
+
+
+def test_tidy_learns_a_different_pick_in_each_state() -> None:
+    m, sc = _spec("tidy", "tidy")
+    run = simulate(m, sc, replicas=200, seed=0)
+    final = run.final()
+    assert final["clear"]["productions"]["Pick"]["Pick -> suction"] > 0.8
+    assert final["cluttered"]["productions"]["Pick"]["Pick -> gripper"] > 0.8
+    assert run.optimal()["clear"]["productions"]["Pick"] == "Pick -> suction"
+    assert run.optimal()["cluttered"]["productions"]["Pick"] == "Pick -> gripper"
+    assert run.at_optimum["clear"] > 0.8 and run.at_optimum["cluttered"] > 0.8
+    assert run.most_probable_task("cluttered").task == ("look", "gripper", "done", "place")

@@ -139,6 +139,10 @@ def chain(R: np.ndarray, C: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.n
     its points by C ([H, n] R and C, H the largest hull) and their number per column. The
     same points, tests and order as `hlsa.learning.valuation`'s hull."""
     n = R.shape[1]
+    if R.shape[0] == 1:                             # one candidate: the hull, where valid
+        top = V[0].astype(np.int64)
+        H = int(top.max(initial=0))
+        return np.where(V, R, 0.0)[:H], np.where(V, C, 0.0)[:H], top
     R = np.where(V, R, -np.inf)
     C = np.where(V, C, np.inf)
     order = np.lexsort((-R, C), axis=0)             # by C, then by greater R

@@ -45,24 +45,32 @@ class Hulls:
         return np.arange(self.R.shape[0])[:, None] < self.size[None]
 
 
-def combine(first: Hulls, then: Hulls) -> Hulls:
-    """Column by column, the hull of the tasks of a string followed by another's."""
+def combine(first: Hulls, then: Hulls | None) -> Hulls:
+    """Column by column, the hull of the tasks of a string followed by another's (`None`:
+    the empty string), as `hlsa.learning.tree_hulls.combine`: the products of their points
+    where neither can be empty, else the points of the one that cannot, else the hull of
+    both's."""
+    if then is None:
+        return first
     m = first.size.size
     Ha, Hb = first.R.shape[0], then.R.shape[0]
     Va, Vb = first.valid(), then.valid()
-    Rs = [(first.R[:, None] * then.R[None]).reshape(Ha * Hb, m)]
-    Cs = [(first.C[:, None] + then.C[None]).reshape(Ha * Hb, m)]
-    Vs = [(Va[:, None] & Vb[None]).reshape(Ha * Hb, m)]
-    if then.empty.any():
-        Rs.append(first.R)
-        Cs.append(first.C)
-        Vs.append(Va & then.empty[None])
-    if first.empty.any():
-        Rs.append(then.R)
-        Cs.append(then.C)
-        Vs.append(Vb & first.empty[None])
+    ea, eb = first.empty, then.empty
+    both, neither = ea & eb, ~ea & ~eb
+    if not both.any() and not neither.any():       # one of the two, already hulls
+        H = max(Ha, Hb)
+        R, C = np.zeros((H, m)), np.zeros((H, m))
+        R[:Ha], C[:Ha] = first.R, first.C
+        take = ea                                   # the first can be empty: the second's
+        R[:Hb, take], C[:Hb, take] = then.R[:, take], then.C[:, take]
+        R[Hb:, take] = C[Hb:, take] = 0.0
+        return Hulls(R, C, np.where(take, then.size, first.size), np.zeros(m, dtype=bool))
+    Rs = [(first.R[:, None] * then.R[None]).reshape(Ha * Hb, m), first.R, then.R]
+    Cs = [(first.C[:, None] + then.C[None]).reshape(Ha * Hb, m), first.C, then.C]
+    Vs = [(Va[:, None] & Vb[None]).reshape(Ha * Hb, m) & neither[None], Va & eb[None],
+          Vb & ea[None]]
     R, C, size = chain(np.concatenate(Rs), np.concatenate(Cs), np.concatenate(Vs))
-    return Hulls(R, C, size, first.empty & then.empty)
+    return Hulls(R, C, size, both)
 
 
 class GroupTreeHulls:
@@ -110,11 +118,12 @@ class GroupTreeHulls:
             return h
         return Hulls(h.R[:, pos], h.C[:, pos], h.size[pos], h.empty[pos])
 
-    def fold(self, production: int, pos: np.ndarray | slice, rest: Hulls) -> list[Hulls]:
+    def fold(self, production: int, pos: np.ndarray | slice, rest: Hulls | None
+             ) -> list[Hulls]:
         """`TreeHulls.fold` for the columns pos: the hull of every suffix of the production's
-        symbols followed by `rest`, the longest first."""
+        symbols followed by `rest` (None: the empty string), the longest first."""
         out: list[Hulls] = []
-        h = rest
+        h: Hulls | None = rest
         for s in reversed(self.lay.production_symbols[production]):
             h = combine(self.symbol(s, pos), h)
             out.append(h)
@@ -123,10 +132,9 @@ class GroupTreeHulls:
 
     def _nonterminal(self, x: int, empty: bool) -> Hulls:
         n = self.n
-        nothing = Hulls.nothing(n)
         Rs, Cs, Vs = [], [], []
         for i in self.lay.nonterminal_productions[x]:
-            folds = self.fold(i, slice(None), nothing)
+            folds = self.fold(i, slice(None), None)
             if folds:
                 h = folds[0]
                 Rs.append(h.R)

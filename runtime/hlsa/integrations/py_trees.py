@@ -9,7 +9,11 @@ episode of the HLSA, and its shape follows the semantics (derive, then apply):
   the believed state and derives the task: the learner samples every
   conflicting subset's production up front. The episode's children become
   that derivation: one `ProductionNode` per production used, in order,
-  holding one `ActionStep` per primitive task of the production;
+  holding one `ActionStep` per primitive task of the production (for a
+  context-free command the derivation is a tree, and so are the nodes: one
+  child, the start symbol's production, whose node holds a step per
+  primitive task and the node of each nonterminal's production in the order
+  of its symbols, so that ticking them runs the task in order);
 * each `ActionStep`, when it starts, asks the learner for the action of its
   primitive task (sampled from q at that moment, as `Episode.next` does) and
   runs the behaviour you gave for that action (a py_trees behaviour, or a
@@ -183,9 +187,10 @@ class _InOrder(_Composite):  # type: ignore[misc]
 
 
 class ProductionNode(_InOrder):
-    """One production of the derivation, with one step per primitive task."""
+    """One production of the derivation, with one step per primitive task (and, in a
+    context-free command, the node of each nonterminal's production, in place)."""
 
-    def __init__(self, owner: LearningEpisode, text: str, steps: list[ActionStep]) -> None:
+    def __init__(self, owner: LearningEpisode, text: str, steps: list[Any]) -> None:
         super().__init__(text, steps)
         self.owner = owner
         self._failed = False
@@ -285,13 +290,31 @@ class LearningEpisode(_InOrder):
         ep = self.learner.begin(self._reported)
         self.episode = ep
         lay = self.learner.layout
-        for text in ep.derivation:
-            i = lay.production_text.index(text, lay.command_productions(
-                self.learner.command).start)
-            steps = [ActionStep(self, lay.primitives[e]) for e in lay.production_terminals[i]]
-            self.add_child(ProductionNode(self, text, steps))
+        c = self.learner.command
+        first = lay.command_productions(c).start
+        ids = [lay.production_text.index(text, first) for text in ep.derivation]
+        if lay.command_context_free[c]:
+            self.add_child(self._tree(ids))
+        else:
+            for i in ids:
+                steps = [ActionStep(self, lay.primitives[e]) for e in lay.production_terminals[i]]
+                self.add_child(ProductionNode(self, lay.production_text[i], steps))
         self._blackboard_set("episode", ep.index)
         self._blackboard_set("task", list(ep.task))
+
+    def _tree(self, derivation: list[int]) -> ProductionNode:
+        """A context-free derivation as nested nodes: each production's node holds, in the
+        order of its symbols, a step per primitive task and the node of the production
+        used for each nonterminal (the derivation is their preorder)."""
+        lay = self.learner.layout
+        it = iter(derivation)
+
+        def node(i: int) -> ProductionNode:
+            kids: list[Any] = [ActionStep(self, lay.primitives[s]) if s >= 0 else node(next(it))
+                               for s in lay.production_symbols[i]]
+            return ProductionNode(self, lay.production_text[i], kids)
+
+        return node(next(it))
 
     def _finish(self) -> None:
         """Learn from the episode (and commit it)."""

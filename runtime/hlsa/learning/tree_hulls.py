@@ -71,17 +71,25 @@ EMPTY = Hull((), ())
 
 
 def combine(first: Hull, then: Hull) -> Hull:
-    """The hull of the tasks of a string followed by another."""
+    """The hull of the tasks of a string followed by another. When one of them can be
+    empty, the other's tasks alone dominate every pair (a product of reliabilities is at
+    most each, a sum of costs at least each, in floating point too), so only they are
+    kept: the products are made only when neither can be empty."""
     if then is EMPTY:
         return first
-    pts = [Point(p.R * q.R, p.C + q.C, p.derivation + q.derivation)
-           for p in first.points for q in then.points]
-    if then.empty is not None:
-        pts += [Point(p.R, p.C, p.derivation + then.empty) for p in first.points]
-    if first.empty is not None:
-        pts += [Point(q.R, q.C, first.empty + q.derivation) for q in then.points]
-    empty = None if first.empty is None or then.empty is None else first.empty + then.empty
-    return Hull(tuple(_hull(pts)), empty)
+    if first.empty is None and then.empty is None:
+        return Hull(tuple(_hull([Point(p.R * q.R, p.C + q.C, p.derivation + q.derivation)
+                                 for p in first.points for q in then.points])), None)
+    if first.empty is None:
+        assert then.empty is not None
+        return Hull(tuple(Point(p.R, p.C, p.derivation + then.empty) for p in first.points),
+                    None)
+    if then.empty is None:
+        return Hull(tuple(Point(q.R, q.C, first.empty + q.derivation) for q in then.points),
+                    None)
+    pts = [Point(p.R, p.C, p.derivation + then.empty) for p in first.points]
+    pts += [Point(q.R, q.C, first.empty + q.derivation) for q in then.points]
+    return Hull(tuple(_hull(pts)), first.empty + then.empty)
 
 
 class HullOrder:

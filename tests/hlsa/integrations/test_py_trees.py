@@ -261,3 +261,33 @@ def test_the_example_learns_and_resumes(tmp_path: Path) -> None:
     resumed = run("--episodes", "30", "--db", db)
     learned = straight[straight.index("30 episodes"):]
     assert resumed.endswith(learned)
+
+
+def test_a_context_free_command_becomes_nested_nodes_and_learns_alike() -> None:
+    """The derivation tree as nested ProductionNodes: ticking it runs the task in order, and
+    the tree learns, bit for bit, what the learner learns."""
+    import grammarc
+
+    root = Path(__file__).resolve().parents[3] / "specs"
+    m = grammarc.compile_file(root / "strut_rack.hgd")
+    sc = hlsa.Scenario.load(root / "strut_rack_lights_off.toml", m)
+    for options, slow in ((None, frozenset({"a61"})),
+                          (hlsa.Options(on_failure="abort"), frozenset({"a12", "a23"}))):
+        through_tree = run_tree(m, sc, 3, 60, options, slow)
+        reference = run_reference(m, sc, 3, 60, options)
+        assert same_state(through_tree.state, reference.state)
+    learner = hlsa.Learner(m, seed=1)
+    learner.state.p[0, 3, 0], learner.state.p[0, 4, 0] = 0.9, 0.1   # W -> e1 W e6 mostly
+    tree = learning_tree(learner, lambda e, a: True)
+    while True:
+        tree._start()
+        if len(tree.episode.derivation) > 5:
+            break
+        tree.episode.discard()
+    nodes = [n for n in tree.iterate() if isinstance(n, hlsa.integrations.py_trees.ProductionNode)]
+    assert [n.name for n in nodes] == list(tree.episode.derivation)      # preorder
+    assert len(tree.children) == 1 and tree.children[0].name == tree.episode.derivation[0]
+    steps = [n.primitive for n in tree.iterate()
+             if isinstance(n, hlsa.integrations.py_trees.ActionStep)]
+    assert tuple(steps) == tree.episode.task
+    tree.episode.discard()
