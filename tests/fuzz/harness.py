@@ -370,7 +370,7 @@ def target_hgd(data: bytes) -> bool:
 
 
 def target_machine(data: bytes) -> bool:
-    from hlsa import HlsaError, Layout, Learner, Machine, MachineError, Options
+    from hlsa import Layout, Learner, Machine, MachineError, Options
 
     import grammarc.export
 
@@ -381,35 +381,29 @@ def target_machine(data: bytes) -> bool:
     m.sha256()
     m.to_json()
     Layout.of(m)
-    if any(c.context_free for c in m.commands):
-        return _refused_until_the_runtime_derives_with_a_stack(m)
     learner = Learner(m, options=Options(max_derivation=200), seed=1)
-    try:
-        for _ in range(3):
-            learner.run_episode(lambda e, a: a.endswith("1"))
-    except HlsaError:
-        pass
+    _learn_a_little(learner)
     text = grammarc.export.export_hgd(m, learner.state)
     well_formed(grammarc.check_text(text, "exported.hgd"))
     return True
 
 
-def _refused_until_the_runtime_derives_with_a_stack(m: Any) -> bool:
-    """A machine with a context-free command: the runtime refuses to learn with it (one
-    clear error), and what reads it still works."""
-    from hlsa import Learner, MachineError
+def _learn_a_little(learner: Any) -> None:
+    """A few episodes; a derivation that reaches the limit (a supercritical context-free
+    command, a cycle learned too probable) ends them the project's way. For a context-free
+    command the limit's error says where the learned probabilities took the grammar."""
+    from hlsa import DerivationLimitError, HlsaError
 
-    import grammarc.export
-
+    lay = learner.layout
     try:
-        Learner(m, seed=1)
-    except MachineError as exc:
-        if "context-free" not in str(exc):
-            raise
-    else:
-        raise Crash("the runtime accepted a context-free command it cannot run yet")
-    well_formed(grammarc.check_text(grammarc.export.export_hgd(m), "exported.hgd"))
-    return True
+        for _ in range(3):
+            learner.run_episode(lambda e, a: a.endswith("1"))
+    except DerivationLimitError as exc:
+        if lay.command_context_free[learner.command] and "learned in state" not in str(exc):
+            raise Crash(f"the derivation limit's error does not say where the learned "
+                        f"probabilities took the grammar: {exc}") from None
+    except HlsaError:
+        pass
 
 
 def target_scenario(item: tuple[str, bytes]) -> bool:
@@ -425,15 +419,7 @@ def target_scenario(item: tuple[str, bytes]) -> bool:
         scenario = Scenario.parse(text, machine, "fuzz.toml")
     except ScenarioError:
         return False
-    if any(c.context_free for c in machine.commands):  # refused until the runtime has them
-        from hlsa import MachineError
-        try:
-            simulate(machine, scenario, replicas=2, episodes=3, seed=1)
-        except MachineError as exc:
-            if "context-free" not in str(exc):
-                raise
-    else:
-        simulate(machine, scenario, replicas=2, episodes=3, seed=1)
+    simulate(machine, scenario, replicas=2, episodes=3, seed=1)
     sim = Simulator(scenario, 2)
     sim.observe()
     again = Simulator(scenario, 3)
@@ -442,7 +428,16 @@ def target_scenario(item: tuple[str, bytes]) -> bool:
 
 
 def target_generated(text: str) -> bool:
-    return target_hgd(text.encode("utf-8"))
+    """`target_hgd`, and a few episodes learned with the machine when it compiles."""
+    if not target_hgd(text.encode("utf-8")):
+        return False
+    from hlsa import Learner, Options
+
+    import grammarc
+
+    _learn_a_little(Learner(grammarc.compile_text(text, "generated.hgd"),
+                            options=Options(max_derivation=200), seed=1))
+    return True
 
 
 _CLI_OK = {0, 1, 2}
@@ -510,11 +505,11 @@ _DB_SEED = 3
 def database_corpus() -> tuple[tuple[bytes, str, str], ...]:
     """Small learning databases, one per spec with a scenario (a few episodes each)."""
     out = []
-    # not the context-free specs: the runtime refuses them until it derives with a stack
-    regular = [(hgd, toml) for hgd, toml in spec_pairs()
-               if not any(c.context_free for c in compiled(hgd).commands)]
+    pairs = spec_pairs()
+    cf = [pair for pair in pairs if any(c.context_free for c in compiled(pair[0]).commands)]
+    regular = [pair for pair in pairs if pair not in cf]
     with tempfile.TemporaryDirectory() as tmp:
-        for hgd, toml in regular[:4]:
+        for hgd, toml in regular[:3] + cf[:1]:
             db = Path(tmp) / f"{Path(toml).stem}.db"
             status, err = cli(["run", hgd, "--scenario", toml, "--db", str(db), "--episodes",
                                str(_DB_EPISODES), "--seed", str(_DB_SEED)])

@@ -181,3 +181,40 @@ def test_fmt_keeps_context_free_commands(text: str) -> None:
         a.pop("source")
         b.pop("source")
         assert a == b
+
+
+def _context_free_scenarios() -> list[tuple[Path, Path]]:
+    out = []
+    for toml in sorted((ROOT / "specs").glob("*.toml")):
+        for stem in (toml.stem, toml.stem.rsplit("_lights", 1)[0]):
+            hgd = ROOT / "specs" / f"{stem}.hgd"
+            if hgd.exists():
+                if grammarc.compile_file(hgd).command().context_free:
+                    out.append((hgd, toml))
+                break
+    return out
+
+
+@pytest.mark.parametrize("spec", _context_free_scenarios(), ids=lambda p: p[1].stem)
+def test_run_learns_every_context_free_spec_end_to_end(
+        spec: tuple[Path, Path], capsys: pytest.CaptureFixture[str]) -> None:
+    """`grammarc run` on each context-free spec with its scenario: the report and the JSON
+    give the learned grammar per state; the compiled engine refuses, exit 2, no traceback."""
+    hgd, toml = spec
+    args = ["run", str(hgd), "--scenario", str(toml), "--episodes", "15", "--replicas", "4"]
+    status, text, err = run(args, capsys)
+    assert status == 0 and "Traceback" not in err, err
+    machine = grammarc.compile_file(hgd)
+    assert 1 <= text.count("learned grammar (") <= len(machine.states)  # states believed
+    status, out, err = run([*args, "--format", "json"], capsys)
+    assert status == 0, err
+    grammar = json.loads(out)["grammar"]
+    assert set(grammar) == set(machine.states)
+    for g in grammar.values():
+        assert 0.0 <= g["termination"] <= 1.0 and g["kind"] in (
+            "subcritical", "near-critical", "critical", "supercritical")
+        assert g["expected_length"] is None or g["expected_length"] > 0
+    status, _, err = run([*args, "--engine", "compiled"], capsys)
+    assert status == 2 and "Traceback" not in err
+    assert "is context-free: the compiled engine does not run context-free commands yet" in err
+

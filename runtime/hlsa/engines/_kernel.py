@@ -41,6 +41,7 @@ import numpy as np
 from ..backends.base import BatchEnvironment
 from ..errors import BackendError, DerivationLimitError, OptionsError
 from ..learning.detectors import DETECTORS
+from ..learning.moments import limit_note
 from ..learning.options import Options
 from ..learning.state import LearningState
 from ..model.layout import Layout
@@ -683,11 +684,17 @@ class Engine:
         out = [(r, j - g.start) for r in self.trace if g.start <= (j := int(self.inv[r])) < g.stop]
         return sorted(out, key=lambda rj: rj[1])
 
-    def _limit_error(self, replica: int) -> None:
+    def _limit_error(self, replica: int, s: int | None = None, column: int | None = None
+                     ) -> None:
+        """DerivationLimitError for a replica (global id); for a context-free command, with
+        where the probabilities learned by that replica (column) in state s took it."""
+        note = ""
+        if s is not None and column is not None and self.lay.command_context_free[self.c]:
+            note = limit_note(self.lay, self.c, s, self.st.p[s, :, column])
         raise DerivationLimitError(
             f"command {self.lay.commands[self.c]}: in episode {self.t}, replica {replica}'s "
             f"derivation used more than {self.limit} productions (max_derivation); the run "
-            f"stops and nothing is learned from that episode")
+            f"stops and nothing is learned from that episode{note}")
 
     def _ask(self, actions: np.ndarray, replicas: np.ndarray) -> np.ndarray:
         """Outcomes from the environment for these replicas' chosen actions."""

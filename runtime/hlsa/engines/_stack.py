@@ -85,7 +85,7 @@ class StackDerivation:
         steps = 0
         while act.size:
             if steps >= eng.limit:
-                eng._limit_error(int(g.gid[act[0]]))
+                eng._limit_error(int(g.gid[act[0]]), g.s, int(g.rid[act[0]]))
             eng._step_index = steps
             k = steps
             steps += 1

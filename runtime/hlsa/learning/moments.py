@@ -148,14 +148,14 @@ def _escape(lay: Layout, comp: list[int], pp: np.ndarray, y: dict[int, np.ndarra
             for b in ys:
                 c = c + y[b] * (1.0 - c)
             h[a] += w * c
+            # d/dy_b of prod(1 - y) over the others: prefix times suffix products, so that
+            # a long alternative of nonterminals costs its length, not its square
+            ends = np.array([1.0 - y[b] for b in ys])
+            before = np.cumprod(np.vstack([np.ones(n), ends[:-1]]), axis=0)
+            after = np.cumprod(np.vstack([np.ones(n), ends[:0:-1]]), axis=0)[::-1]
             for m, b in enumerate(ys):
-                if b not in at:
-                    continue
-                d = w.copy()
-                for m2, b2 in enumerate(ys):
-                    if m2 != m:
-                        d = d * (1.0 - y[b2])
-                J[:, a, at[b]] += d
+                if b in at:
+                    J[:, a, at[b]] += w * before[m] * after[m]
     return h, J
 
 
