@@ -13,17 +13,23 @@ replicas. Each runs `hlsa.simulate` as `grammarc run` does without a plot
 every trajectory recorded; each on the numpy engine and, when numba is
 installed, on the compiled engine (`engine="compiled"`, over all the
 machine's cores; its kernels are loaded, or compiled once, before the clock
-starts, and the load is reported apart). The pure-Python reference, written below, is a
-straightforward implementation of the paper's semantics run one replica after
-the other (its rate does not depend on the replica count: it runs a few
-hundred replicas and the table extrapolates). Each configuration runs in its
+starts, and the load is reported apart). Context-free machines (the four
+context-free specs of specs/ on their scenarios, 100 episodes, 2,000
+replicas by default) run on the numpy engine against the reference
+`hlsa.Learner` (pure Python, ask/tell, a few replicas one after the other);
+the compiled engine refuses them, and the table says so. The pure-Python
+reference of the regular machines, written below, is a straightforward
+implementation of the paper's semantics run one replica after the other (its
+rate does not depend on the replica count: it runs a few hundred replicas and
+the table extrapolates). Each configuration runs in its
 own subprocess, which reports its time, its peak resident memory (ru_maxrss)
 above the interpreter with numpy and hlsa imported, the learning state's and
 the engine's working arrays' bytes per replica, and the cost of start-up and
 summary (a run's time beyond its episodes, in episodes).
 
     python benchmarks/runtime_throughput.py [--out FILE] [--replicas 50,1000,...] [--quick]
-                                            [--repeat K]
+                                            [--repeat K] [--context-free-only]
+                                            [--cf-replicas N] [--cf-learners N]
 
 Prints a table and writes JSON (default benchmarks/results/runtime_throughput.json).
 """
@@ -56,6 +62,16 @@ LAYERED = {
     "layered-900": dict(primitives=125, actions=4, layers=11, width=30, alternatives=3),
 }
 LAYERED_EPISODES = 60
+#: context-free machines, by name: (spec, scenario, forgetting of the bottom stage)
+CONTEXT_FREE = {
+    "cf-strut_rack": ("strut_rack", "strut_rack_lights_off", FORGETTING),
+    "cf-tidy": ("tidy", "tidy", 1.0),
+    "cf-subassembly": ("subassembly", "subassembly", 1.0),
+    "cf-cabinet": ("cabinet", "cabinet", 1.0),
+}
+CF_EPISODES = 100
+CF_REPLICAS = 2000
+CF_LEARNERS = 20
 MARKOV = ("\n[transitions]\nobserved = true\nlights_on = { lights_off = 0.05 }\n"
           "lights_off = { lights_on = 0.05 }\n")
 
@@ -83,6 +99,17 @@ def setup(name: str) -> tuple[Any, Any, Any, int, str]:
     import hlsa
     from hlsa.simulation.generate import layered
 
+    if name in CONTEXT_FREE:
+        from grammarc import compile_file
+
+        spec, scenario, f = CONTEXT_FREE[name]
+        m = compile_file(ROOT / "specs" / f"{spec}.hgd")
+        sc = hlsa.Scenario.load(ROOT / "specs" / f"{scenario}.toml", m)
+        cmd = m.command()
+        lengths = ", ".join(f"{x:.3g}" for x in cmd.expected_length)
+        desc = (f"context-free, specs/{spec}.hgd on {scenario}.toml, expected task length "
+                f"{lengths} per state (declared)")
+        return m, sc, hlsa.Options(f_R=f, f_q=f), CF_EPISODES, desc
     if name in LAYERED:
         m, sc = layered(**LAYERED[name], states=3, episodes=LAYERED_EPISODES, seed=0)
         lay = hlsa.Layout.of(m)
@@ -307,6 +334,16 @@ def worker(kind: str, name: str, replicas: int, episodes: int, record: str,
                    working_bytes_per_replica=eng.working_nbytes() / n,
                    executions=int(run.state.executions.sum()),
                    p_final=run.state.p[0].mean(axis=1)[:5].tolist())
+    elif kind == "learner":          # the reference: hlsa.Learner, one replica after another
+        learners = [hlsa.Learner(machine, options=opts, seed=i) for i in range(replicas)]
+        sims = [hlsa.Simulator(scenario, seed=10_000 + i) for i in range(replicas)]
+        t0 = time.perf_counter()
+        for learner, simulator in zip(learners, sims, strict=True):
+            learner.run(simulator, T)
+        seconds = time.perf_counter() - t0
+        states = [learner.state for learner in learners]
+        out.update(seconds=seconds, executions=int(sum(st_.executions.sum() for st_ in states)),
+                   p_final=np.mean([st_.p[0, :, 0] for st_ in states], axis=0)[:5].tolist())
     else:
         sim = PurePython(machine, scenario, opts.f_R, opts.f_q, opts.f_p)
         rng = random.Random(0)
@@ -361,7 +398,16 @@ def main() -> None:
                     help="run every configuration K times, keep the fastest (default 1)")
     ap.add_argument("--quick", action="store_true",
                     help="fewer configurations (paper at 10,000, the smallest layered one)")
-    ap.add_argument("--worker", choices=["vectorized", "python"], help=argparse.SUPPRESS)
+    ap.add_argument("--context-free-only", action="store_true",
+                    help="only the context-free machines (numpy engine against hlsa.Learner)")
+    ap.add_argument("--cf-replicas", type=int, default=CF_REPLICAS, metavar="N",
+                    help=f"replicas of the numpy engine on context-free machines "
+                         f"(default {CF_REPLICAS:,})")
+    ap.add_argument("--cf-learners", type=int, default=CF_LEARNERS, metavar="N",
+                    help=f"hlsa.Learner replicas on context-free machines, run one after "
+                         f"the other (default {CF_LEARNERS}; its rate is extrapolated)")
+    ap.add_argument("--worker", choices=["vectorized", "python", "learner"],
+                    help=argparse.SUPPRESS)
     ap.add_argument("--machine", default="paper", help=argparse.SUPPRESS)
     ap.add_argument("--record", default="metrics", help=argparse.SUPPRESS)
     ap.add_argument("--engine", default="numpy", help=argparse.SUPPRESS)
@@ -386,7 +432,21 @@ def main() -> None:
     configs = [("paper", n) for n in sizes] + [("paper-markov", 10000)]
     layered_names = list(LAYERED)[:1] if args.quick else list(LAYERED)
     configs += [(name, 10000) for name in layered_names]
+    if args.context_free_only:
+        configs = []
+    configs += [(name, args.cf_replicas) for name in CONTEXT_FREE]
     for name, n in configs:
+        if name in CONTEXT_FREE:
+            if name not in py:
+                py[name] = run_worker("learner", name, args.cf_learners)
+            vec = run_worker("vectorized", name, n)
+            rows.append({"machine": name, "replicas": n, "vectorized": vec,
+                         "pure_python": py[name],
+                         "speedup": vec["episodes_per_second"] /
+                         py[name]["episodes_per_second"],
+                         "compiled_refused": "context-free commands: the compiled engine does "
+                                             "not run them yet"})
+            continue
         if name not in py:
             py[name] = run_worker("python", name, args.py_replicas if "layered" not in name
                                   else max(20, args.py_replicas // 4))
@@ -404,7 +464,7 @@ def main() -> None:
                 row["compiled_all_trajectories"] = run_worker("vectorized", name, n,
                                                               record="all", engine="compiled")
         rows.append(row)
-    head = (f"{'machine':>13} {'replicas':>8} {'engine':>8} | {'eps/s':>10} {'exec/s':>11} "
+    head = (f"{'machine':>14} {'replicas':>8} {'engine':>8} | {'eps/s':>10} {'exec/s':>11} "
             f"{'speedup':>8} | {'+MiB':>7} {'state B/r':>9} {'work B/r':>8} {'start+end':>9} | "
             f"{'all traj eps/s':>14} | {'python eps/s':>12}")
     print(head)
@@ -412,7 +472,7 @@ def main() -> None:
     for row in rows:
         p = row["pure_python"]
         for v, speedup, allt in _engines(row):
-            print(f"{row['machine']:>13} {row['replicas']:>8,} {v['engine']:>8} | "
+            print(f"{row['machine']:>14} {row['replicas']:>8,} {v['engine']:>8} | "
                   f"{v['episodes_per_second']:>10,.0f} {v['executions_per_second']:>11,.0f} "
                   f"{speedup:>7.1f}x | {v['rss_above_imports_mib']:>7.1f} "
                   f"{v['state_bytes_per_replica']:>9,.0f} {v['working_bytes_per_replica']:>8,.0f} "
@@ -421,6 +481,9 @@ def main() -> None:
                   f"{p['episodes_per_second']:>11,.0f}*")
     print("* pure Python runs replicas one after the other: its rate is the same at every size "
           "(extrapolated); start+end: a run's cost beyond its episodes, in episodes")
+    if any(r["machine"] in CONTEXT_FREE for r in rows):
+        print("  cf-*: the pure-Python reference is hlsa.Learner (ask/tell, with hlsa.Simulator); "
+              "the compiled engine refuses context-free commands")
     loads = [r["compiled"]["load_seconds"] for r in rows if "compiled" in r]
     if loads:
         print(f"  compiled engine: kernels loaded in {min(loads):.2f} to {max(loads):.2f} s per "
