@@ -57,7 +57,38 @@ def test_replay_through_the_reference_learner(case: str) -> None:
     m = _compiled(spec)
     sc = (_switch_scenario(m, 40, 15) if scenario is None else
           hlsa.Scenario.load(SPECS / f"{scenario}.toml", m))
-    N, T = 10, 30
+    _replayed_alike(m, sc, options, 10, 30)
+
+
+DEEP = """machine deep
+primitive open { action o1 cost 0.3 action o2 cost 0.2 }
+primitive close { action c1 cost 0.3 }
+primitive work { action w1 cost 0.2 action w2 cost 0.1 }
+primitive lift { action l1 cost 0.3 }
+primitive drop { action d1 cost 0.3 action d2 cost 0.2 }
+command go context_free {
+  S -> open S close [0.45] | lift S drop [0.4] | work [0.15]
+}
+"""
+
+
+def test_replay_with_a_few_deep_derivations() -> None:
+    """Most replicas' derivations are short, a few go deep (their stacks outgrow the
+    engine's first rows, and the stack keeps only the columns still deriving): the same
+    bits as the reference learner."""
+    import grammarc
+
+    m = grammarc.compile_text(DEEP, "deep.hgd")
+    sc = hlsa.Scenario.parse("[scenario]\nepisodes = 2\n[reliability]\no1 = 0.6\no2 = 0.9\n"
+                             "c1 = 0.95\nw1 = 0.7\nw2 = 0.5\nl1 = 0.8\nd1 = 0.6\nd2 = 0.9\n",
+                             m)
+    rows = _replayed_alike(m, sc, Options(), 200, 2)
+    assert max(len(row["derivation"]) for row in rows) > 24     # past the first rows
+    assert sum(len(row["derivation"]) > 16 for row in rows) < len(rows) / 4
+
+
+def _replayed_alike(m: hlsa.Machine, sc: hlsa.Scenario, options: Options, N: int, T: int
+                    ) -> list[dict]:
     out = io.StringIO()
     run = simulate(m, sc, replicas=N, episodes=T, seed=5, options=options, trace=out,
                    trace_replicas=range(N))
@@ -75,6 +106,7 @@ def test_replay_through_the_reference_learner(case: str) -> None:
         for k in ("q", "p", "W_q", "W_p"):
             np.testing.assert_allclose(getattr(got, k), getattr(want, k), rtol=1e-12,
                                        atol=1e-13, err_msg=f"{k} of replica {r}")
+    return rows
 
 
 # -- statistically: fresh learners against a fresh vectorised run --------------------------------
@@ -265,8 +297,8 @@ def test_a_drift_to_a_supercritical_grammar_stops_at_the_limit_and_says_so(
         status = main(["run", str(tmp_path / "drift.hgd"), "--scenario",
                        str(tmp_path / "drift.toml"), "--replicas", "4",
                        "--max-derivation", "500"])
-    assert status != 0 and "Traceback" not in err.getvalue()
-    assert "supercritical" in err.getvalue(), err.getvalue()
+    assert status == 1 and "Traceback" not in err.getvalue()
+    assert "the grammar has become supercritical" in err.getvalue(), err.getvalue()
 
 
 def test_a_report_warns_of_a_near_critical_learned_grammar() -> None:

@@ -39,7 +39,9 @@ if TYPE_CHECKING:
 
 __all__ = ["StackDerivation", "StackTables"]
 
-#: Rows of a group's stack at first (it doubles when a derivation needs more).
+#: Rows of a group's stack at first (it doubles when a derivation needs more, keeping only
+#: the columns of the replicas still deriving when they are half or fewer: a few deep
+#: derivations do not cost a deep stack for every replica).
 DEPTH = 16
 
 Pick = Callable[[np.ndarray, np.ndarray, np.ndarray, int, int], np.ndarray]
@@ -80,6 +82,7 @@ class StackDerivation:
         top = np.ones(n, dtype=np.int64)                # symbols on each stack
         stack[0] = ~eng.start
         owner[0] = -1
+        col = np.arange(n, dtype=np.int64)              # each replica's column in the stack
         act = np.arange(n, dtype=np.int64)
         alive = np.ones(n, dtype=bool) if eng.abort else None
         steps = 0
@@ -90,23 +93,26 @@ class StackDerivation:
             k = steps
             steps += 1
             top[act] -= 1
-            x = ~stack[top[act], act]
+            x = ~stack[top[act], col[act]]
             i = self._choose(ep, act, x)
             ns = self.tab.n_syms[i]
             need = int((top[act] + ns).max(initial=0))
             if need > stack.shape[0]:
-                rows = max(need, 2 * stack.shape[0])
-                stack = np.concatenate([stack, np.empty((rows - stack.shape[0], n),
+                if 2 * act.size <= stack.shape[1]:   # only the replicas still deriving
+                    stack, owner = stack[:, col[act]], owner[:, col[act]]
+                    col[act] = np.arange(act.size)
+                rows, width = max(need, 2 * stack.shape[0]), stack.shape[1]
+                stack = np.concatenate([stack, np.empty((rows - stack.shape[0], width),
                                                         dtype=np.int64)])
-                owner = np.concatenate([owner, np.empty((rows - owner.shape[0], n),
+                owner = np.concatenate([owner, np.empty((rows - owner.shape[0], width),
                                                         dtype=np.int64)])
             for j in range(int(ns.max(initial=0))):
                 sel = np.flatnonzero(ns > j)
                 at = act[sel]
-                stack[top[at] + j, at] = self.tab.pushed[i[sel], j]
-                owner[top[at] + j, at] = k
+                stack[top[at] + j, col[at]] = self.tab.pushed[i[sel], j]
+                owner[top[at] + j, col[at]] = k
             top[act] += ns
-            self._run_terminals(ep, act, stack, owner, top, alive)
+            self._run_terminals(ep, act, stack, owner, top, col, alive)
             act = act[top[act] > 0]
         ep.steps = steps
         eng._count(ep)
@@ -155,7 +161,8 @@ class StackDerivation:
         return i
 
     def _run_terminals(self, ep: Episode, act: np.ndarray, stack: np.ndarray,
-                       owner: np.ndarray, top: np.ndarray, alive: np.ndarray | None) -> None:
+                       owner: np.ndarray, top: np.ndarray, col: np.ndarray,
+                       alive: np.ndarray | None) -> None:
         """Pop and execute the primitive tasks on top of the active replicas' stacks, position
         by position, until each has a nonterminal on top or an empty stack. With abort, a
         replica that failed pops its primitive tasks without executing them."""
@@ -167,12 +174,12 @@ class StackDerivation:
             cand = act[has]
             if not cand.size:
                 return
-            sym = stack[t[has] - 1, cand]
+            sym = stack[t[has] - 1, col[cand]]
             run = sym >= 0
             if not run.any():
                 return
             pos, e = cand[run], sym[run]
-            step = owner[top[pos] - 1, pos]
+            step = owner[top[pos] - 1, col[pos]]
             top[pos] -= 1
             for p_, gg in eng._traced_now:
                 if (hit := np.searchsorted(pos, gg)) < pos.size and pos[hit] == gg:
