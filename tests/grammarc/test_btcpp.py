@@ -48,7 +48,7 @@ SCENARIOS = {
     "worn_cell.hgd": "worn_cell.toml",
 }
 #: Context-free specs: exported once the runtime derives with a stack (refused until then).
-CONTEXT_FREE = {"cabinet.hgd", "subassembly.hgd", "tidy.hgd"}
+CONTEXT_FREE = {"cabinet.hgd", "strut_rack.hgd", "subassembly.hgd", "tidy.hgd"}
 TICKS = 10_000
 Z95 = 1.959963984540054
 

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Literal, Protocol
 import numpy as np
 
 from ..errors import OptionsError
+from ..learning.coverage import check_context_free
 from ..learning.estimators import ESTIMATORS
 from ..learning.options import Options
 from ..learning.schemes import SCHEMES, EstimatorScheme, RewardScheme, reward_bounds
@@ -35,6 +36,7 @@ from ._blocks import by_value, tie_block
 from ._group import Group
 from ._hulls import GroupHulls
 from ._tables import Tables
+from ._tree_hulls import GroupStack, GroupTreeHulls
 
 if TYPE_CHECKING:
     from ._conditioned import Conditioned
@@ -141,6 +143,7 @@ class Learning:
         self.by_task = VALUATIONS.of(opt).whole_task
         #: the reliability estimator, and its conditioned estimates (None: per action)
         self.estimator = ESTIMATORS.of(opt)
+        check_context_free(opt, lay)
         contexts = self.estimator.contexts(lay)
         self.cond: Conditioned | None = None
         if contexts is not None:
@@ -151,6 +154,8 @@ class Learning:
                                    "arrays (LearningState.with_contexts(slots))")
             self.cond = Conditioned(lay, tab, opt, st, self.estimator, contexts,
                                     self.scheme.samples)
+        #: a context-free command (derived with a stack: valued by `_tree_hulls`)
+        self.context_free = lay.command_context_free[command]
         #: per primitive, the largest rho*C of its actions (a reward scheme's action rewards)
         self.top_cost = np.array([max(lay.rho * lay.cost_list[a] for a in r)
                                   for r in lay.primitive_actions])
@@ -410,6 +415,7 @@ class Learning:
         pf, Wf = self.st.p.reshape(-1), self.st.W_p.reshape(-1)
         by_task, scheme, cond = self.by_task, self.scheme, self.cond
         hulls = None
+        walk = None                              # a context-free derivation, replayed
         SR = SC = None                  # conditioned: the group's values of every site
         if plan is not None:
             _, SR, SC = plan
@@ -419,7 +425,11 @@ class Learning:
             if cond is None:
                 R = g.block(self.R3, 0, self.E1)
                 C = g.block(self.C3, 0, self.E1)
-                hulls = GroupHulls(lay, tab, self.command, R, C)
+                if self.context_free:
+                    walk = GroupStack(GroupTreeHulls(lay, tab, self.command, R, C),
+                                      lay.command_start[self.command])
+                else:
+                    hulls = GroupHulls(lay, tab, self.command, R, C)
             else:
                 assert SR is not None and SC is not None
                 hulls = GroupHulls(lay, tab, self.command, SR, SC,
@@ -428,6 +438,8 @@ class Learning:
         empty = np.ones(n, dtype=bool)
         realized = self._realized(ep) if isinstance(scheme, RewardScheme) else None
         for k, (pos, i) in enumerate(ep.steps_log):
+            if walk is not None:
+                walk.next(pos)
             x = tab.prod_nt[i]
             conf = tab.n_alt[x] > 1
             nodes = ep.nodes_log[k] if cond is not None else x
@@ -463,6 +475,11 @@ class Learning:
                         elif cond is not None:
                             assert SR is not None and SC is not None
                             J = self._site_costs(SR, SC, at, ps_, rows)
+                        elif walk is not None:
+                            J = np.empty(rows.shape)
+                            for xx in np.unique(xs).tolist():
+                                m = np.flatnonzero(xs == xx)
+                                J[:, m] = walk.alternatives(xx, ps_[m])
                         else:
                             J = self.production_costs(s, rows, rs)
                         wsel = (s * self.X + xs) * N + rs
@@ -480,7 +497,9 @@ class Learning:
                 if scheme.sequential:          # an estimator scheme's move counted the use
                     Wf[wflat] = opt.f_p * Wf[wflat] + 1.0
                 self.pending_p.reshape(-1)[wflat] = True
-            if by_task and SR is not None:       # extend the prefixes by the sites taken
+            if walk is not None:
+                walk.expand(pos, i)
+            elif by_task and SR is not None:       # extend the prefixes by the sites taken
                 assert cond is not None and SC is not None
                 sites = cond.site[nodes, tab.alt[i]]                    # [m, L]
                 for j in range(tab.max_terms):
@@ -492,7 +511,7 @@ class Learning:
                     R_pre[pp] *= SR[e[has], pp]
                     C_pre[pp] += SC[e[has], pp]
                     empty[pp] = False
-            elif by_task:                        # extend the prefixes by the productions taken
+            elif by_task and not self.context_free:   # extend the prefixes by the productions
                 for j in range(tab.max_terms):
                     e = tab.terms[i, j]
                     has = e >= 0

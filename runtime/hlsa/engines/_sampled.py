@@ -27,6 +27,7 @@ from ..model.layout import Layout
 from ._blocks import by_value
 from ._hulls import GroupHulls
 from ._tables import Tables
+from ._tree_hulls import GroupStack, GroupTreeHulls
 
 if TYPE_CHECKING:
     from ..learning.estimators import Estimator
@@ -77,6 +78,9 @@ class Sample:
         E, n = lay.n_primitives, R.shape[1]
         cols = np.arange(n)
         self.cond = cond
+        #: a context-free command's derivations followed with their stacks' hulls
+        self.walk: GroupStack | None = None
+        self.hulls: GroupHulls | None = None
         self.theta_c: np.ndarray | None = None
         #: with conditioned estimates, every replica's node (the engine's array)
         self.node = node
@@ -90,7 +94,11 @@ class Sample:
             self.C = np.zeros((E + 1, n))
             self.R[:E] = self.theta[self.best, cols]
             self.C[:E] = tab.cost[self.best]
-            self.hulls = GroupHulls(lay, tab, command, self.R, self.C) if by_task else None
+            if by_task and lay.command_context_free[command]:
+                self.walk = GroupStack(GroupTreeHulls(lay, tab, command, self.R, self.C),
+                                       lay.command_start[command])
+            elif by_task:
+                self.hulls = GroupHulls(lay, tab, command, self.R, self.C)
         else:
             half = cond.half
             act = cond.slot_action[:half]
@@ -155,7 +163,9 @@ class Sample:
 
     def production(self, x: int, pos: np.ndarray) -> np.ndarray:
         """Index of the production of x each replica at pos (group positions) chooses."""
-        if self.cond is None:
+        if self.walk is not None:
+            out = first_min(self.walk.alternatives(x, pos))
+        elif self.cond is None:
             out = first_min(self._costs(x, x, pos, self.lay.production_terminals))
         else:
             assert self.node is not None
@@ -198,8 +208,16 @@ class Sample:
             J[k] = (1.0 - Rp) + lay.rho * Cp
         return J
 
+    def at(self, pos: np.ndarray) -> None:
+        """The replicas at pos (a context-free command's) pop their next nonterminal."""
+        if self.walk is not None:
+            self.walk.next(pos)
+
     def advance(self, i: np.ndarray, pos: np.ndarray) -> None:
         """The replicas at pos took productions i: extend their prefixes (task valuation)."""
+        if self.walk is not None:
+            self.walk.expand(pos, i)
+            return
         if self.hulls is None:
             return
         if self.cond is not None:

@@ -42,14 +42,18 @@ import numpy as np
 
 from ..errors import DerivationLimitError, OptionsError, StoreRefusedError
 from ..learning.contexts import Contexts, Graph
+from ..learning.coverage import check_context_free
 from ..learning.detectors import DETECTORS
 from ..learning.estimates import action_cost, primitive_estimate, production_cost, tie_lambda
 from ..learning.estimators import ESTIMATORS
+from ..learning.moments import limit_note
 from ..learning.options import Options, Propagation
 from ..learning.schemes import SCHEMES, EstimatorScheme, RewardScheme, action_reward, reward_bounds
 from ..learning.state import LearningState
+from ..learning.tree_hulls import TreeHulls, TreeStack
 from ..learning.valuation import Hulls, task_value
 from ..learning.valuations import VALUATIONS
+from ..model.derivation import Stack, yield_of
 from ..model.layout import Layout
 from ..model.machine import Machine
 from ..rng import make_rng
@@ -134,6 +138,7 @@ class Learner:
         self.valuation = VALUATIONS.of(self.options)
         self.detector = DETECTORS.of(self.options)
         self.estimator = ESTIMATORS.of(self.options)
+        check_context_free(self.options, self.layout)
         #: the contexts of the conditioned estimates (None: one estimate per action)
         self.contexts = self.estimator.contexts(self.layout)
         given = state is not None
@@ -189,27 +194,29 @@ class Learner:
         if chooser is not None and self.scheme.challenges:
             chooser = self._challenge(c, s, chooser)
             theta = chooser.theta
-        graph = _graph(lay, self.contexts, c)
-        derivation: list[int] = []
-        sites: list[int] = []                   # of the terminals so far (primitives, plain)
-        x = lay.command_start[c]
-        node = graph.start
-        while x >= 0:
-            if len(derivation) >= limit:
-                raise DerivationLimitError(
-                    f"command {lay.commands[c]}: the derivation of the task used more than "
-                    f"{limit} productions (max_derivation); nothing was learned from it")
-            prods = lay.nonterminal_productions[x]
-            if len(prods) == 1:
-                i = prods.start
-            elif chooser is not None:
-                i = chooser.production(node, sites)
-            else:
-                i = _sample(p, prods, self.rng.random())
-            derivation.append(i)
-            _i, here, node = graph.productions(node)[i - prods.start]
-            sites.extend(here)
-            x = lay.production_next_list[i]
+        derivation: list[int]
+        if lay.command_context_free[c]:
+            derivation = self._derive_leftmost(c, s, p, chooser)
+        else:
+            graph = _graph(lay, self.contexts, c)
+            derivation = []
+            sites: list[int] = []                   # of the terminals so far (primitives, plain)
+            x = lay.command_start[c]
+            node = graph.start
+            while x >= 0:
+                if len(derivation) >= limit:
+                    self._limit(c, s)
+                prods = lay.nonterminal_productions[x]
+                if len(prods) == 1:
+                    i = prods.start
+                elif chooser is not None:
+                    i = chooser.production(node, sites)
+                else:
+                    i = _sample(p, prods, self.rng.random())
+                derivation.append(i)
+                _i, here, node = graph.productions(node)[i - prods.start]
+                sites.extend(here)
+                x = lay.production_next_list[i]
         self.state.belief[0] = s
         ep = Episode(self, c, s, derivation)
         ep._theta = theta
@@ -229,6 +236,40 @@ class Learner:
             if _plan(self, other, c) != lead:
                 return other
         return leader
+
+    def _derive_leftmost(self, c: int, s: int, p: list[float],
+                         chooser: _SampledChoice | None) -> list[int]:
+        """A context-free command's derivation: leftmost, with a stack (docs/runtime.md)."""
+        lay = self.layout
+        limit = self.options.max_derivation
+        stack = Stack(lay, lay.command_start[c])
+        walk = None if chooser is None else chooser.walk()
+        while (x := stack.next()) >= 0:
+            if len(stack.derivation) >= limit:
+                self._limit(c, s)
+            if walk is not None:
+                walk.next()
+            prods = lay.nonterminal_productions[x]
+            if len(prods) == 1:
+                i = prods.start
+            elif chooser is not None:
+                i = chooser.tree_production(x, walk)
+            else:
+                i = _sample(p, prods, self.rng.random())
+            stack.expand(i)
+            if walk is not None:
+                walk.expand(i)
+        return stack.derivation
+
+    def _limit(self, c: int, s: int) -> None:
+        lay = self.layout
+        note = ""
+        if lay.command_context_free[c]:
+            note = limit_note(lay, c, s, self.state.p[s, :, 0])
+        raise DerivationLimitError(
+            f"command {lay.commands[c]}: the derivation of the task used more than "
+            f"{self.options.max_derivation} productions (max_derivation); nothing was learned "
+            f"from it{note}")
 
     def _sample_theta(self, s: int) -> list[float]:
         """A sampling scheme's reliabilities of every action of state s for one episode,
@@ -357,7 +398,13 @@ class Episode:
         self._command = command
         self._s = s
         self._derivation = derivation
-        self._task = [e for i in derivation for e in lay.production_terminals[i]]
+        #: for a context-free command: the position in the derivation of the production
+        #: each primitive task of the task belongs to (None: a regular command's chain)
+        self._owner: list[int] | None = None
+        if lay.command_context_free[command]:
+            self._task, self._owner = yield_of(lay, derivation, lay.command_start[command])
+        else:
+            self._task = [e for i in derivation for e in lay.production_terminals[i]]
         ctx = learner.contexts
         #: with conditioned estimates, the site (context) of every primitive task of the task
         self._sites = None if ctx is None else ctx.sites_of(command, derivation)
@@ -470,7 +517,12 @@ class Episode:
             # a scheme that samples chooses the action of least J where it runs (its lambda
             # there), whatever q says: its primitive tasks are valued so
             values = cond.values(q, "greedy" if scheme.samples else opt.propagation)
-        hulls = Hulls(lay, self._command, values, graph) if by_task else None
+        cf = lay.command_context_free[self._command]
+        hulls = Hulls(lay, self._command, values, graph) if by_task and not cf else None
+        walk = None
+        if by_task and cf:   # the derivation replayed with the rest of its stack's hulls
+            walk = TreeStack(TreeHulls(lay, self._command, values, track=False),
+                             lay.command_start[self._command])
         rewarded = isinstance(scheme, RewardScheme)
         bounds = reward_bounds(lay, self._command, by_task) if rewarded else {}
         realized = self._realized() if rewarded else []
@@ -481,6 +533,37 @@ class Episode:
         for k, i in enumerate(self._derivation):
             x = lay.production_nonterminal_list[i]
             prods = lay.nonterminal_productions[x]
+            if cf:
+                if walk is not None:
+                    walk.next()
+                if len(prods) == 1:
+                    if walk is not None:
+                        walk.expand(i)
+                    continue
+                if walk is not None:
+                    costs = walk.alternatives(x)
+                    walk.expand(i)
+                elif hulls is not None:
+                    costs = hulls.alternatives(x, *_prefix(lay, self._derivation[:k], values))
+                else:
+                    if x not in local:
+                        local[x] = [production_cost(lay, R, q, j, opt.propagation, cache)
+                                    for j in prods]
+                    costs = local[x]
+                name = lay.nonterminals[x]
+                if name not in pcost:
+                    pcost[name] = {lay.production_text[j]: c
+                                   for j, c in zip(prods, costs, strict=True)}
+                W_p[x] = opt.f_p * W_p[x] + 1.0
+                if isinstance(scheme, EstimatorScheme):
+                    scheme.update(p, prods, tie_lambda(costs), W_p[x])
+                else:
+                    assert isinstance(scheme, RewardScheme)
+                    J = realized[-1] if by_task else realized[k]
+                    if J is not None:
+                        beta = max(0.0, 1.0 - J / bounds[x])
+                        scheme.update(p, prods, i - prods.start, beta)
+                continue
             edges = graph.productions(node)
             if len(prods) > 1:
                 at, before = node, sites
@@ -521,7 +604,9 @@ class Episode:
         out: list[float | None] = []
         pos = 0
         ok_all, cost_all = True, 0.0
-        for i in self._derivation:
+        if self._owner is not None:          # context-free: its terminals lie apart
+            out = self._realized_apart(null)
+        for i in self._derivation if self._owner is None else ():
             terms = lay.production_terminals[i]
             if not terms:
                 out.append(null)
@@ -541,6 +626,32 @@ class Episode:
             out.append(null)
         else:
             out.append((1.0 - float(ok_all)) + lay.rho * cost_all)
+        return out
+
+    def _realized_apart(self, null: float) -> list[float | None]:
+        """`_realized`'s per-production values for a context-free command, whose productions'
+        terminals need not be next to each other in the task."""
+        lay = self._learner.layout
+        assert self._owner is not None
+        done = len(self._executions)
+        ok = [True] * len(self._derivation)
+        cost = [0.0] * len(self._derivation)
+        complete = [True] * len(self._derivation)
+        for j, k in enumerate(self._owner):
+            if j >= done:
+                complete[k] = False
+                continue
+            _e, a, o = self._executions[j]
+            ok[k] = ok[k] and o
+            cost[k] += lay.cost_list[a]
+        out: list[float | None] = []
+        for k, i in enumerate(self._derivation):
+            if not lay.production_terminals[i]:
+                out.append(null)
+            elif not complete[k]:
+                out.append(None)
+            else:
+                out.append((1.0 - float(ok[k])) + lay.rho * cost[k])
         return out
 
     def _step_text(self) -> str:
@@ -689,12 +800,38 @@ class _SampledChoice:
                 self.best[site] = a
                 self.values[site] = (theta[first + a - acts.start], lay.cost_list[a])
         self.graph = _graph(lay, ctx, command)
-        self.hulls = (Hulls(lay, command, self.values, self.graph)
-                      if learner.valuation.whole_task else None)
+        by_task = learner.valuation.whole_task
+        self.start = lay.command_start[command]
+        self.hulls: Hulls | None = None
+        #: a context-free command's hulls of derivation trees (whole-task valuation)
+        self.trees: TreeHulls | None = None
+        if by_task and lay.command_context_free[command]:
+            self.trees = TreeHulls(lay, command, self.values, track=False)
+        elif by_task:
+            self.hulls = Hulls(lay, command, self.values, self.graph)
         #: forced exploration: the counts at the start of the episode (None: none)
         self.explore = learner.options.explore if forcing else 0.0
         self.uses = learner.state.uses[s, :, 0].tolist() if self.explore else []
         self.executions = learner.state.executions[s, :, 0].tolist() if self.explore else []
+
+    def walk(self) -> TreeStack | None:
+        """A context-free derivation's stack of hulls, valuing whole tasks (else None)."""
+        return None if self.trees is None else TreeStack(self.trees, self.start)
+
+    def tree_production(self, x: int, walk: TreeStack | None) -> int:
+        """A context-free command's production of x, the rest of the derivation valued by
+        `walk` (whole tasks) or each production by its own terminals."""
+        lay = self.lay
+        prods = lay.nonterminal_productions[x]
+        if self.explore:
+            k = _forced([self.uses[i] for i in prods], self.explore)
+            if k >= 0:
+                return prods.start + k
+        if walk is not None:
+            costs = walk.alternatives(x)
+        else:
+            costs = [task_value(lay, lay.production_terminals[i], self.values) for i in prods]
+        return prods.start + min(range(len(costs)), key=lambda k: (costs[k], k))
 
     def production(self, node: int, sites: list[int]) -> int:
         """The production taken at a node after the terminals of these sites."""
