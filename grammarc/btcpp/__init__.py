@@ -52,8 +52,9 @@ __all__ = [
 
 @dataclass(frozen=True)
 class CommandFigures:
-    """A command's figures: its grammar's process, and its deploy tree's (None in
-    faithful mode, where the tree is the grammar's process)."""
+    """A command's figures: its grammar's process, and its tree's where they differ (a
+    deploy tree's, or a faithful tree's whose context-free nesting is cut; None where the
+    tree is the grammar's process)."""
 
     grammar: Figures
     tree: Figures | None
@@ -77,7 +78,8 @@ def export_btcpp(values: Values, mode: Mode, *, on_failure: str = "continue",
 
     `main` is the command to execute (`main_tree_to_execute`, default the first);
     `on_failure` the HLSA's option (faithful mode: continue or abort the task after a
-    failed action); `unroll` how often a deploy tree may enter a cycle again.
+    failed action); `unroll` how often a deploy tree may enter a cycle again, and how
+    often a context-free command's nonterminal may nest inside itself (both modes).
     """
     lay = values.layout
     main = lay.commands[0] if main is None else main
@@ -92,14 +94,17 @@ def export_btcpp(values: Values, mode: Mode, *, on_failure: str = "continue",
         if t.nonterminal is not None:
             continue
         grammar = grammar_figures(values, t.command, on_failure)
-        tree = tree_figures(values, trees, t) if mode == "deploy" else None
+        cut = mode == "faithful" and lay.command_context_free[t.command]
+        tree = tree_figures(values, trees, t) if mode == "deploy" or cut else None
         figures[t.id] = CommandFigures(grammar, tree)
         cmd = lay.machine.commands[t.command]
         lines = [f"command {cmd.name}" + (f" ({cmd.description})" if cmd.description else "")
                  + f", state {values.state}, with the {truth}:"]
         lines.append(f"  the grammar's process (on_failure = {on_failure}): {grammar.text()}")
         if tree is not None:
-            lines.append(f"  this tree (its Fallbacks retry): {tree.text()}")
+            why = (f"its nesting cut after {unroll} levels" if cut
+                   else "its Fallbacks retry")
+            lines.append(f"  this tree ({why}): {tree.text()}")
         notes[t.id] = ["\n     ".join(lines)]
     xml = to_xml(lay, trees, main=main, header=header, notes=notes)
     return BtExport(mode, values.state, trees, figures, xml)

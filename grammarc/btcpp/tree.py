@@ -16,6 +16,14 @@ a production is a `Sequence`. A Fallback retries, so the tree succeeds more
 often and costs more than the grammar's process. A cycle is unrolled `unroll`
 times (the alternative that would enter it again is dropped after that).
 
+A context-free command's derivation needs a stack, which a behaviour tree
+(instantiated whole when it is loaded) does not have: a production's symbols
+run in their order (each nonterminal its subtree, in place), and a
+nonterminal nested inside itself is unrolled `unroll` times in both modes;
+deeper, the faithful tree has an `AlwaysFailure` (the derivation is cut, as the
+HLSA's derivation limit cuts one) and the deploy tree drops the alternatives
+that would nest deeper.
+
 A nonterminal that several productions lead to and that lies on no cycle is
 its own `<BehaviorTree>` (ID `command.X`), used through `<SubTree>`.
 """
@@ -129,16 +137,17 @@ class _Builder:
         self.v, self.lay, self.c, self.mode = values, lay, command, mode
         self.on_failure, self.unroll = on_failure, unroll
         self.count = 0
+        self.context_free = bool(lay.command_context_free[command])
         reach = lay.reachable(command)
-        succ = {x: {int(lay.production_next[i]) for i in lay.nonterminal_productions[x]
-                    if lay.production_next[i] >= 0} for x in reach}
+        below = lay.production_nonterminals
+        succ = {x: {y for i in lay.nonterminal_productions[x] for y in below[i]}
+                for x in reach}
         self.cyclic = {x for x in reach if _reaches(succ, x, x)}
         refs = {x: 0 for x in reach}
         for x in reach:
             for i in lay.nonterminal_productions[x]:
-                nxt = int(lay.production_next[i])
-                if nxt >= 0:
-                    refs[nxt] += 1
+                for y in below[i]:
+                    refs[y] += 1
         self.shared = {x for x in reach if refs[x] > 1 and x not in self.cyclic}
         self.shared_used: set[int] = set()
         R = values.R.tolist()
@@ -164,7 +173,10 @@ class _Builder:
     def expand(self, x: int, path: tuple[int, ...], inline: bool = False) -> Node:
         lay = self.lay
         name = lay.nonterminals[x]
-        if self.mode == "faithful" and x in path:
+        if self.context_free and path.count(x) > self.unroll:
+            return self.node("AlwaysFailure", "failure",
+                             f"{name}: nested more than {self.unroll} times")
+        if self.mode == "faithful" and x in path and not self.context_free:
             key = again_key(lay, x)
             return self.node("Script", "again", f"again {name}", ref=key,
                              attrs={"code": f"{key} := true"})
@@ -175,8 +187,8 @@ class _Builder:
         inner = (*path, x)
         prods = list(lay.nonterminal_productions[x])
         if self.mode == "deploy":
-            prods = [i for i in prods if lay.production_next[i] < 0
-                     or inner.count(int(lay.production_next[i])) <= self.unroll]
+            prods = [i for i in prods
+                     if all(inner.count(y) <= self.unroll for y in lay.production_nonterminals[i])]
             prods.sort(key=lambda i: (self.J_production[i], i))
             if not prods:
                 return self.node("AlwaysFailure", "failure",
@@ -190,7 +202,7 @@ class _Builder:
             weights = tuple(float(self.v.p[i]) for i in prods)
             body = self.node("HlsaChoice", "choice", name, alternatives, weights=weights,
                              attrs={"probabilities": _probabilities(weights)})
-        if self.mode == "faithful" and x in self.cyclic:
+        if self.mode == "faithful" and x in self.cyclic and not self.context_free:
             key = again_key(lay, x)
             if any(n.kind == "again" and n.ref == key for n in body.walk()):
                 body = self.node("HlsaRepeat", "repeat", f"{name} again", [body], ref=key,
@@ -199,10 +211,8 @@ class _Builder:
 
     def production(self, i: int, path: tuple[int, ...]) -> Node:
         lay = self.lay
-        children = [self.primitive(e) for e in lay.production_terminals[i]]
-        nxt = int(lay.production_next[i])
-        if nxt >= 0:
-            children.append(self.expand(nxt, path))
+        children = [self.primitive(s) if s >= 0 else self.expand(~s, path)
+                    for s in lay.production_symbols[i]]
         text = lay.production_text[i]
         if not children:
             return self.node("AlwaysSuccess", "success", text)

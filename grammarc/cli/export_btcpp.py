@@ -229,6 +229,9 @@ def run_btcpp(args: Any) -> int:
         print(f"grammarc: {command}: the grammar's process (on_failure = {on_failure}): "
               f"{fig.grammar.text()}", file=sys.stderr)
         if fig.tree is not None:
-            print(f"grammarc: {command}: the deploy tree (Fallbacks retry): "
+            why = ("Fallbacks retry" if args.mode == "deploy"
+                   else f"nesting cut after {args.unroll} levels; raise --unroll to come "
+                        f"closer to the grammar")
+            print(f"grammarc: {command}: the {args.mode} tree ({why}): "
                   f"{fig.tree.text()}", file=sys.stderr)
     return 0

@@ -11,6 +11,7 @@ action draws the child of an HlsaChoice; `_skipIf` skips the others).
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import random
@@ -18,6 +19,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from grammarc.btcpp import (
@@ -45,25 +47,19 @@ SCENARIOS = {
     "grab_strut_accelerated.hgd": "grab_strut_lights_off.toml",
     "inspection_retry.hgd": "inspection_retry.toml",
     "pick_and_place.hgd": "pick_and_place.toml",
+    "cabinet.hgd": "cabinet.toml",
+    "subassembly.hgd": "subassembly.toml",
+    "tidy.hgd": "tidy.toml",
 }
-#: Context-free specs: exported once the runtime derives with a stack (refused until then).
+#: The context-free ones among them (their nesting is unrolled, in both modes).
 CONTEXT_FREE = {"cabinet.hgd", "subassembly.hgd", "tidy.hgd"}
 TICKS = 10_000
 Z95 = 1.959963984540054
 
 
 def test_every_spec_has_a_scenario_here() -> None:
-    assert sorted(p.name for p in SPECS.glob("*.hgd")) == sorted([*SCENARIOS, *CONTEXT_FREE])
-
-
-@pytest.mark.parametrize("spec", sorted(CONTEXT_FREE))
-def test_a_context_free_command_is_refused_clearly(spec: str, tmp_path: Path,
-                                                   capsys: pytest.CaptureFixture[str]) -> None:
-    code = main(["export", "--format", "btcpp", str(SPECS / spec), "-o",
-                 str(tmp_path / "t.xml")])
-    err = capsys.readouterr().err
-    assert code == 1 and "is context-free" in err and "Traceback" not in err
-    assert not (tmp_path / "t.xml").exists()
+    assert sorted(p.name for p in SPECS.glob("*.hgd")) == sorted(SCENARIOS)
+    assert set(SCENARIOS) >= CONTEXT_FREE
 
 
 def _case(spec: str, state: str | None = None) -> tuple[hlsa.Layout, Values]:
@@ -289,16 +285,20 @@ def test_deploy_trees_of_every_spec_measured_equal_computed() -> None:
 @pytest.mark.parametrize(("spec", "on_failure"), [
     ("grab_strut.hgd", "continue"), ("grab_strut.hgd", "abort"),
     ("inspection_retry.hgd", "continue"), ("inspection_retry.hgd", "abort"),
-    ("docking.hgd", "continue"), ("pick_and_place.hgd", "continue")])
+    ("docking.hgd", "continue"), ("pick_and_place.hgd", "continue"),
+    ("tidy.hgd", "continue"), ("tidy.hgd", "abort"), ("subassembly.hgd", "abort"),
+    ("cabinet.hgd", "continue")])
 def test_faithful_tree_runs_the_grammar_process(spec: str, on_failure: str) -> None:
     """The faithful tree (its custom nodes as their standard equivalents), 10,000 ticks:
-    success rate and mean cost are the grammar's, within the family-wise 95% interval
-    over the commands."""
+    success rate and mean cost are the grammar's (a context-free command's: its cut
+    tree's), within the family-wise 95% interval over the commands."""
     lay, values = _case(spec)
     out = export_btcpp(values, "faithful", on_failure=on_failure)
     z = _z(0.05 / (2 * len(lay.commands)))
     for k, command in enumerate(lay.commands):
-        fig = out.figures[command].grammar
+        c = lay.commands.index(command)
+        assert (out.figures[command].tree is not None) == lay.command_context_free[c]
+        fig = out.figures[command].tree or out.figures[command].grammar
         ok, costs = tick_many(out, lay, values, command, TICKS, seed=200 + k)
         assert within(fig, ok, costs, z) == [], command
 
@@ -316,6 +316,81 @@ def test_the_grammar_figures_by_hand() -> None:
     assert pytest.approx(0.5 * 0.35 + 0.495 + C_B, rel=1e-12) == fig.C
     abort = grammar_figures(values, 0, "abort")
     assert pytest.approx(fig.R, rel=1e-12) == abort.R and abort.C < fig.C
+
+
+#: A context-free command with closed forms: n objects picked, then placed in reverse.
+_NEST = """
+primitive look { action eye cost 0.05 }
+primitive pick { action grab cost 0.10  action suck cost 0.30 }
+primitive place { action put cost 0.20 }
+primitive done { action check cost 0.01 }
+command tidy context_free { T -> look pick T place [0.4] | done [0.6] }
+"""
+
+
+def _nest(p_nest: float = 0.4) -> Values:
+    lay = hlsa.Layout.of(compile_text(_NEST, "nest.hgd"))
+    values = Values.initial(lay, lay.states[0])
+    p = values.p.copy()
+    p[:2] = [p_nest, 1 - p_nest]
+    truth = np.array([0.9, 0.8, 0.6, 0.95, 0.99])  # eye, grab, suck, put, check
+    return Values(lay, values.state, p, values.q, truth, truth)
+
+
+def test_the_context_free_figures_by_hand() -> None:
+    """R solves R = 0.4 * r_look r_pick R r_place + 0.6 r_done; the expected cost is the
+    first moment (continue), or paid only after successes (abort)."""
+    values = _nest()
+    look, pick, place, done = 0.9, (0.8 + 0.6) / 2, 0.95, 0.99
+    k_look, k_pick, k_place, k_done = 0.05, 0.2, 0.2, 0.01
+    R = 0.6 * done / (1 - 0.4 * look * pick * place)
+    fig = grammar_figures(values, 0)
+    assert pytest.approx(R, rel=1e-12) == fig.R
+    assert pytest.approx((0.4 * (k_look + k_pick + k_place) + 0.6 * k_done) / 0.6,
+                         rel=1e-12) == fig.C
+    # abort: C = 0.4 (k_look + look k_pick + look pick C + look pick R k_place) + 0.6 k_done
+    w = 0.4 * look * pick
+    C = (0.4 * (k_look + look * k_pick + look * pick * R * k_place) + 0.6 * k_done) / (1 - w)
+    abort = grammar_figures(values, 0, "abort")
+    assert pytest.approx(R, rel=1e-12) == abort.R
+    assert pytest.approx(C, rel=1e-12) == abort.C
+
+
+def test_a_context_free_tree_comes_closer_to_the_grammar_as_it_unrolls() -> None:
+    values = _nest()
+    grammar = grammar_figures(values, 0)
+    gaps = []
+    for unroll in range(7):
+        out = export_btcpp(values, "faithful", unroll=unroll)
+        tree = out.figures["tidy"].tree
+        assert tree is not None
+        cut = ET.fromstring(out.xml).findall(".//AlwaysFailure")
+        assert [n.get("name") for n in cut] == [f"T: nested more than {unroll} times"]
+        gaps.append(abs(grammar.R - tree.R) + abs(grammar.C - tree.C))
+    assert all(b < a for a, b in itertools.pairwise(gaps)), gaps
+    assert gaps[-1] < 0.4 ** 7 < gaps[0]
+    # nested at most once: the deploy tree drops the alternative that would nest deeper,
+    # the faithful one has it, and fails there
+    deploy = export_btcpp(values, "deploy", unroll=1).xml
+    faithful = export_btcpp(values, "faithful", unroll=1).xml
+    assert "AlwaysFailure" not in deploy and "AlwaysFailure" in faithful
+    assert deploy.count("T -&gt; look pick T place") == 1
+    assert faithful.count("T -&gt; look pick T place") == 2
+
+
+def test_a_supercritical_context_free_command_is_refused() -> None:
+    m = compile_text("primitive a { action x cost 0.1 }\n"
+                     "command go context_free { S -> S S [0.4] | a [0.6] }\n", "cf.hgd")
+    lay = hlsa.Layout.of(m)
+    v = Values.initial(lay, lay.states[0])
+    assert pytest.approx(0.1 * (0.6 / 0.2), rel=1e-12) == grammar_figures(v, 0).C
+    p = v.p.copy()
+    p[:2] = [0.6, 0.4]  # terminates with probability 2/3
+    with pytest.raises(BtExportError, match="does not end with probability 1"):
+        export_btcpp(Values(lay, v.state, p, v.q, v.R), "faithful")
+    p[:2] = [0.5, 0.5]  # critical: ends, after infinitely many productions on average
+    with pytest.raises(BtExportError, match="finite expected"):
+        grammar_figures(Values(lay, v.state, p, v.q, v.R), 0)
 
 
 def test_a_derivation_that_never_ends_is_refused() -> None:
