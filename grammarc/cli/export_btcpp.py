@@ -157,13 +157,9 @@ def _scenario(path: str, machine: Machine) -> Any:
 
 def _export(args: Any) -> tuple[BtExport, str]:
     from .. import __version__
-    from ..btcpp import BtExportError, export_btcpp, refuse_context_free
+    from ..btcpp import BtExportError, export_btcpp
 
     lay, values, on_failure, main, source = _load(args)
-    try:
-        refuse_context_free(lay)
-    except BtExportError as exc:
-        raise _Stop(1, str(exc)) from None
     notes = []
     if args.scenario is not None:
         scenario = _scenario(args.scenario, lay.machine)
@@ -233,6 +229,9 @@ def run_btcpp(args: Any) -> int:
         print(f"grammarc: {command}: the grammar's process (on_failure = {on_failure}): "
               f"{fig.grammar.text()}", file=sys.stderr)
         if fig.tree is not None:
-            print(f"grammarc: {command}: the deploy tree (Fallbacks retry): "
+            why = ("Fallbacks retry" if args.mode == "deploy"
+                   else f"nesting cut after {args.unroll} levels; raise --unroll to come "
+                        f"closer to the grammar")
+            print(f"grammarc: {command}: the {args.mode} tree ({why}): "
                   f"{fig.tree.text()}", file=sys.stderr)
     return 0
