@@ -21,8 +21,10 @@ def test_json_schema_is_exactly_the_documented_one(run) -> None:
     data = json.loads(json.dumps(run.to_json()))
     assert list(data) == ["command", "episodes", "replicas", "seed", "engine", "options",
                           "criterion", "final", "optimal", "at_optimum",
-                          "at_optimum_where_used", "preferences", "judgements", "grammar"]
+                          "at_optimum_where_used", "preferences", "judgements", "contexts",
+                          "grammar"]
     assert data["grammar"] is None              # a regular command's grammar is what was checked
+    assert data["contexts"] is None             # the estimates are per action
     assert data["engine"] == "numpy"
     assert data["criterion"] == "production"
     pref = data["preferences"]["lights_on"]

@@ -276,18 +276,24 @@ def test_a_context_free_command_becomes_nested_nodes_and_learns_alike() -> None:
         through_tree = run_tree(m, sc, 3, 60, options, slow)
         reference = run_reference(m, sc, 3, 60, options)
         assert same_state(through_tree.state, reference.state)
-    learner = hlsa.Learner(m, seed=1)
-    learner.state.p[0, 3, 0], learner.state.p[0, 4, 0] = 0.9, 0.1   # W -> e1 W e6 mostly
-    tree = learning_tree(learner, lambda e, a: True)
-    while True:
+    for seed in range(50):      # a learner whose first task nests (discard replays a seed's)
+        learner = hlsa.Learner(m, seed=seed)
+        learner.state.p[0, 3, 0], learner.state.p[0, 4, 0] = 0.9, 0.1   # W -> e1 W e6 mostly
+        tree = learning_tree(learner, lambda e, a: True)
         tree._start()
         if len(tree.episode.derivation) > 5:
             break
         tree.episode.discard()
-    nodes = [n for n in tree.iterate() if isinstance(n, hlsa.integrations.py_trees.ProductionNode)]
-    assert [n.name for n in nodes] == list(tree.episode.derivation)      # preorder
+    else:
+        pytest.fail("no seed of 50 derived more than 5 productions")
+    def preorder(node: Any) -> list[Any]:     # py_trees' iterate() is post-order
+        return [node, *[n for child in node.children for n in preorder(child)]]
+
+    nodes = [n for n in preorder(tree)
+             if isinstance(n, hlsa.integrations.py_trees.ProductionNode)]
+    assert [n.name for n in nodes] == list(tree.episode.derivation)
     assert len(tree.children) == 1 and tree.children[0].name == tree.episode.derivation[0]
-    steps = [n.primitive for n in tree.iterate()
+    steps = [n.primitive for n in preorder(tree)
              if isinstance(n, hlsa.integrations.py_trees.ActionStep)]
     assert tuple(steps) == tree.episode.task
     tree.episode.discard()
