@@ -2,282 +2,247 @@
 
 Imported only when a run asks for the compiled engine (it needs numba, the
 `compiled` extra). Each replica runs the reference learner's semantics
-literally (docs/runtime.md, step 4): its task is derived and executed with
-its own random stream (`uniform`), then, in execution order, every
-reliability update (a); every execution of a multi-action primitive moves
-q towards the least-J action and renormalises (b); every use of a
-conflicting nonterminal moves p towards the least-J production, valued by
-its own terminals after a and b, and renormalises (c). The arithmetic is the
-reference's, operation for operation, so a replica's trace replayed through
-`Learner` gives the same bits.
+literally (docs/runtime.md, step 4), for every scheme, valuation and option:
+its task is derived and executed with its own random stream (`_jit_rng`),
+then, in execution order, every reliability update (a), with the change
+detector's; every execution of a multi-action primitive updates q by the
+scheme (b); every use of a conflicting nonterminal updates p by the scheme,
+valued by its own terminals or by the best whole task through it (c, with
+the hulls of `_jit_hulls`); then the detector's restarts. The arithmetic is
+the reference's, operation for operation, so a replica's trace replayed
+through `Learner` gives the same bits.
 
-The arrays are the learning state's own, replica last (`[S, rows, N]`, read
-flat with stride N): replicas run in order, so neighbours share cache lines.
-An episode runs in two phases per replica: the derivation reads p and q only
-and writes what happened into scratch buffers (if they are too small, the
-replica's random stream is put back and the caller grows them and calls
-again from that replica); then the learning. `run_chunks` runs chunks of
-replicas over the threads, each with its own scratch. The kernel also keeps
-what the listeners of a run need (the metrics' argmax masks and off-optimum
-counts, the recorder's sums of changes and estimated J), so a recorded run
-costs a few operations more per change, never a pass over the machine.
+The learning state is the engine's blocks (`_blocks`): one per replica and
+believed state, read flat. A replica's episode reads the blocks only while
+it derives, executes and learns, into per-chunk scratch (float64); then it
+writes back what it learned (rounded to float32 in a compact state) and the
+counters. Until then nothing of the state has changed, so a replica whose
+derivation or hulls outgrow the scratch is simply run again (its stream is
+stored back only at the end) once the caller has grown it. The kernel also
+keeps what the listeners of a run need (the metrics' argmax masks and
+off-optimum counts, the count of replicas at the optimum, the preference
+for the optimal task, the recorder's sums of changes and estimated J), so a
+recorded run costs a few operations more per change, never a pass over the
+machine. `run_chunks` runs a list of chunks of replicas (each with its own
+scratch), one after the other, without the GIL: the engine calls it from
+several threads at once.
+
+Precision: the block buffer is passed as four views (float64, float32,
+int64, int32), two of them empty, and `compact` says which are used, so both
+precisions run the same compiled code (one signature).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-__all__ = ["prefers_counts", "run_chunks", "run_replicas", "seed_streams"]
+from ._jit_groups import LRI, SCHEME_CODES, THOMPSON, estimator_update, lri_update, tie
+from ._jit_hulls import alternatives, build
+from ._jit_rng import beta, seed_streams, uniform
 
-_M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
-_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
-_TWO53 = 1.0 / 9007199254740992.0
+__all__ = ["DONE", "GROW", "HULLS", "LIMIT", "OVERFLOW", "SCHEME_CODES", "run_chunks",
+           "seed_streams"]
 
-#: what `run_replicas` says in status[0]
-DONE, GROW, LIMIT = 0, 1, 2
+#: what `run_replicas` says in status[0]: done; the derivation scratch is too small for
+#: replica status[1]; its hulls need more points; its derivation is longer than the limit;
+#: a compact counter would overflow
+DONE, GROW, HULLS, LIMIT, OVERFLOW = 0, 1, 2, 3, 4
+_I32 = 2147483647
 
-
-def seed_streams(seq: np.random.SeedSequence, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per replica, a SplitMix64 state and an odd increment with well-mixed bits (as Java's
-    SplittableRandom chooses its gammas), from a seed sequence: distinct increments give
-    distinct sequences, whatever the states."""
-    words = seq.generate_state(2 * n, dtype=np.uint64).reshape(2, n)
-    state = words[0].copy()
-    gamma = words[1] | np.uint64(1)
-    flips = np.array([bin(int(g) ^ (int(g) >> 1)).count("1") < 24 for g in gamma.tolist()],
-                     dtype=bool)
-    gamma[flips] ^= np.uint64(0xAAAAAAAAAAAAAAAA)
-    return state, gamma
+# -- the blocks, in either precision ----------------------------------------------------
 
 
-@njit(cache=True, inline="always")
-def uniform(state: np.ndarray, gamma: np.ndarray, r: int) -> float:
-    """The next uniform in [0, 1) of replica r's stream (SplitMix64, 53 bits)."""
-    z = state[r] + gamma[r]
-    state[r] = z
-    z = (z ^ (z >> _S30)) * _M1
-    z = (z ^ (z >> _S27)) * _M2
-    z = z ^ (z >> _S31)
-    return float(z >> _S11) * _TWO53
+@njit(cache=True, nogil=True)
+def _ld(f8: np.ndarray, f4: np.ndarray, cp: bool, i: int) -> float:
+    if cp:
+        return np.float64(f4[i])
+    return f8[i]
 
 
-@njit(cache=True, inline="always")
-def _pick(prob: np.ndarray, start: int, K: int, n: int, u: float) -> int:
-    """The first k with u < prob[start] + ... + prob[start + k * n], the last taking the rest."""
-    cum = prob[start]
-    k = 0
-    while k < K - 1 and u >= cum:
-        k += 1
-        cum = cum + prob[start + k * n]
-    return k
+@njit(cache=True, nogil=True)
+def _st(f8: np.ndarray, f4: np.ndarray, cp: bool, i: int, v: float) -> None:
+    if cp:
+        f4[i] = v
+    else:
+        f8[i] = v
 
 
-@njit(cache=True, inline="always")
-def _estimate(R: np.ndarray, q: np.ndarray, b: int, bq: int, n: int, e: int,
+@njit(cache=True, nogil=True)
+def _ild(i8: np.ndarray, i4: np.ndarray, cp: bool, i: int) -> int:
+    if cp:
+        return np.int64(i4[i])
+    return i8[i]
+
+
+@njit(cache=True, nogil=True)
+def _iadd(i8: np.ndarray, i4: np.ndarray, cp: bool, i: int, d: int) -> bool:
+    """Add d to an integer slot; False (nothing written) when a compact one would overflow."""
+    if cp:
+        v = np.int64(i4[i]) + d
+        if v > _I32:
+            return False
+        i4[i] = v
+    else:
+        i8[i] += d
+    return True
+
+
+# -- estimates ----------------------------------------------------------------------------
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _estimate(R: np.ndarray, q: np.ndarray, base: int, Rs: np.ndarray, qs: np.ndarray, e: int,
               first_act: np.ndarray, n_act: np.ndarray, cost: np.ndarray, rho: float,
               greedy: bool) -> tuple[float, float]:
-    """R and C of primitive e (q-weighted, or of its least-J actions when greedy), added in
-    the reference's order."""
+    """R and C of primitive e from R[base + Rs[a]], q[base + qs[a]] (q-weighted, or of its
+    least-J actions when greedy, exact ties sharing), added in the reference's order."""
     a0, K = first_act[e], n_act[e]
     if K == 1:
-        Re, Ce = R[b + a0 * n], cost[a0]
-    elif not greedy:
-        Re = q[bq + a0 * n] * R[b + a0 * n]
-        Ce = q[bq + a0 * n] * cost[a0]
-        for k in range(1, K):
-            Re = Re + q[bq + (a0 + k) * n] * R[b + (a0 + k) * n]
-            Ce = Ce + q[bq + (a0 + k) * n] * cost[a0 + k]
-    else:
-        Re, Ce = _greedy_estimate(R, b, n, a0, K, cost, rho)
-    return Re, Ce
-
-
-@njit(cache=True, inline="always")
-def _greedy_estimate(R: np.ndarray, b: int, n: int, a0: int, K: int, cost: np.ndarray,
-                     rho: float) -> tuple[float, float]:
-    """R and C of a primitive's least-J actions (exact ties sharing equally)."""
-    low, hits = _low(R, b, n, a0, K, cost, rho)
+        return R[base + Rs[a0]], cost[a0]
+    if not greedy:
+        Re = q[base + qs[a0]] * R[base + Rs[a0]]
+        Ce = q[base + qs[a0]] * cost[a0]
+        for a in range(a0 + 1, a0 + K):
+            Re = Re + q[base + qs[a]] * R[base + Rs[a]]
+            Ce = Ce + q[base + qs[a]] * cost[a]
+        return Re, Ce
+    low = (1.0 - R[base + Rs[a0]]) + rho * cost[a0]
+    for a in range(a0 + 1, a0 + K):
+        Ja = (1.0 - R[base + Rs[a]]) + rho * cost[a]
+        if Ja < low:
+            low = Ja
+    hits = 0
+    for a in range(a0, a0 + K):
+        if (1.0 - R[base + Rs[a]]) + rho * cost[a] == low:
+            hits += 1
     share = 1.0 if hits == 1 else 1.0 / hits
-    w = share if (1.0 - R[b + a0 * n]) + rho * cost[a0] == low else 0.0
-    Re = w * R[b + a0 * n]
+    w = share if (1.0 - R[base + Rs[a0]]) + rho * cost[a0] == low else 0.0
+    Re = w * R[base + Rs[a0]]
     Ce = w * cost[a0]
-    for k in range(1, K):
-        w = share if (1.0 - R[b + (a0 + k) * n]) + rho * cost[a0 + k] == low else 0.0
-        Re = Re + w * R[b + (a0 + k) * n]
-        Ce = Ce + w * cost[a0 + k]
+    for a in range(a0 + 1, a0 + K):
+        w = share if (1.0 - R[base + Rs[a]]) + rho * cost[a] == low else 0.0
+        Re = Re + w * R[base + Rs[a]]
+        Ce = Ce + w * cost[a]
     return Re, Ce
 
 
-@njit(cache=True, inline="always")
-def _low(R: np.ndarray, b: int, n: int, a0: int, K: int, cost: np.ndarray,
-         rho: float) -> tuple[float, int]:
-    """The least J = 1 - R + rho*C of actions a0.., and how many actions have it."""
-    low = (1.0 - R[b + a0 * n]) + rho * cost[a0]
-    for k in range(1, K):
-        Jk = (1.0 - R[b + (a0 + k) * n]) + rho * cost[a0 + k]
-        if Jk < low:
-            low = Jk
-    hits = 0
-    for k in range(K):
-        if (1.0 - R[b + (a0 + k) * n]) + rho * cost[a0 + k] == low:
-            hits += 1
-    return low, hits
+@njit(cache=True, nogil=True, error_model="numpy")
+def _block_estimate(f8: np.ndarray, f4: np.ndarray, cp: bool, blk: int, e: int,
+                    sR: np.ndarray, sq: np.ndarray, first_act: np.ndarray, n_act: np.ndarray,
+                    cost: np.ndarray, rho: float, greedy: bool, tmpR: np.ndarray,
+                    tmpq: np.ndarray, ident: np.ndarray) -> tuple[float, float]:
+    """R and C of primitive e from the block (its values read into tmpR, tmpq first)."""
+    a0, K = first_act[e], n_act[e]
+    for a in range(a0, a0 + K):
+        tmpR[a] = _ld(f8, f4, cp, blk + sR[a])
+        tmpq[a] = _ld(f8, f4, cp, blk + sq[a])
+    return _estimate(tmpR, tmpq, 0, ident, ident, e, first_act, n_act, cost, rho, greedy)
 
 
-@njit(cache=True, inline="always")
-def _tie(J: np.ndarray, K: int, lam: np.ndarray, row: int) -> None:
-    """One-hot of the argmin of J[:K] into lam[row]; exact ties share equally."""
-    low = J[0]
-    for k in range(1, K):
-        if J[k] < low:
-            low = J[k]
-    hits = 0
-    for k in range(K):
-        if J[k] == low:
-            hits += 1
-    share = 1.0 if hits == 1 else 1.0 / hits
-    for k in range(K):
-        lam[row, k] = share if J[k] == low else 0.0
-
-
-@njit(cache=True, inline="always")
-def _tie_actions(R: np.ndarray, b: int, n: int, a0: int, K: int, cost: np.ndarray, rho: float,
-                 lam: np.ndarray, row: int) -> None:
-    """The tie of the actions' J = 1 - R + rho*C into lam[row]."""
-    low, hits = _low(R, b, n, a0, K, cost, rho)
-    share = 1.0 if hits == 1 else 1.0 / hits
-    for k in range(K):
-        lam[row, k] = share if (1.0 - R[b + (a0 + k) * n]) + rho * cost[a0 + k] == low else 0.0
-
-
-@njit(cache=True, inline="always")
-def _production_cost(Rc: np.ndarray, Cc: np.ndarray, b: int, bC: int, n: int, i: int,
-                     n_terms: np.ndarray, terms: np.ndarray, rho: float, null_J: float) -> float:
-    """J of production i for replica r, valued by its own terminals (from the estimates)."""
+@njit(cache=True, nogil=True, error_model="numpy")
+def _production_J(i: int, n_terms: np.ndarray, terms: np.ndarray, vR: np.ndarray,
+                  vC: np.ndarray, rho: float, null_J: float) -> float:
+    """J of production i valued by its own terminals, from primitive values vR, vC."""
     L = n_terms[i]
     if L == 0:
         return null_J
     e = terms[i, 0]
-    Rp, Cp = Rc[b + e * n], Cc[bC + e * n]
+    Rp, Cp = vR[e], vC[e]
     for j in range(1, L):
         e = terms[i, j]
-        Rp = Rp * Rc[b + e * n]
-        Cp = Cp + Cc[bC + e * n]
+        Rp = Rp * vR[e]
+        Cp = Cp + vC[e]
     return (1.0 - Rp) + rho * Cp
 
 
-@njit(cache=True, inline="always")
-def _move(prob: np.ndarray, start: int, K: int, n: int, lam: np.ndarray, row: int,
-          w: float) -> None:
-    """`p <- p + (lambda - p)/W` on one group, then divide it by its sum (added in order)."""
-    for k in range(K):
-        v = prob[start + k * n]
-        prob[start + k * n] = v + (lam[row, k] - v) / w
-    total = prob[start]
-    for k in range(1, K):
-        total += prob[start + k * n]
-    for k in range(K):
-        prob[start + k * n] = prob[start + k * n] / total
+# -- the listeners --------------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always")
-def _mask(prob: np.ndarray, start: int, K: int, n: int, top_bit: int) -> np.uint64:
-    """Bit k set where row k of the group is its maximum (ties: all)."""
-    hi = prob[start]
+@njit(cache=True, nogil=True)
+def _mask(v: np.ndarray, i0: int, K: int, top_bit: int) -> np.uint64:
+    """Bit k set where v[i0 + k] is the group's maximum (ties: all)."""
+    hi = v[i0]
     for k in range(1, K):
-        if prob[start + k * n] > hi:
-            hi = prob[start + k * n]
+        if v[i0 + k] > hi:
+            hi = v[i0 + k]
     m = np.uint64(0)
     for k in range(K):
-        if prob[start + k * n] == hi:
+        if v[i0 + k] == hi:
             m |= np.uint64(1) << np.uint64(min(k, top_bit))
     return m
 
 
-@njit(cache=True, inline="always")
-def _remask(amax: np.ndarray, b: int, n: int, bad: np.ndarray, opt: np.ndarray, s: int,
-            g: int, r: int, m: np.uint64) -> None:
-    """Replica r's mask of group g in state s (amax[b + g * n], amax being [S, G, N] flat)
-    changed to m: its off-optimum count follows."""
-    off = ~np.uint64(opt[s, g])
-    was = np.uint64(amax[b + g * n])
-    bad[s * n + r] += (1 if (m & off) != 0 else 0) - (1 if (was & off) != 0 else 0)
-    amax[b + g * n] = m
+# -- one replica's episode ----------------------------------------------------------------
 
 
-@njit(cache=True, inline="always")
-def _changed(prob: np.ndarray, start: int, K: int, n: int, old: np.ndarray, row: int,
-             col: np.ndarray, row0: int, d: np.ndarray, d2: np.ndarray, sums: bool, s: int,
-             metrics: bool, g: int, amax: np.ndarray, b: int, bad: np.ndarray,
-             opt: np.ndarray, r: int, top_bit: int) -> None:
-    """Replica r's group of K values at prob[start + k * n] (rows row0.., their values
-    before the episode in old[row]) changed in state s: its metrics' mask (group g, if
-    any) and the recorder's sums of changes (columns col, if recorded) follow."""
-    if metrics and g >= 0:
-        _remask(amax, b, n, bad, opt, s, g, r, _mask(prob, start, K, n, top_bit))
-    if sums:
-        for k in range(K):
-            c = col[row0 + k]
-            if c >= 0:
-                new, was = prob[start + k * n], old[row, k]
-                d[s, c] += new - was
-                d2[s, c] += (new - was) * (new + was)
+@njit(cache=True, nogil=True, error_model="numpy")
+def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, sim, streams,
+                 scratch, hulls, listen, sums, tag0):
+    """Run one episode for replicas lo..hi-1 with chunk c's scratch (module docstring).
 
-
-@njit(cache=True, parallel=True)
-def run_chunks(ids, ends, status, tables, state, options, sim, streams, scratch, measuring,
-               metrics, recorder, sums, tag0):
-    """`run_replicas` on chunks of replicas at once, over the threads: chunk c = ids[k] runs
-    the replicas status[c, 1]..ends[k] - 1 (unless status[c, 0] is DONE) with its own
-    scratch (`scratch`, `sums`: arrays with a leading chunk axis)."""
-    for k in prange(ids.size):
-        c = ids[k]
-        if status[c, 0] != DONE:
-            d_i, x_e, x_a, x_o, n_out, stamp_e, stamp_x, lam_e, lam_x, old_e, old_x, seen = scratch
-            p_d, p_d2, q_d, q_d2, J_d, J_d2, stamp_J = sums
-            run_replicas(status[c, 1], ends[k], status[c], tables, state, options, sim,
-                         streams, (d_i[c], x_e[c], x_a[c], x_o[c], n_out[c], stamp_e[c],
-                                   stamp_x[c], lam_e[c], lam_x[c], old_e[c], old_x[c], seen[c]),
-                         measuring, metrics, recorder,
-                         (p_d[c], p_d2[c], q_d[c], q_d2[c], J_d[c], J_d2[c], stamp_J[c]), tag0)
-
-
-@njit(cache=True, error_model="numpy")
-def run_replicas(lo, hi, status, tables, state, options, sim, streams, scratch, measuring,
-                 metrics, recorder, sums, tag0):
-    """Run one episode for the replicas lo..hi-1 (see the module docstring).
-
-    status[0] says how it ended (DONE; GROW: the scratch buffers are too small for replica
-    status[1], whose stream is as it was before; LIMIT: replica status[1]'s derivation
-    used more than `limit` productions), status[1] the replica it stopped at. The learning
-    state's arrays are flat views of their [S, rows, N] selves (replica last, as the state
-    keeps them: consecutive replicas share cache lines), n = N is their stride; the
-    estimate cache Rc, Cc is [S, E + 1, N]. The arguments come in tuples (see
-    `compiled.CompiledEngine._run`)."""
-    (n_terms, terms, nxt, prod_nt, first_prod, n_alt, first_act, n_act, cost, start, rho,
-     null_J) = tables
-    (R, W_R, q, W_q, p, W_p, executions, successes, uses, episodes, belief, Rc, Cc, n, A, E,
-     E1, P, X) = state
-    f_R, f_q, f_p, abort, greedy, limit = options
-    rel, true, measure, run_J = sim
+    status[0] says how it ended (DONE, or GROW, HULLS, LIMIT, OVERFLOW for replica
+    status[1], which has not learned: it runs again, from its stream as it was, once the
+    caller has grown the scratch), status[1] the replica it stopped at. The arguments
+    come in tuples (see `compiled.CompiledEngine`)."""
+    (n_terms, terms, nxt, prod_nt, first_prod, n_alt, first_act, n_act, act_prim, cost,
+     start, rho, null_J, S, B) = tables
+    sq, sR, sW, sx, ss, sWq, sp, su, sWp = slots
+    (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
+     ph_delta, ph_threshold) = opts
+    (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
+     used) = variants
+    f8, f4, i8, i4 = blocks
+    (belief, true, rel, measure, run_J, measuring, dependent, has_rule, rule_row, rule_out,
+     rule_act, rule_val, row_of) = sim
     rs, gam = streams
-    d_i, x_e, x_a, x_o, n_out, stamp_e, stamp_x, lam_e, lam_x, old_e, old_x, seen = scratch
-    do_metrics, amax, G, bad, opt_mask, g_of_x, g_of_e, top_bit = metrics
-    do_p, do_q, do_J, p_col, q_col, J_col, hold_start, hold_count, hold, Jv, nJ = recorder
-    p_d, p_d2, q_d, q_d2, J_d, J_d2, stamp_J = sums
+    (d_i_, x_e_, x_a_, x_o_, n_out_, st_e_, st_x_, st_v_, st_l_, st_t_, st_d_, R_, W_, q_,
+     Wq_, p_, Wp_, oq_, op_, lama_, lamp_, vR_, vC_, th_, tb_, tR_, tC_, seen_, dS_, fired_,
+     dep_, depok_, extra_, tmpR_, tmpq_, ident) = scratch
+    hR_, hC_, hN_, cR_, cC_, ix_ = hulls
+    (do_metrics, amax, NG, bad, opt_mask, g_of_x, g_of_e, top_bit, path_len, path_g,
+     path_need, do_p, do_q, do_J, p_col, q_col, J_col, hold_start, hold_count, hold, Jv,
+     nJ) = listen
+    p_d_, p_d2_, q_d_, q_d2_, J_d_, J_d2_, stamp_J_, at_d_, pref_ = sums
+    # chunk c's rows of the scratch
+    d_i, x_e, x_a, x_o, n_out = d_i_[c], x_e_[c], x_a_[c], x_o_[c], n_out_[c]
+    st_e, st_x, st_v, st_l = st_e_[c], st_x_[c], st_v_[c], st_l_[c]
+    st_t, st_d = st_t_[c], st_d_[c]
+    sRv, sWv, sqv, sWqv, spv, sWpv = R_[c], W_[c], q_[c], Wq_[c], p_[c], Wp_[c]
+    oq, op, lam_a, lam_p, vR, vC = oq_[c], op_[c], lama_[c], lamp_[c], vR_[c], vC_[c]
+    theta, tbest, tR, tC = th_[c], tb_[c], tR_[c], tC_[c]
+    seen, dS, fired = seen_[c], dS_[c], fired_[c]
+    dep, depok, extra, tmpR, tmpq = dep_[c], depok_[c], extra_[c], tmpR_[c], tmpq_[c]
+    hR, hC, hN, cR, cC, ix = hR_[c], hC_[c], hN_[c], cR_[c], cC_[c], ix_[c]
+    p_d, p_d2, q_d, q_d2, J_d, J_d2 = p_d_[c], p_d2_[c], q_d_[c], q_d2_[c], J_d_[c], J_d2_[c]
+    stamp_J, at_d, pref = stamp_J_[c], at_d_[c], pref_[c]
+    grammar = (n_terms, terms, nxt, first_prod, n_alt)
+    empty = order[4]
+    A, E = sq.size, sWq.size
     cap_d, cap_x = d_i.size, x_e.size
+    sampling = scheme == THOMPSON
     for r in range(lo, hi):
         s = belief[r]
         ts = true[r]
-        keep = rs[r]
-        bR = bWR = bq = bEx = bSu = s * A * n + r   # (s, row, r) is at b + row * n
-        bWq = s * E * n + r
-        bRc = bCc = s * E1 * n + r
-        bp = bU = s * P * n + r
-        bWp = s * X * n + r
-        # -- the derivation and the executions: reads p and q only ----------------
+        z = rs[r]
+        gg = gam[r]
+        blk = (r * S + s) * B
+        tag = tag0 + r
+        # -- the derivation and the executions: they read the block only ----------------
+        if dependent:
+            for k in range(dep.size):
+                dep[k] = 0
+                depok[k] = 0
+        if sampling and by_task:                 # the hulls under this episode's sample
+            for u_ in range(used.size):
+                e = used[u_]
+                z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR,
+                            sW, first_act, n_act, cost, rho)
+            if not build(tR, tC, grammar, order, hR, hC, hN, cR, cC, ix):
+                status[0] = HULLS
+                status[1] = r
+                return
+        R_pre, C_pre, emp = 1.0, 0.0, True
         nd, nx = 0, 0
         alive = True
         run_R, run_C, ran = 1.0, 0.0, False
@@ -294,18 +259,50 @@ def run_replicas(lo, hi, status, tables, state, options, sim, streams, scratch, 
             K = n_alt[x]
             i = first_prod[x]
             if K > 1:
-                i += _pick(p, bp + i * n, K, n, uniform(rs, gam, r))
+                if sampling:
+                    if by_task:
+                        alternatives(x, R_pre, C_pre, emp, tR, tC, grammar, empty, hR, hC, hN,
+                                     rho, null_J, seen)
+                    else:
+                        for k in range(K):
+                            ii = i + k
+                            for j in range(n_terms[ii]):
+                                z = _sample(z, gg, terms[ii, j], tag, st_t, theta, tbest, tR,
+                                            tC, f8, f4, cp, blk, sR, sW, first_act, n_act,
+                                            cost, rho)
+                            seen[k] = _production_J(ii, n_terms, terms, tR, tC, rho, null_J)
+                    best = 0
+                    for k in range(1, K):
+                        if seen[k] < seen[best]:
+                            best = k
+                    i += best
+                else:
+                    z, u = uniform(z, gg)
+                    cum = _ld(f8, f4, cp, blk + sp[i])
+                    k = 0
+                    while k < K - 1 and u >= cum:
+                        k += 1
+                        cum = cum + _ld(f8, f4, cp, blk + sp[i + k])
+                    i += k
             d_i[nd] = i
             nd += 1
             for j in range(n_terms[i]):
                 e = terms[i, j]
+                if sampling and by_task:
+                    R_pre = R_pre * tR[e]
+                    C_pre = C_pre + tC[e]
+                    emp = False
                 a0, KA = first_act[e], n_act[e]
                 if not alive:
                     if measuring:            # what it would have cost on average, under q
                         Re, Ce = 0.0, 0.0
-                        for k in range(KA):
-                            Re += q[bq + (a0 + k) * n] * measure[ts, a0 + k]
-                            Ce += q[bq + (a0 + k) * n] * cost[a0 + k]
+                        for a in range(a0, a0 + KA):
+                            qa = _ld(f8, f4, cp, blk + sq[a])
+                            Re += qa * _truth(a, ts, measure, dependent, depok, has_rule,
+                                              rule_row, rule_out, rule_act, rule_val)
+                            Ce += qa * cost[a]
+                        if dependent and row_of[e] >= 0:
+                            depok[row_of[e]] = 1
                         run_R *= Re
                         run_C += Ce
                         ran = True
@@ -315,12 +312,34 @@ def run_replicas(lo, hi, status, tables, state, options, sim, streams, scratch, 
                     break
                 a = a0
                 if KA > 1:
-                    a += _pick(q, bq + a0 * n, KA, n, uniform(rs, gam, r))
-                o = uniform(rs, gam, r) < rel[ts, a]
+                    if sampling:
+                        z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk,
+                                    sR, sW, first_act, n_act, cost, rho)
+                        a = tbest[e]
+                    else:
+                        z, u = uniform(z, gg)
+                        cum = _ld(f8, f4, cp, blk + sq[a0])
+                        k = 0
+                        while k < KA - 1 and u >= cum:
+                            k += 1
+                            cum = cum + _ld(f8, f4, cp, blk + sq[a0 + k])
+                        a += k
+                if dependent:
+                    ra = _truth(a, ts, rel, dependent, dep, has_rule, rule_row, rule_out,
+                                rule_act, rule_val)
+                else:
+                    ra = rel[ts, a]
+                z, u = uniform(z, gg)
+                o = u < ra
+                if dependent and row_of[e] >= 0:
+                    dep[row_of[e]] = 1 if o else 2
                 x_e[nx], x_a[nx], x_o[nx] = e, a, o
                 nx += 1
                 if measuring:
-                    run_R *= measure[ts, a]
+                    run_R *= _truth(a, ts, measure, dependent, depok, has_rule, rule_row,
+                                    rule_out, rule_act, rule_val)
+                    if dependent and row_of[e] >= 0:
+                        depok[row_of[e]] = 1
                     run_C += cost[a]
                     ran = True
                 if abort and not o:
@@ -329,115 +348,405 @@ def run_replicas(lo, hi, status, tables, state, options, sim, streams, scratch, 
                 break
             x = nxt[i]
         if grow:
-            rs[r] = keep
             status[0] = GROW
             status[1] = r
             return
         n_out[0], n_out[1] = nd, nx
         if measuring:
             run_J[r] = (1.0 - run_R) + rho * run_C if ran else null_J
-        tag = tag0 + r
-        # -- a: every execution's reliability update, in execution order ----------
+        # -- load what the episode learns from into the scratch ------------------------
+        for k in range(nx):
+            e = x_e[k]
+            if st_e[e] != tag:
+                st_e[e] = tag
+                sWqv[e] = _ld(f8, f4, cp, blk + sWq[e])
+                for a in range(first_act[e], first_act[e] + n_act[e]):
+                    sRv[a] = _ld(f8, f4, cp, blk + sR[a])
+                    sWv[a] = _ld(f8, f4, cp, blk + sW[a])
+                    sqv[a] = _ld(f8, f4, cp, blk + sq[a])
+                    oq[a] = sqv[a]
+            if detect:
+                a = x_a[k]
+                if st_d[a] != tag:
+                    st_d[a] = tag
+                    base = ((r * S + s) * A + a) * 7
+                    for m in range(7):
+                        dS[a, m] = det[base + m]
+        # -- a: every execution's reliability update, in execution order ----------------
+        n_fired = 0
         for k in range(nx):
             a = x_a[k]
-            W = f_R * W_R[bWR + a * n] + 1.0
-            W_R[bWR + a * n] = W
-            R[bR + a * n] += ((1.0 if x_o[k] else 0.0) - R[bR + a * n]) / W
-            executions[bEx + a * n] += 1
-            if x_o[k]:
-                successes[bSu + a * n] += 1
-        # -- b: every execution of a multi-action primitive -----------------------
+            W = f_R * sWv[a] + 1.0
+            sWv[a] = W
+            sRv[a] += ((1.0 if x_o[k] else 0.0) - sRv[a]) / W
+            if detect and _page_hinkley(dS, a, 1.0 if x_o[k] else 0.0, ph_delta, ph_threshold):
+                fired[n_fired] = a
+                n_fired += 1
+        # -- b: every execution of a multi-action primitive, by the scheme ---------------
         for k in range(nx):
             e = x_e[k]
             KA = n_act[e]
             if KA == 1:
                 continue
             a0 = first_act[e]
-            if stamp_e[e] != tag:
-                stamp_e[e] = tag
-                _tie_actions(R, bR, n, a0, KA, cost, rho, lam_e, e)
+            W = f_q * sWqv[e] + 1.0
+            sWqv[e] = W
+            if scheme == LRI:
+                a = x_a[k]
+                lri_update(sqv, a0, KA, a - a0, rew[a, 1 if x_o[k] else 0], step)
+                continue
+            if st_l[e] != tag:
+                st_l[e] = tag
                 for kk in range(KA):
-                    old_e[e, kk] = q[bq + (a0 + kk) * n]
-            W = f_q * W_q[bWq + e * n] + 1.0
-            W_q[bWq + e * n] = W
-            _move(q, bq + a0 * n, KA, n, lam_e, e, W)
-        # the estimates of everything executed (R changed, and q for several actions)
+                    seen[kk] = (1.0 - sRv[a0 + kk]) + rho * cost[a0 + kk]
+                tie(seen, KA, lam_a, a0)
+            estimator_update(scheme, sqv, a0, KA, lam_a, W, step, resolution)
+        # -- c: every use of a conflicting nonterminal, in derivation order ---------------
+        whole = by_task and scheme != LRI
+        if whole:                                 # the hulls of the estimates after a and b
+            for u_ in range(used.size):
+                e = used[u_]
+                _value(e, tag, st_e, st_v, vR, vC, sRv, sqv, f8, f4, cp, blk, sR, sq,
+                       first_act, n_act, cost, rho, greedy, tmpR, tmpq, ident)
+            if not build(vR, vC, grammar, order, hR, hC, hN, cR, cC, ix):
+                status[0] = HULLS
+                status[1] = r
+                return
+        R_pre, C_pre, emp = 1.0, 0.0, True
+        # the realised J of the whole task (lri valuing whole tasks)
+        ok_all, cost_all = True, 0.0
         for k in range(nx):
-            e = x_e[k]
-            Rc[bRc + e * n], Cc[bCc + e * n] = _estimate(R, q, bR, bq, n, e, first_act, n_act,
-                                                         cost, rho, greedy)
-        # -- c: every use of a conflicting nonterminal, in derivation order ---------
+            ok_all = ok_all and x_o[k]
+            cost_all += cost[x_a[k]]
+        J_task = null_J if _no_terminals(d_i, nd, n_terms) else \
+            (1.0 - (1.0 if ok_all else 0.0)) + rho * cost_all
+        pos = 0
         for k in range(nd):
             i = d_i[k]
-            uses[bU + i * n] += 1
             xx = prod_nt[i]
             K = n_alt[xx]
-            if K == 1:
-                continue
-            i0 = first_prod[xx]
-            if stamp_x[xx] != tag:
-                stamp_x[xx] = tag
-                for kk in range(K):
-                    seen[kk] = _production_cost(Rc, Cc, bRc, bCc, n, i0 + kk, n_terms, terms,
-                                                rho, null_J)
-                    old_x[xx, kk] = p[bp + (i0 + kk) * n]
-                _tie(seen, K, lam_x, xx)
-            W = f_p * W_p[bWp + xx * n] + 1.0
-            W_p[bWp + xx * n] = W
-            _move(p, bp + i0 * n, K, n, lam_x, xx, W)
-        episodes[s * n + r] += 1
-        # -- what the listeners keep: once per group changed ----------------------
+            L = n_terms[i]
+            if K > 1:
+                i0 = first_prod[xx]
+                if st_x[xx] != tag:
+                    st_x[xx] = tag
+                    sWpv[xx] = _ld(f8, f4, cp, blk + sWp[xx])
+                    for ii in range(i0, i0 + K):
+                        spv[ii] = _ld(f8, f4, cp, blk + sp[ii])
+                        op[ii] = spv[ii]
+                W = f_p * sWpv[xx] + 1.0
+                sWpv[xx] = W
+                if scheme == LRI:
+                    if by_task:
+                        J, valid = J_task, True
+                    else:
+                        J, valid = _realized(L, pos, nx, x_o, x_a, cost, rho, null_J)
+                    if valid:
+                        beta_ = 1.0 - J / bound[xx]
+                        if beta_ < 0.0:
+                            beta_ = 0.0
+                        lri_update(spv, i0, K, i - i0, beta_, step)
+                else:
+                    if whole:
+                        alternatives(xx, R_pre, C_pre, emp, vR, vC, grammar, empty, hR, hC,
+                                     hN, rho, null_J, seen)
+                        tie(seen, K, lam_p, i0)
+                    elif st_l[E + xx] != tag:
+                        st_l[E + xx] = tag
+                        for kk in range(K):
+                            ii = i0 + kk
+                            for j in range(n_terms[ii]):
+                                _value(terms[ii, j], tag, st_e, st_v, vR, vC, sRv, sqv, f8,
+                                       f4, cp, blk, sR, sq, first_act, n_act, cost, rho,
+                                       greedy, tmpR, tmpq, ident)
+                            seen[kk] = _production_J(ii, n_terms, terms, vR, vC, rho, null_J)
+                        tie(seen, K, lam_p, i0)
+                    estimator_update(scheme, spv, i0, K, lam_p, W, step, resolution)
+            if whole:
+                for j in range(L):
+                    e = terms[i, j]
+                    R_pre = R_pre * vR[e]
+                    C_pre = C_pre + vC[e]
+                    emp = False
+            pos += L
+        # -- write back what was learned, and the counters --------------------------------
+        for k in range(nx):
+            e = x_e[k]
+            if st_e[e] == tag:
+                st_e[e] = -tag                    # written back
+                _st(f8, f4, cp, blk + sWq[e], sWqv[e])
+                for a in range(first_act[e], first_act[e] + n_act[e]):
+                    _st(f8, f4, cp, blk + sR[a], sRv[a])
+                    _st(f8, f4, cp, blk + sW[a], sWv[a])
+                    _st(f8, f4, cp, blk + sq[a], sqv[a])
+            a = x_a[k]
+            if not _iadd(i8, i4, cp, blk + sx[a], 1) or \
+                    (x_o[k] and not _iadd(i8, i4, cp, blk + ss[a], 1)):
+                status[0] = OVERFLOW
+                status[1] = r
+                return
+            if detect and st_d[a] == tag:
+                st_d[a] = -tag
+                base = ((r * S + s) * A + a) * 7
+                for m in range(7):
+                    det[base + m] = dS[a, m]
+        for k in range(nd):
+            i = d_i[k]
+            xx = prod_nt[i]
+            if st_x[xx] == tag:
+                st_x[xx] = -tag
+                _st(f8, f4, cp, blk + sWp[xx], sWpv[xx])
+                for ii in range(first_prod[xx], first_prod[xx] + n_alt[xx]):
+                    _st(f8, f4, cp, blk + sp[ii], spv[ii])
+            if not _iadd(i8, i4, cp, blk + su[i], 1):
+                status[0] = OVERFLOW
+                status[1] = r
+                return
+        if not _iadd(i8, i4, cp, blk, 1):
+            status[0] = OVERFLOW
+            status[1] = r
+            return
+        # -- d: restart what the change detector says changed -----------------------------
+        n_extra = 0
+        for k in range(n_fired):
+            a = fired[k]
+            e = act_prim[a]
+            _st(f8, f4, cp, blk + sR[a], prior[s, a])
+            _st(f8, f4, cp, blk + sW[a], confidence[s, a])
+            for b in range(first_act[e], first_act[e] + n_act[e]):
+                _st(f8, f4, cp, blk + sq[b], q0[s, b])
+            _st(f8, f4, cp, blk + sWq[e], 1.0)
+            for h in range(val_start[e], val_start[e] + val_count[e]):
+                xx = valuing[h]
+                if st_x[xx] != -tag:              # not learned in this episode: its old p
+                    st_x[xx] = -tag
+                    for ii in range(first_prod[xx], first_prod[xx] + n_alt[xx]):
+                        op[ii] = _ld(f8, f4, cp, blk + sp[ii])
+                    extra[n_extra] = xx
+                    n_extra += 1
+                for ii in range(first_prod[xx], first_prod[xx] + n_alt[xx]):
+                    _st(f8, f4, cp, blk + sp[ii], p0[s, ii])
+                _st(f8, f4, cp, blk + sWp[xx], 1.0)
+        # -- what the listeners keep: once per group changed ------------------------------
         if do_metrics or do_p or do_q or do_J:
+            mb = (r * S + s) * NG
+            was_ok = bad[r * S + s] == 0
             for k in range(nx):
                 e = x_e[k]
                 KA = n_act[e]
-                if KA > 1 and stamp_e[e] == tag:
-                    stamp_e[e] = -1                 # handled (live tags are >= 0)
-                    a0 = first_act[e]
-                    _changed(q, bq + a0 * n, KA, n, old_e, e, q_col, a0, q_d, q_d2, do_q, s,
-                             do_metrics, g_of_e[e], amax, s * G * n + r, bad, opt_mask, r,
-                             top_bit)
-                if do_J:
-                    for h in range(hold_start[e], hold_start[e] + hold_count[e]):
-                        i = hold[h]
-                        c = J_col[i]
-                        if stamp_J[c] == tag:
-                            continue
-                        stamp_J[c] = tag
-                        new = _production_cost(Rc, Cc, bRc, bCc, n, i, n_terms, terms, rho, null_J)
-                        old = Jv[(s * nJ + c) * n + r]
-                        Jv[(s * nJ + c) * n + r] = new
-                        J_d[s, c] += new - old
-                        J_d2[s, c] += (new - old) * (new + old)
-            for k in range(nd):
-                xx = prod_nt[d_i[k]]
+                a0 = first_act[e]
+                if st_e[e] == -tag:
+                    st_e[e] = 0                       # handled (tags are > 0)
+                    if KA > 1:
+                        for a in range(a0, a0 + KA):
+                            tmpq[a] = _ld(f8, f4, cp, blk + sq[a])
+                        if do_metrics and g_of_e[e] >= 0:
+                            _remask(amax, mb + g_of_e[e], bad, r * S + s, opt_mask, s, g_of_e[e],
+                                    _mask(tmpq, a0, KA, top_bit))
+                        if do_q:
+                            for a in range(a0, a0 + KA):
+                                col = q_col[a]
+                                if col >= 0:
+                                    new, old = tmpq[a], oq[a]
+                                    q_d[s, col] += new - old
+                                    q_d2[s, col] += (new - old) * (new + old)
+                    if do_J:
+                        for h in range(hold_start[e], hold_start[e] + hold_count[e]):
+                            i = hold[h]
+                            col = J_col[i]
+                            if stamp_J[col] == tag:
+                                continue
+                            stamp_J[col] = tag
+                            for j in range(n_terms[i]):
+                                ee = terms[i, j]
+                                vR[ee], vC[ee] = _block_estimate(
+                                    f8, f4, cp, blk, ee, sR, sq, first_act, n_act, cost, rho,
+                                    greedy, tmpR, tmpq, ident)
+                            new = _production_J(i, n_terms, terms, vR, vC, rho, null_J)
+                            at = ((r * S + s) * nJ) + col
+                            old = Jv[at]
+                            Jv[at] = new
+                            J_d[s, col] += new - old
+                            J_d2[s, col] += (new - old) * (new + old)
+            for k in range(nd + n_extra):
+                xx = prod_nt[d_i[k]] if k < nd else extra[k - nd]
                 K = n_alt[xx]
-                if K > 1 and stamp_x[xx] == tag:
-                    stamp_x[xx] = -1
+                if K > 1 and st_x[xx] == -tag:
+                    st_x[xx] = 0
                     i0 = first_prod[xx]
-                    _changed(p, bp + i0 * n, K, n, old_x, xx, p_col, i0, p_d, p_d2, do_p, s,
-                             do_metrics, g_of_x[xx], amax, s * G * n + r, bad, opt_mask, r,
-                             top_bit)
+                    if do_metrics and g_of_x[xx] >= 0:
+                        _remask(amax, mb + g_of_x[xx], bad, r * S + s, opt_mask, s, g_of_x[xx],
+                                _p_mask(f8, f4, cp, blk, sp, i0, K, top_bit))
+                    if do_p:
+                        for ii in range(i0, i0 + K):
+                            col = p_col[ii]
+                            if col >= 0:
+                                new, old = _ld(f8, f4, cp, blk + sp[ii]), op[ii]
+                                p_d[s, col] += new - old
+                                p_d2[s, col] += (new - old) * (new + old)
+            if do_metrics:
+                now_ok = bad[r * S + s] == 0
+                if now_ok != was_ok:
+                    at_d[s] += 1 if now_ok else -1
+                for cr in range(pref.size):
+                    L = path_len[ts, cr]
+                    if L < 0:
+                        continue
+                    ok = True
+                    for j in range(L):
+                        if (amax[(r * S + s) * NG + path_g[ts, cr, j]] &
+                                ~path_need[ts, cr, j]) != 0:
+                            ok = False
+                            break
+                    if ok:
+                        pref[cr] += 1
+        rs[r] = z
     status[0] = DONE
     status[1] = hi
 
 
-@njit(cache=True)
-def prefers_counts(amax, belief, true, path_len, path_g, path_need, out):
-    """Per criterion c, how many replicas' most probable choices (of the state they believe)
-    follow the optimal derivation of the state they are in (path_len[t, c] < 0: none)."""
-    for c in range(out.size):
-        out[c] = 0
-    for r in range(belief.size):
-        b, t = belief[r], true[r]
-        for c in range(out.size):
-            L = path_len[t, c]
-            if L < 0:
-                continue
-            ok = True
-            for j in range(L):
-                if (np.uint64(amax[b, path_g[t, c, j], r]) & ~np.uint64(path_need[t, c, j])) != 0:
-                    ok = False
-                    break
-            if ok:
-                out[c] += 1
+@njit(cache=True, nogil=True)
+def _no_terminals(d_i: np.ndarray, nd: int, n_terms: np.ndarray) -> bool:
+    """Whether the derivation has no terminal at all (the empty task)."""
+    for k in range(nd):  # noqa: SIM110 (a loop numba compiles plainly)
+        if n_terms[d_i[k]] > 0:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _realized(L: int, pos: int, nx: int, x_o: np.ndarray, x_a: np.ndarray, cost: np.ndarray,
+              rho: float, null_J: float) -> tuple[float, bool]:
+    """The realised J of a production of L terminals executed from position pos (its own:
+    1 if one failed, plus rho times their cost; null for none); invalid when some of them
+    were not executed."""
+    if L == 0:
+        return null_J, True
+    if pos + L > nx:
+        return 0.0, False
+    ok = True
+    C = cost[x_a[pos]]
+    for k in range(pos, pos + L):
+        ok = ok and x_o[k]
+        if k > pos:
+            C = C + cost[x_a[k]]
+    return (1.0 - (1.0 if ok else 0.0)) + rho * C, True
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _truth(a: int, ts: int, rel: np.ndarray, dependent: bool, status: np.ndarray,
+           has_rule: np.ndarray, rule_row: np.ndarray, rule_out: np.ndarray,
+           rule_act: np.ndarray, rule_val: np.ndarray) -> float:
+    """The success probability of action a in true state ts: its `[reliability]`, or that of
+    the first `[[when]]` rule holding for the episode's status."""
+    if dependent and has_rule[a]:
+        for k in range(rule_row.size):
+            if rule_act[k, a] and status[rule_row[k]] == rule_out[k]:
+                return rule_val[k, ts, a]
+    return rel[ts, a]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _sample(z: np.uint64, g: np.uint64, e: int, tag: int, st_t: np.ndarray, theta: np.ndarray,
+            tbest: np.ndarray, tR: np.ndarray, tC: np.ndarray, f8: np.ndarray, f4: np.ndarray,
+            cp: bool, blk: int, sR: np.ndarray, sW: np.ndarray, first_act: np.ndarray,
+            n_act: np.ndarray, cost: np.ndarray, rho: float) -> np.uint64:
+    """Thompson's sample of primitive e's actions in this episode (once): theta from
+    Beta(1 + R*W, 1 + (1 - R)*W) of each action; its action of least sampled J (the first
+    on a tie), whose theta and cost are e's values under the sample."""
+    if st_t[e] == tag:
+        return z
+    st_t[e] = tag
+    a0, K = first_act[e], n_act[e]
+    best = a0
+    low = 0.0
+    for a in range(a0, a0 + K):
+        R = _ld(f8, f4, cp, blk + sR[a])
+        W = _ld(f8, f4, cp, blk + sW[a])
+        z, t = beta(z, g, 1.0 + R * W, 1.0 + (1.0 - R) * W)
+        theta[a] = t
+        Ja = (1.0 - t) + rho * cost[a]
+        if a == a0 or Ja < low:
+            best, low = a, Ja
+    tbest[e] = best
+    tR[e], tC[e] = theta[best], cost[best]
+    return z
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _value(e: int, tag: int, st_e: np.ndarray, st_v: np.ndarray, vR: np.ndarray,
+           vC: np.ndarray, sRv: np.ndarray, sqv: np.ndarray, f8: np.ndarray, f4: np.ndarray,
+           cp: bool, blk: int, sR: np.ndarray, sq: np.ndarray, first_act: np.ndarray,
+           n_act: np.ndarray, cost: np.ndarray, rho: float, greedy: bool, tmpR: np.ndarray,
+           tmpq: np.ndarray, ident: np.ndarray) -> None:
+    """vR[e], vC[e]: primitive e's estimate after steps a and b (from the scratch if the
+    episode learned it, else from the block), once per episode."""
+    if st_v[e] == tag:
+        return
+    st_v[e] = tag
+    if st_e[e] == tag:
+        vR[e], vC[e] = _estimate(sRv, sqv, 0, ident, ident, e, first_act, n_act, cost, rho,
+                                 greedy)
+    else:
+        vR[e], vC[e] = _block_estimate(f8, f4, cp, blk, e, sR, sq, first_act, n_act, cost,
+                                       rho, greedy, tmpR, tmpq, ident)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _page_hinkley(dS: np.ndarray, a: int, x: float, delta: float, threshold: float) -> bool:
+    """One outcome x into action a's Page-Hinkley statistics (count, mean, U, min U, L,
+    min L, alarms), as `hlsa.learning.detectors.page_hinkley.update`; True when it fires
+    (the statistics restart and the alarms count it)."""
+    n = dS[a, 0] + 1.0
+    mean = dS[a, 1] + (x - dS[a, 1]) / n
+    up = dS[a, 2] + ((x - mean) - delta)
+    dn = dS[a, 4] + ((mean - x) - delta)
+    up_min = up if up < dS[a, 3] else dS[a, 3]
+    dn_min = dn if dn < dS[a, 5] else dS[a, 5]
+    dS[a, 0], dS[a, 1], dS[a, 2], dS[a, 4] = n, mean, up, dn
+    dS[a, 3], dS[a, 5] = up_min, dn_min
+    if (up - up_min) > threshold or (dn - dn_min) > threshold:
+        for m in range(6):
+            dS[a, m] = 0.0
+        dS[a, 6] += 1.0
+        return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _p_mask(f8: np.ndarray, f4: np.ndarray, cp: bool, blk: int, sp: np.ndarray, i0: int,
+            K: int, top_bit: int) -> np.uint64:
+    """The argmax mask of a production group, read from the block."""
+    hi = _ld(f8, f4, cp, blk + sp[i0])
+    for k in range(1, K):
+        v = _ld(f8, f4, cp, blk + sp[i0 + k])
+        if v > hi:
+            hi = v
+    m = np.uint64(0)
+    for k in range(K):
+        if _ld(f8, f4, cp, blk + sp[i0 + k]) == hi:
+            m |= np.uint64(1) << np.uint64(min(k, top_bit))
+    return m
+
+
+@njit(cache=True, nogil=True)
+def _remask(amax: np.ndarray, at: int, bad: np.ndarray, rs_: int, opt_mask: np.ndarray, s: int,
+            g: int, m: np.uint64) -> None:
+    """Mask amax[at] (group g of a replica in state s) is m now: its off-optimum count
+    bad[rs_] follows."""
+    off = ~opt_mask[s, g]
+    was = amax[at]
+    bad[rs_] += (1 if (m & off) != 0 else 0) - (1 if (was & off) != 0 else 0)
+    amax[at] = m
+
+
+@njit(cache=True, nogil=True)
+def run_chunks(chunks, ends, status, tables, slots, opts, variants, blocks, det, sim, streams,
+               scratch, hulls, listen, sums, tag0):
+    """`run_replicas` for each chunk chunks[k] (replicas status[c, 1]..ends[k] - 1, unless
+    status[c, 0] is DONE), one after the other, each with its own scratch."""
+    for k in range(chunks.size):
+        c = chunks[k]
+        if status[c, 0] != DONE:
+            run_replicas(c, status[c, 1], ends[k], status[c], tables, slots, opts, variants,
+                         blocks, det, sim, streams, scratch, hulls, listen, sums, tag0)

@@ -89,9 +89,16 @@ def _compiled(lay: Layout, command: int, opt: Options, st: LearningState,
     return compiled.CompiledEngine(lay, command, opt, st, seq, env)  # type: ignore[arg-type]
 
 
+def _numpy_refuses(opt: Options) -> str | None:
+    if opt.precision != "full":
+        return (f"the numpy engine keeps the learning state in full precision; run precision "
+                f"{opt.precision!r} with engine 'compiled'")
+    return None
+
+
 #: The batch engines by name, the default first.
 ENGINES: dict[str, EngineKind] = {k.name: k for k in (
-    EngineKind("numpy", _numpy, lambda opt: None),
+    EngineKind("numpy", _numpy, _numpy_refuses),
     EngineKind("compiled", _compiled, compiled.covers),
 )}
 

@@ -2,7 +2,7 @@
 
 Where the numpy engine (`_kernel.Engine`) moves all replicas together, step
 by step, with a dozen vector operations per step, this engine runs each
-replica's whole episode in machine code (`_jit.run_replicas`): an episode
+replica's whole episode in machine code (`_jit.run_chunks`): an episode
 costs what the replica does there, with no per-step overhead, whatever the
 machine's size or how far the replicas' derivations diverge. Each replica
 follows the reference learner's arithmetic operation for operation (its
@@ -10,39 +10,52 @@ trace replayed through `Learner` gives the same bits), with its own random
 stream (SplitMix64, seeded from the run's seed): a seed reproduces a run of
 this engine, but not the numpy engine's run of the same seed.
 
-It needs numba (the `compiled` extra) and covers the paper's scheme with
-production valuation against the built-in simulator with independent
-outcomes, with or without forgetting, Markov changes of state, greedy
-propagation, abort on failure, traces, snapshots and every recorded
-trajectory; anything else is refused with a message saying what to drop
-(`check`, `covers`).
+It needs numba (the `compiled` extra) and runs every learning scheme,
+valuation and change detector (each says so: `compiled`), both precisions
+of the learning state, forgetting, Markov changes of state, greedy
+propagation, abort on failure, dependent outcomes, traces, snapshots and
+every recorded trajectory, against the built-in simulator of a scenario;
+another batch environment is refused with a message (`check`, `covers`).
+During a run the learning state lives in the engine's blocks (`_blocks`):
+its arrays are handed back at the end (`finish`), and `snapshot` builds a
+state from the blocks.
+
+The kernels compile once per machine (numba's cache, beside the package or
+in `NUMBA_CACHE_DIR`): one compiled family serves every option and both
+precisions. `python -m hlsa.engines.compiled` compiles them ahead of time.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import DerivationLimitError, OptionsError
 from ..learning.detectors import DETECTORS
+from ..learning.estimates import production_cost
 from ..learning.options import Options
 from ..learning.registry import Registry
-from ..learning.schemes import SCHEMES
+from ..learning.schemes import SCHEMES, action_reward, reward_bounds
 from ..learning.state import LearningState
 from ..learning.valuations import VALUATIONS
 from ..model.layout import Layout
 from ..simulation.simulator import BatchSimulator
+from ._blocks import Blocks
+from ._group import Group
+from ._hulls import HullOrder
 from ._kernel import TraceRow, listener_nbytes
-from ._learn import Learning, _Pairs
 from ._tables import Tables
 
 if TYPE_CHECKING:
     from ._metrics import Metrics
     from ._record import Recorder
 
-__all__ = ["COMPILE_SECONDS", "CompiledEngine", "available", "check", "covers", "kernels_cached"]
+__all__ = ["COMPILE_SECONDS", "CompiledEngine", "available", "check", "covers", "kernels_cached",
+           "warm"]
 
 _HINT = "pip install 'grammarc[compiled]' (numba)"
 
@@ -65,8 +78,7 @@ def kernels_cached() -> bool | None:
     try:
         from . import _jit
 
-        return all(bool(f._cache._cache_file._load_index())
-                   for f in (_jit.run_chunks, _jit.prefers_counts))
+        return bool(_jit.run_chunks._cache._cache_file._load_index())
     except Exception:  # a numba whose private cache API differs: say nothing
         return None
 
@@ -76,7 +88,7 @@ def covers(opt: Options) -> str | None:
     it covers is said by each scheme, valuation and change detector: `compiled`)."""
     unsupported = [why for family in (SCHEMES, VALUATIONS) if (why := _uncovered(family, opt))]
     if not DETECTORS[opt.detect].compiled:
-        unsupported.append("the change detector")
+        unsupported.append(f"the change detector {opt.detect!r}")
     if not unsupported:
         return None
     return ("the compiled engine does not cover " + "; ".join(unsupported) +
@@ -100,9 +112,6 @@ def check(opt: Options, env: object) -> None:
         raise OptionsError(f"the compiled engine runs the built-in simulator of a scenario, "
                            f"not the batch environment {type(env).__name__}; run with "
                            f"engine 'numpy'")
-    if env.dependence is not None:
-        raise OptionsError("the compiled engine does not cover dependent outcomes ([[when]] "
-                           "rules of the scenario); run with engine 'numpy'")
 
 
 def _kernels() -> Any:
@@ -121,28 +130,66 @@ CHUNKS = 64
 PER_CHUNK = 32
 #: productions a derivation's scratch holds at first (it doubles when one needs more)
 SCRATCH = 64
+#: points a nonterminal's hull holds at first in the scratch (it doubles when one needs more)
+HULL_POINTS = 8
+
+
+def _threads() -> int:
+    """How many threads the engine runs on: numba's (`NUMBA_NUM_THREADS`, or
+    `numba.set_num_threads`)."""
+    import numba
+
+    return max(1, int(numba.get_num_threads()))
+
+
+_pool_lock = threading.Lock()
+_pool: ThreadPoolExecutor | None = None
+
+
+def _helpers(n: int) -> ThreadPoolExecutor:
+    """A process-wide pool of at least n helper threads (the caller is one more)."""
+    global _pool
+    with _pool_lock:
+        if _pool is None or _pool._max_workers < n:
+            if _pool is not None:
+                _pool.shutdown(wait=False)
+            _pool = ThreadPoolExecutor(n, thread_name_prefix="hlsa-compiled")
+        return _pool
 
 
 class _Scratch:
-    """Per chunk: the derivation and executions of the replica being run, stamps, lambdas
-    and old values of the groups it learns, and the recorder's sums of changes."""
+    """Per chunk (the leading axis of every array): the derivation and executions of the
+    replica being run, its groups' values while it learns, stamps, Thompson's sample, the
+    change detector's statistics, dependent outcomes' status, the hulls; and the sums of
+    changes and counts the listeners need."""
 
-    def __init__(self, lay: Layout, tab: Tables, cap: int, n_sums: tuple[int, int, int],
-                 n_J: int, chunks: int) -> None:
-        C, E, X = chunks, lay.n_primitives, lay.n_nonterminals
-        self.C = C
-        K = max(tab.max_alt, int(tab.n_act.max(initial=1)), 1)
-        self.L = tab.max_terms
-        self.n_out = np.zeros((C, 2), dtype=np.int64)
-        self.stamp_e = np.full((C, E), -1, dtype=np.int64)
-        self.stamp_x = np.full((C, X), -1, dtype=np.int64)
-        self.lam_e, self.old_e = np.zeros((C, E, K)), np.zeros((C, E, K))
-        self.lam_x, self.old_x = np.zeros((C, X, K)), np.zeros((C, X, K))
+    def __init__(self, lay: Layout, tab: Tables, cap: int, hull_points: int,
+                 n_sums: tuple[int, int, int], n_J: int, chunks: int, n_ref: int,
+                 detect: bool) -> None:
+        C, E, X, A, P = (chunks, lay.n_primitives, lay.n_nonterminals, lay.n_actions,
+                         lay.n_productions)
+        self.C, self.L = C, tab.max_terms
+        self.K = K = max(tab.max_alt, int(tab.n_act.max(initial=1)), 1)
+        f, i = np.float64, np.int64
+        self.n_out = np.zeros((C, 2), dtype=i)
+        self.stamps = tuple(np.zeros((C, n), dtype=i) for n in (E, X, E, E + X, E, A))
+        self.values = tuple(np.zeros((C, n), dtype=f) for n in (A, A, A, E, P, X, A, P, A, P,
+                                                                E, E))
+        self.sample = (np.zeros((C, A)), np.zeros((C, E), dtype=i), np.zeros((C, E)),
+                       np.zeros((C, E)))
         self.seen = np.zeros((C, K))
+        self.dS = np.zeros((C, A if detect else 1, 7))
+        self.dep = (np.zeros((C, n_ref), dtype=np.int8), np.zeros((C, n_ref), dtype=np.int8))
+        self.extra = np.zeros((C, X), dtype=i)
+        self.tmp = (np.zeros((C, max(A, P))), np.zeros((C, max(A, P))))
+        self.ident = np.arange(max(A, P), dtype=i)
         S = lay.n_states
         self.sums = (*(np.zeros((C, S, max(n, 1))) for n in n_sums for _ in range(2)),
-                     np.full((C, max(n_J, 1)), -1, dtype=np.int64))
+                     np.zeros((C, max(n_J, 1)), dtype=i), np.zeros((C, S), dtype=i),
+                     np.zeros((C, 2), dtype=i))
+        self.X = X
         self.grow(cap)
+        self.grow_hulls(hull_points)
 
     def grow(self, cap: int) -> None:
         """Room for derivations of `cap` productions."""
@@ -152,13 +199,50 @@ class _Scratch:
         self.x_e = np.zeros((C, cap * self.L), dtype=np.int64)
         self.x_a = np.zeros((C, cap * self.L), dtype=np.int64)
         self.x_o = np.zeros((C, cap * self.L), dtype=bool)
+        self.fired = np.zeros((C, cap * self.L), dtype=np.int64)
+
+    def grow_hulls(self, points: int) -> None:
+        """Room for hulls of `points` points per nonterminal."""
+        C, X = self.C, self.X
+        self.points = points
+        m = 2 * self.K * (points + 1)
+        self.hulls = (np.zeros((C, X, points)), np.zeros((C, X, points)),
+                      np.zeros((C, X), dtype=np.int64), np.zeros((C, m)), np.zeros((C, m)),
+                      np.zeros((C, m), dtype=np.int64))
 
     def args(self) -> tuple[np.ndarray, ...]:
-        return (self.d_i, self.x_e, self.x_a, self.x_o, self.n_out, self.stamp_e,
-                self.stamp_x, self.lam_e, self.lam_x, self.old_e, self.old_x, self.seen)
+        return (self.d_i, self.x_e, self.x_a, self.x_o, self.n_out, *self.stamps,
+                *self.values, *self.sample, self.seen, self.dS, self.fired, *self.dep,
+                self.extra, *self.tmp, self.ident)
 
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in self.args() + self.sums)
+        return sum(a.nbytes for a in self.args() + self.hulls + self.sums)
+
+
+class _Estimates:
+    """The estimated J of productions, from a state: what the recorder starts from (the
+    engine keeps them up to date itself)."""
+
+    def __init__(self, lay: Layout, opt: Options, st: LearningState) -> None:
+        self.lay, self.st, self.propagation = lay, st, opt.propagation
+        self.null_J = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
+
+    def production_costs(self, s: int, i: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """J of productions i for replicas r (broadcast against i) in state s, each valued
+        by its own terminals (float64 arithmetic, whatever the state's precision)."""
+        i, r = np.broadcast_arrays(np.asarray(i), np.asarray(r))
+        out = np.empty(i.shape)
+        R = self.st.R[s].astype(np.float64)
+        q = self.st.q[s].astype(np.float64)
+        for j in np.unique(i).tolist():
+            sel = i == j
+            cols = r[sel]
+            out[sel] = production_cost(self.lay, R[:, cols], q[:, cols], j, self.propagation)
+        return out
+
+    def production_cost_row(self, g: Group, i: int) -> np.ndarray:
+        """J of production i for the replicas of a group."""
+        return self.production_costs(g.s, np.full(g.n, i), np.arange(g.start, g.stop))
 
 
 class CompiledEngine:
@@ -168,15 +252,14 @@ class CompiledEngine:
     def __init__(self, lay: Layout, command: int, opt: Options, st: LearningState,
                  seq: np.random.SeedSequence, env: BatchSimulator) -> None:
         check(opt, env)
+        if st.compact != (opt.precision == "compact"):
+            raise OptionsError(f"the learning state's precision is {st.precision}, the "
+                               f"options' {opt.precision}")
         self.jit = _kernels()
         self.lay, self.c, self.opt, self.st, self.env = lay, command, opt, st, env
-        self.tab = tab = Tables(lay)
-        #: the estimate cache (R and C of every primitive, [S, E + 1, N]: the kernel keeps
-        #: it up to date) and what the listeners start from
-        self.learn = learn = Learning(lay, opt, st, tab, None, command)
-        # the numpy engine's pending flags and pair counters are not needed here
-        learn.pending_q = learn.pending_p = np.zeros((0, 0, 0), dtype=bool)
-        learn.pairs_e = learn.pairs_x = _Pairs(0, 1)
+        self.tab = Tables(lay)
+        #: what the recorder starts from
+        self.learn = _Estimates(lay, opt, st)
         self.N = N = st.n_replicas
         self.trace: dict[int, TraceRow] = {}
         self.measure: np.ndarray | None = None
@@ -194,19 +277,82 @@ class CompiledEngine:
         #: replica's changes are added to its chunk's sums in replica order, traced or not)
         self.bounds = (np.arange(self.C + 1, dtype=np.int64) * N) // self.C
         self.t = 0
-        self._tables = (tab.n_terms, tab.terms, tab.next, tab.prod_nt, tab.first_prod,
-                        tab.n_alt, tab.first_act, tab.n_act, tab.cost,
-                        int(lay.command_start[command]), float(lay.rho),
-                        float(self.learn.null_J))
-        flat = (a.reshape(-1) for a in (st.R, st.W_R, st.q, st.W_q, st.p, st.W_p,
-                                         st.executions, st.successes, st.uses, st.episodes))
-        self._state = (*flat, st.belief, learn.R3.reshape(-1), learn.C3.reshape(-1), N,
-                       lay.n_actions, lay.n_primitives, learn.E1, lay.n_productions,
-                       lay.n_nonterminals)
-        self._options = (float(opt.f_R), float(opt.f_q), float(opt.f_p),
-                         opt.on_failure == "abort", opt.propagation == "greedy",
-                         int(opt.max_derivation))
+        #: stamps of the next kernel call: every call runs a replica at most once, and its
+        #: tags (tag0 + replica) are fresh (a replica run again after the scratch grew
+        #: starts from clean stamps)
+        self._tag0 = N
+        self.layout_blocks = Blocks(lay)
+        #: the blocks (float and integer views of one buffer, each precision's), taken from
+        #: the state at the first episode
+        self._blocks: tuple[np.ndarray, ...] | None = None
+        self._shapes: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+        self._det = np.zeros(1)
+        self._static(lay, command, opt, env)
         self._listen(None, None)
+
+    # -- the kernel's tables ---------------------------------------------------------------
+
+    def _static(self, lay: Layout, command: int, opt: Options, env: BatchSimulator) -> None:
+        """The tuples of tables and options the kernel reads (they do not change)."""
+        tab, b = self.tab, self.layout_blocks
+        S, A, E, X = lay.n_states, lay.n_actions, lay.n_primitives, lay.n_nonterminals
+        null_J = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
+        self._G = (tab.n_terms, tab.terms, tab.next, tab.prod_nt, tab.first_prod, tab.n_alt,
+                   tab.first_act, tab.n_act, tab.act_prim, tab.cost,
+                   int(lay.command_start[command]), float(lay.rho), float(null_J), S, b.slots)
+        self._T = (b.q, b.R, b.W_R, b.executions, b.successes, b.W_q, b.p, b.uses, b.W_p)
+        scheme = SCHEMES.of(opt)
+        by_task = VALUATIONS.of(opt).whole_task
+        detect = DETECTORS.of(opt).active
+        self.detect = detect
+        self._O = (float(opt.f_R), float(opt.f_q), float(opt.f_p), opt.on_failure == "abort",
+                   opt.propagation == "greedy", int(opt.max_derivation),
+                   int(self.jit.SCHEME_CODES[opt.scheme]), float(getattr(opt, "step", 0.1)),
+                   int(getattr(opt, "resolution", 0)), bool(by_task),
+                   opt.precision == "compact", bool(detect),
+                   float(getattr(opt, "ph_delta", 0.0)), float(getattr(opt, "ph_threshold", 1.0)))
+        del scheme
+        rew = np.array([[action_reward(lay, a, False), action_reward(lay, a, True)]
+                        for a in range(A)], dtype=np.float64).reshape(A, 2)
+        bound = np.ones(X)
+        for x, v in reward_bounds(lay, command, by_task).items():
+            bound[x] = v
+        nts = lay.learning_nonterminals(command)
+        valuing = [[x for x in nts if any(e in lay.production_terminals[i]
+                                         for i in lay.nonterminal_productions[x])]
+                   for e in range(E)]
+        val_count = np.array([len(v) for v in valuing], dtype=np.int64)
+        val_start = np.concatenate(([0], np.cumsum(val_count)[:-1])).astype(np.int64)
+        flat = np.array([x for v in valuing for x in v], dtype=np.int64)
+        order = HullOrder(lay, command)
+        seq = np.array([x for comp, _ in order.components for x in comp], dtype=np.int64)
+        comp_len = np.array([len(comp) for comp, _ in order.components], dtype=np.int64)
+        comp_start = np.concatenate(([0], np.cumsum(comp_len)[:-1])).astype(np.int64)
+        cyclic = np.array([cyc for _, cyc in order.components], dtype=bool)
+        empty = np.zeros(X, dtype=bool)
+        empty[list(order.empty)] = True
+        used = np.array(lay.used_primitives(command), dtype=np.int64)
+        self._D = (rew, bound, val_start, val_count, flat,
+                   np.ascontiguousarray(lay.prior, dtype=np.float64),
+                   np.ascontiguousarray(np.broadcast_to(lay.confidence, (S, A)),
+                                        dtype=np.float64),
+                   np.ascontiguousarray(lay.q0, dtype=np.float64),
+                   np.ascontiguousarray(lay.p0, dtype=np.float64),
+                   (seq, comp_start, comp_len, cyclic, empty), used)
+        dep = env.dependence
+        if dep is None:
+            self._dep = (False, np.zeros(A, dtype=bool), np.zeros(0, dtype=np.int64),
+                         np.zeros(0, dtype=np.int8), np.zeros((0, A), dtype=bool),
+                         np.zeros((0, S, A)), np.full(E + 1, -1, dtype=np.int64))
+            self.n_ref = 0
+        else:
+            self._dep = (True, dep.has_rule.copy(),
+                         np.array([r[0] for r in dep.rules], dtype=np.int64),
+                         np.array([r[1] for r in dep.rules], dtype=np.int8),
+                         np.array([r[2] for r in dep.rules], dtype=bool).reshape(-1, A),
+                         np.array([r[3] for r in dep.rules], dtype=np.float64).reshape(-1, S, A),
+                         np.ascontiguousarray(dep.row_of[:E + 1], dtype=np.int64))
+            self.n_ref = len(dep.ref)
 
     # -- the listeners' arrays ---------------------------------------------------------
 
@@ -215,47 +361,86 @@ class CompiledEngine:
         self._listen(recorder, metrics)
 
     def _listen(self, rec: Recorder | None, met: Metrics | None) -> None:
-        z_i = np.zeros(1, dtype=np.int64)
+        z_i, z_u = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.uint64)
         self.recorder, self.metrics = rec, met
+        S = self.lay.n_states
         if met is not None:
+            G = met.amax.shape[1]
             bits = 8 * met.amax.dtype.itemsize
-            self._met = (True, met.amax.reshape(-1), met.amax.shape[1], met.bad.reshape(-1),
-                         met.opt, met.g_of_x, met.g_of_e, bits - 1)
-            S, T = self.lay.n_states, len(met.paths[0])
+            #: the masks and off-optimum counts, replica first (the kernel's own copies)
+            self.amax = np.ascontiguousarray(met.amax.transpose(2, 0, 1), dtype=np.uint64)
+            self.bad = np.ascontiguousarray(met.bad.T)
+            #: replicas at the optimum of each state, now
+            self.at_count = np.count_nonzero(met.bad == 0, axis=1).astype(np.int64)
+            T = len(met.paths[0])
             L = max([p[0].size for per in met.paths for p in per if p is not None] + [1])
-            self.path_len = np.full((S, T), -1, dtype=np.int64)
-            self.path_g = np.zeros((S, T, L), dtype=np.int64)
-            self.path_need = np.zeros((S, T, L), dtype=met.amax.dtype)
+            path_len = np.full((S, T), -1, dtype=np.int64)
+            path_g = np.zeros((S, T, L), dtype=np.int64)
+            path_need = np.zeros((S, T, L), dtype=np.uint64)
             for t, per in enumerate(met.paths):
                 for c, path in enumerate(per):
                     if path is not None:
                         gs, need = path
-                        self.path_len[t, c] = gs.size
-                        self.path_g[t, c, :gs.size] = gs
-                        self.path_need[t, c, :gs.size] = need
-            self.pref = np.zeros(T, dtype=np.int64)
+                        path_len[t, c] = gs.size
+                        path_g[t, c, :gs.size] = gs
+                        path_need[t, c, :gs.size] = need
+            met_args = (True, self.amax.reshape(-1), G, self.bad.reshape(-1),
+                        met.opt.astype(np.uint64), met.g_of_x, met.g_of_e, bits - 1, path_len,
+                        path_g, path_need)
         else:
-            self._met = (False, np.zeros(1, dtype=np.uint8), 1, z_i,
-                         np.zeros((1, 1), dtype=np.uint8), z_i, z_i, 7)
+            met_args = (False, z_u, 1, z_i, np.zeros((1, 1), dtype=np.uint64), z_i, z_i, 63,
+                        np.full((S, 2), -1, dtype=np.int64), np.zeros((S, 2, 1), dtype=np.int64),
+                        np.zeros((S, 2, 1), dtype=np.uint64))
         cap = min(self.opt.max_derivation, SCRATCH)
         if rec is not None:
-            self._rec = (rec.do_p, rec.do_q, rec.do_J, rec.p_col, rec.q_col, rec.J_col,
-                         rec.hold_start.astype(np.int64), rec.hold_count, rec.hold,
-                         rec.Jflat, rec.J.shape[1])
+            self.Jv = np.ascontiguousarray(rec.J.transpose(2, 0, 1))
+            rec_args = (rec.do_p, rec.do_q, rec.do_J, rec.p_col, rec.q_col, rec.J_col,
+                        rec.hold_start.astype(np.int64), rec.hold_count, rec.hold,
+                        self.Jv.reshape(-1), rec.J.shape[1])
             sizes = (rec.p_sums.d.shape[1], rec.q_sums.d.shape[1], rec.J_sums.d.shape[1])
-            self.scratch = _Scratch(self.lay, self.tab, cap, sizes, rec.J_rows.size, self.C)
+            n_J = rec.J_rows.size
         else:
-            self._rec = (False, False, False, z_i, z_i, z_i, z_i, z_i, z_i, np.zeros(1), 1)
-            self.scratch = _Scratch(self.lay, self.tab, cap, (1, 1, 1), 1, self.C)
+            rec_args = (False, False, False, z_i, z_i, z_i, z_i, z_i, z_i, np.zeros(1), 1)
+            sizes, n_J = (1, 1, 1), 1
+        self._L = (*met_args, *rec_args)
+        self.scratch = _Scratch(self.lay, self.tab, cap, HULL_POINTS, sizes, n_J, self.C,
+                                self.n_ref, self.detect)
 
     def working_nbytes(self) -> int:
         """Bytes of the arrays the engine keeps beside the learning state (streams, scratch,
-        the estimate cache; the start-up cache of the listeners and their arrays), for all
-        replicas."""
+        the listeners' arrays), for all replicas; the blocks hold the learning state itself
+        during the run."""
         own = [self.rs, self.gam, self.true, self.run_J, self.status]
         listeners = [x for x in (self.recorder, self.metrics) if x is not None]
-        return (sum(a.nbytes for a in own) + self.scratch.nbytes() +
-                self.learn.working_nbytes() + listener_nbytes(listeners))
+        return sum(a.nbytes for a in own) + self.scratch.nbytes() + listener_nbytes(listeners)
+
+    # -- the blocks ----------------------------------------------------------------------
+
+    def _take(self) -> None:
+        """Move the learning state into the blocks: the state's arrays are released (the
+        engine gives them back in `finish`)."""
+        st = self.st
+        f, i = self.layout_blocks.take(st, st.compact)
+        empty_f8, empty_f4 = np.zeros(0), np.zeros(0, dtype=np.float32)
+        empty_i8, empty_i4 = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int32)
+        self._blocks = ((empty_f8, f, empty_i8, i) if st.compact else (f, empty_f4, i, empty_i4))
+        self._flat = (f, i)
+        if self.detect:
+            assert st.detector is not None
+            self._det = np.ascontiguousarray(np.moveaxis(st.detector, (0, 3), (3, 0))).reshape(-1)
+        for name in ("R", "W_R", "q", "W_q", "p", "W_p", "executions", "successes", "uses",
+                     "episodes", "detector"):
+            a = getattr(st, name)
+            if a is not None:
+                self._shapes[name] = (a.shape, a.dtype)
+                setattr(st, name, np.empty((0,) * a.ndim, dtype=a.dtype))
+
+    def _detector(self) -> np.ndarray | None:
+        """The detector's statistics, [7, S, A, N] (a new array)."""
+        if not self.detect:
+            return None
+        S, A = self.lay.n_states, self.lay.n_actions
+        return np.moveaxis(self._det.reshape(self.N, S, A, 7), (3, 0), (0, 3)).copy()
 
     # -- the engine's interface for `simulate` -------------------------------------------
 
@@ -263,6 +448,8 @@ class CompiledEngine:
         """Run episode t for every replica; the believed states that learned."""
         self.t = t
         st, env = self.st, self.env
+        if self._blocks is None:
+            self._take()
         reported = np.asarray(env.observe())
         np.copyto(st.belief, reported, where=reported >= 0)
         shared = env.shared_state
@@ -273,6 +460,8 @@ class CompiledEngine:
         if self.measure is not None and self._measure is None:
             self.run_J = np.zeros(self.N)
             self._measure = np.ascontiguousarray(self.measure, dtype=np.float64)
+        sums = self.scratch.sums
+        sums[-1].fill(0)                       # the preference counts are per episode
         lo = 0
         for r in sorted(self.trace):
             self._run(lo, r)
@@ -281,6 +470,9 @@ class CompiledEngine:
             lo = r + 1
         self._run(lo, self.N)
         touched = np.flatnonzero(np.bincount(st.belief, minlength=self.lay.n_states)).tolist()
+        if self.metrics is not None:
+            self.at_count += sums[-2].sum(axis=0)
+            sums[-2].fill(0)
         if self.recorder is not None:
             self.recorder.dirty.update(touched)
             self._add_sums()
@@ -290,30 +482,57 @@ class CompiledEngine:
         """Replicas lo..hi-1, in chunks over the threads (growing the scratch as needed)."""
         if lo >= hi:
             return
-        b = self.bounds
+        jit, b = self.jit, self.bounds
         ids = np.flatnonzero((b[:-1] < hi) & (b[1:] > lo))
         ends = np.minimum(b[ids + 1], hi)
         status = self.status
         status[ids, 0] = -1
         status[ids, 1] = np.maximum(b[ids], lo)
-        sim = (self.rel, self.true, self.rel if self.measure is None else self._measure,
-               self.run_J)
+        sim = (self.st.belief, self.true, self.rel,
+               self.rel if self.measure is None else self._measure, self.run_J,
+               self.measure is not None, *self._dep)
+        assert self._blocks is not None
         while True:
-            self.jit.run_chunks(ids, ends, status, self._tables, self._state, self._options, sim,
-                                (self.rs, self.gam), self.scratch.args(),
-                                self.measure is not None, self._met, self._rec,
-                                self.scratch.sums, (self.t + 1) * self.N)
+            sc = self.scratch
+            args = (status, self._G, self._T, self._O, self._D, self._blocks, self._det, sim,
+                    (self.rs, self.gam), sc.args(), sc.hulls, self._L, sc.sums, self._tag0)
+            self._tag0 += self.N
+            self._spread(ids, ends, args)
             codes = status[ids, 0]
-            if (codes == self.jit.LIMIT).any():
-                r = int(status[ids[np.flatnonzero(codes == self.jit.LIMIT)[0]], 1])
+            if (codes == jit.LIMIT).any():
+                r = int(status[ids[np.flatnonzero(codes == jit.LIMIT)[0]], 1])
                 raise DerivationLimitError(
                     f"command {self.lay.commands[self.c]}: in episode {self.t}, replica {r}'s "
                     f"derivation used more than {self.opt.max_derivation} productions "
                     f"(max_derivation); the run stops and nothing is learned from that "
                     f"episode")
-            if (codes == self.jit.DONE).all():
+            if (codes == jit.OVERFLOW).any():
+                r = int(status[ids[np.flatnonzero(codes == jit.OVERFLOW)[0]], 1])
+                raise OptionsError(
+                    f"in episode {self.t}, a counter of replica {r} went past 2**31 - 1, the "
+                    f"largest a compact learning state holds; run with precision 'full'")
+            if (codes == jit.DONE).all():
                 return
-            self.scratch.grow(2 * self.scratch.cap)
+            if (codes == jit.GROW).any():
+                sc.grow(2 * sc.cap)
+            if (codes == jit.HULLS).any():
+                sc.grow_hulls(2 * sc.points)
+
+    def _spread(self, ids: np.ndarray, ends: np.ndarray, args: tuple[Any, ...]) -> None:
+        """Run chunks ids over the threads: thread k takes a contiguous share of them (the
+        kernel releases the GIL)."""
+        run = self.jit.run_chunks
+        k = min(_threads(), ids.size)
+        if k <= 1:
+            run(ids, ends, *args)
+            return
+        cut = (np.arange(k + 1) * ids.size) // k
+        pool = _helpers(k - 1)
+        futures = [pool.submit(run, ids[cut[j]:cut[j + 1]], ends[cut[j]:cut[j + 1]], *args)
+                   for j in range(1, k)]
+        run(ids[:cut[1]], ends[:cut[1]], *args)
+        for f in futures:
+            f.result()
 
     def _add_sums(self) -> None:
         """The chunks' sums of changes into the recorder's (in chunk order)."""
@@ -340,10 +559,10 @@ class CompiledEngine:
     def record_metrics(self, t: int, metrics: Metrics) -> None:
         """Write episode t's row of the metrics (at the optimum, preference, regret)."""
         N = self.N
-        metrics.out_at[t] = metrics.at_fraction()
-        self.jit.prefers_counts(metrics.amax, self.st.belief, self.true, self.path_len,
-                                self.path_g, self.path_need, self.pref)
-        metrics.out_pref[t] = self.pref / N
+        at = self.at_count / N
+        at[metrics.never] = 0.0
+        metrics.out_at[t] = at
+        metrics.out_pref[t] = self.scratch.sums[-1].sum(axis=0) / N
         if self.measure is not None:
             regret = self.run_J - metrics.J_star[self.true]
             metrics.cumulative += regret
@@ -356,7 +575,43 @@ class CompiledEngine:
     def snapshot(self) -> LearningState:
         """What the state would be if the run ended now (it is complete after every
         episode: the kernel renormalises every update, as the reference does)."""
-        return self.st.copy()
+        if self._blocks is None:
+            return self.st.copy()
+        f, i = self._flat
+        return self.layout_blocks.state(f, i, self.st.belief.copy(), self._detector())
 
     def finish(self) -> None:
-        """Nothing is pending: the kernel renormalises every update, as the reference."""
+        """Give the learning state its arrays back, with what the run learned."""
+        if self._blocks is None:
+            return
+        st = self.st
+        for name, (shape, dtype) in self._shapes.items():
+            setattr(st, name, np.empty(shape, dtype=dtype))
+        f, i = self._flat
+        self.layout_blocks.give(f, i, st)
+        if self.detect:
+            st.detector = self._detector()
+        self._blocks = None
+
+
+def warm() -> float:
+    """Compile the kernels now (or load them from numba's cache): seconds it took."""
+    import time
+
+    from ..model.machine import EXAMPLE, Machine
+    from ..simulation.scenario import Scenario
+    from .vectorized import simulate
+
+    t0 = time.perf_counter()
+    m = Machine.model_validate(EXAMPLE)
+    sc = Scenario.parse("[scenario]\nepisodes = 2\n[reliability]\na1 = 0.2\na2 = 0.5\n"
+                        "a3 = 0.9\n", m)
+    simulate(m, sc, replicas=2, engine="compiled")
+    return time.perf_counter() - t0
+
+
+if __name__ == "__main__":  # pragma: no cover - `python -m hlsa.engines.compiled`
+    cached = kernels_cached()
+    print(f"hlsa: {'loading' if cached else 'compiling'} the compiled engine's kernels ...",
+          flush=True)
+    print(f"hlsa: ready in {warm():.1f} s")

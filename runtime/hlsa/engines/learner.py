@@ -132,7 +132,11 @@ class Learner:
         self.detector = DETECTORS.of(self.options)
         given = state is not None
         if state is None:
-            state = LearningState.initial(self.layout, 1)
+            state = LearningState.initial(self.layout, 1,
+                                          compact=self.options.precision == "compact")
+        elif state.precision != self.options.precision:
+            raise OptionsError(f"the learning state's precision is {state.precision}, the "
+                               f"options' {self.options.precision}")
         if self.detector.active:
             state = state.with_detector()
         state.check(self.layout)

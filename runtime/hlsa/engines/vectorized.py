@@ -132,11 +132,14 @@ def simulate(machine: Machine | Layout, scenario: Scenario | BatchEnvironment,
     if (why := kind.refuses(opt)) is not None:
         raise OptionsError(why)
     if state is None:
-        state = LearningState.initial(lay, replicas)
+        state = LearningState.initial(lay, replicas, compact=opt.precision == "compact")
     else:
         state.check(lay)
         if state.n_replicas != replicas:
             raise OptionsError(f"the state has {state.n_replicas} replicas, not {replicas}")
+        if state.precision != opt.precision:
+            raise OptionsError(f"the state's precision is {state.precision}, the options' "
+                               f"{opt.precision}")
         state = state.copy()
     if DETECTORS.of(opt).active:
         state = state.with_detector()

@@ -1,4 +1,4 @@
-"""Learning options: the scheme, how productions are valued, propagation, forgetting.
+"""Learning options: the scheme, how productions are valued, propagation, forgetting, precision.
 
 Options are frozen and validated on construction; `to_dict`/`from_dict`
 round-trip them through plain JSON data, so a run (or a learning database)
@@ -72,6 +72,11 @@ FIELDS: tuple[Param, ...] = (
     *VALUATIONS.parameters(),
     Whole("max_derivation", 10000, "most productions one task derivation may use",
           minimum=1, what="a positive whole number of productions", metavar="N"),
+    Choice("precision", "full", "how the learning state is stored: full (float64 estimates, "
+           "probabilities and weights, int64 counters) or compact (float32 and int32: half "
+           "the memory; each episode computes in float64 and stores its results rounded to "
+           "float32; runs on the compiled engine and the ask/tell learner)",
+           among=("full", "compact")),
 )
 _BY_NAME = {p.name: p for p in FIELDS}
 if len(_BY_NAME) != len(FIELDS):  # a variant's parameter named like another field

@@ -7,6 +7,13 @@ replica's believed state. It serialises to bytes bit-exactly (a small
 deterministic header plus the raw little-endian arrays), so that a learning
 database can store it after every episode.
 
+It comes in two precisions (`Options.precision`): `full`, float64 estimates,
+probabilities and weights and int64 counters (the default, the paper's), and
+`compact`, float32 and int32: half the memory. A learner computes each
+episode in float64 from the stored values and stores the results (rounded to
+float32 in a compact state) when the episode is learned. The believed states
+are int64 and the change detector's statistics float64 in both.
+
 >>> from hlsa.model.machine import EXAMPLE, Machine
 >>> lay = Layout.of(Machine.model_validate(EXAMPLE))
 >>> st = LearningState.initial(lay, replicas=3)
@@ -14,6 +21,9 @@ database can store it after every episode.
 ((1, 3, 3), [1.0, 1.0])
 >>> LearningState.from_bytes(st.to_bytes(), lay).equals(st)
 True
+>>> small = LearningState.initial(lay, replicas=3, compact=True)
+>>> small.compact, small.q.dtype, small.uses.dtype
+(True, dtype('float32'), dtype('int32'))
 """
 
 from __future__ import annotations
@@ -33,11 +43,27 @@ __all__ = ["LearningState"]
 _MAGIC = b"HLSA-STATE 1\n"
 _FLOAT = ("R", "W_R", "q", "W_q", "p", "W_p", "detector")
 _INT = ("executions", "successes", "uses", "episodes", "belief")
+#: the arrays whose dtype follows the precision (the others: float64, int64 always)
+_SIZED_FLOAT = _FLOAT[:-1]
+_SIZED_INT = _INT[:-1]
+#: (float dtype, integer dtype) of each precision, by whether it is compact
+_DTYPES = {False: (np.float64, np.int64), True: (np.float32, np.int32)}
+
+
+def _dtype_of(name: str, compact: bool) -> type:
+    """The dtype of array `name` in a state of that precision."""
+    floats, ints = _DTYPES[compact]
+    if name in _SIZED_FLOAT:
+        return floats
+    if name in _SIZED_INT:
+        return ints
+    return np.float64 if name in _FLOAT else np.int64
 
 
 @dataclass(eq=False)
 class LearningState:
-    """Per-replica learning arrays (float64 estimates, int64 counters); replica axis last."""
+    """Per-replica learning arrays (float64 estimates and int64 counters, or float32 and int32
+    when compact); replica axis last."""
 
     R: np.ndarray           # [S, A, N] reliability estimates
     W_R: np.ndarray         # [S, A, N] their weights
@@ -56,17 +82,20 @@ class LearningState:
     detector: np.ndarray | None = None
 
     @classmethod
-    def initial(cls, layout: Layout, replicas: int = 1) -> LearningState:
+    def initial(cls, layout: Layout, replicas: int = 1, compact: bool = False
+                ) -> LearningState:
         """The state before any episode (docs/runtime.md): the priors and their confidence,
-        the initial probabilities, weights of 1, counters at 0, the first state believed."""
+        the initial probabilities, weights of 1, counters at 0, the first state believed
+        (`compact`: float32 and int32 arrays, the values rounded to float32)."""
         if isinstance(replicas, bool) or not isinstance(replicas, int) or replicas < 1:
             raise OptionsError(f"replicas must be a positive whole number, not {replicas!r}")
         n = replicas
         S, A, E = layout.n_states, layout.n_actions, layout.n_primitives
         P, X = layout.n_productions, layout.n_nonterminals
+        floats, ints = _DTYPES[bool(compact)]
 
         def rep(a: np.ndarray) -> np.ndarray:
-            a = np.asarray(a, dtype=np.float64)
+            a = np.asarray(a, dtype=np.float64).astype(floats)
             # a broadcast copy: several times faster than np.repeat along the last axis
             return np.broadcast_to(a[..., None], (*a.shape, n)).copy()
 
@@ -74,19 +103,29 @@ class LearningState:
             R=rep(layout.prior),
             W_R=rep(np.broadcast_to(layout.confidence, (S, A))),
             q=rep(layout.q0),
-            W_q=np.ones((S, E, n)),
+            W_q=np.ones((S, E, n), dtype=floats),
             p=rep(layout.p0),
-            W_p=np.ones((S, X, n)),
-            executions=np.zeros((S, A, n), dtype=np.int64),
-            successes=np.zeros((S, A, n), dtype=np.int64),
-            uses=np.zeros((S, P, n), dtype=np.int64),
-            episodes=np.zeros((S, n), dtype=np.int64),
+            W_p=np.ones((S, X, n), dtype=floats),
+            executions=np.zeros((S, A, n), dtype=ints),
+            successes=np.zeros((S, A, n), dtype=ints),
+            uses=np.zeros((S, P, n), dtype=ints),
+            episodes=np.zeros((S, n), dtype=ints),
             belief=np.zeros(n, dtype=np.int64),
         )
 
     @property
     def n_replicas(self) -> int:
         return int(self.belief.shape[0])
+
+    @property
+    def compact(self) -> bool:
+        """Whether the state is kept in float32 and int32 (else float64 and int64)."""
+        return bool(self.R.dtype == np.float32)
+
+    @property
+    def precision(self) -> str:
+        """`compact` or `full`, as `Options.precision` names it."""
+        return "compact" if self.compact else "full"
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every array by field name (the detector's only when there is one)."""
@@ -118,6 +157,8 @@ class LearningState:
         names = states[0].arrays().keys()
         if any(s.arrays().keys() != names for s in states):
             raise OptionsError("stack: some states have a change detector and some do not")
+        if any(s.compact != states[0].compact for s in states):
+            raise OptionsError("stack: some states are compact and some are not")
         return cls(**{k: np.concatenate([getattr(s, k) for s in states], axis=-1)
                       for k in names})
 
@@ -128,7 +169,8 @@ class LearningState:
                    and a[k].tobytes() == b[k].tobytes() for k in a)
 
     def check(self, layout: Layout) -> None:
-        """StoreError unless the arrays fit `layout` (shapes, dtypes, valid beliefs)."""
+        """StoreError unless the arrays fit `layout` (shapes, dtypes of one precision, valid
+        beliefs)."""
         S, A, E = layout.n_states, layout.n_actions, layout.n_primitives
         P, X = layout.n_productions, layout.n_nonterminals
         n = self.belief.shape[0] if self.belief.ndim == 1 else -1
@@ -139,7 +181,7 @@ class LearningState:
             want["detector"] = (7, S, A, n)
         for k, shape in want.items():
             a = getattr(self, k)
-            dtype = np.float64 if k in _FLOAT else np.int64
+            dtype = _dtype_of(k, self.R.dtype == np.float32)
             if a.shape != shape or a.dtype != dtype:
                 raise StoreError(f"learning state does not fit machine {layout.machine.name}: "
                                  f"{k} is {a.dtype}{list(a.shape)}, expected "
@@ -185,7 +227,7 @@ class LearningState:
                     starts = np.array([g.start for g in groups], dtype=np.int64)
                     sums = np.add.reduceat(a, starts, axis=1)
                     what = "action" if k == "q" else "production"
-                    bad(k, ~(np.abs(sums - 1.0) <= _SUM_TOLERANCE),
+                    bad(k, ~(np.abs(sums - 1.0) <= _SUM_TOLERANCE[self.compact]),
                         f"the {what} probabilities of the group sum to this, not 1", sums, axes)
         for k in ("executions", "successes", "uses", "episodes"):
             bad(k, getattr(self, k) < 0, "a negative count")
@@ -219,9 +261,11 @@ class LearningState:
         """Inverse of `to_bytes`; with `layout`, also checks that the state fits it.
 
         The bytes are untrusted: the header must list exactly the fields of a state, in
-        order, each little-endian float64 or int64 with a shape of the right rank whose
-        sizes add up to exactly the bytes that follow, all checked before anything is
-        allocated (so a damaged header that claims 2^62 elements costs nothing).
+        order, each little-endian with the dtype of the state's precision (float64 and
+        int64, or float32 and int32 for a compact state, as its R says) and a shape of
+        the right rank, whose sizes add up to exactly the bytes that follow, all checked
+        before anything is allocated (so a damaged header that claims 2^62 elements costs
+        nothing).
         """
         if not isinstance(data, bytes | bytearray | memoryview):
             raise StoreError(f"a serialised learning state is bytes, not {type(data).__name__}")
@@ -237,7 +281,7 @@ class LearningState:
             raise StoreError(f"corrupt serialised learning state: header: {exc}") from None
         specs = _header_specs(header)
         pos = end + 1
-        need = sum(_ITEMSIZE * math.prod(shape) for _, _, shape in specs)
+        need = sum(dt.itemsize * math.prod(shape) for _, dt, shape in specs)
         if need != len(data) - pos:
             raise StoreError(f"corrupt serialised learning state: the header describes {need:,} "
                              f"bytes of arrays, but {len(data) - pos:,} follow")
@@ -246,7 +290,7 @@ class LearningState:
             count = math.prod(shape)
             a = np.frombuffer(data, dtype=dt, count=count, offset=pos)
             arrays[name] = a.reshape(shape).astype(dt.newbyteorder("="))
-            pos += _ITEMSIZE * count
+            pos += dt.itemsize * count
         state = cls(**arrays)
         if layout is not None:
             state.check(layout)
@@ -255,7 +299,6 @@ class LearningState:
 
 #: Longest header line `from_bytes` reads (a real one is a few hundred bytes).
 _HEADER_LIMIT = 1 << 16
-_ITEMSIZE = 8
 _AXES = {"R": "sar", "W_R": "sar", "q": "sar", "W_q": "sEr", "p": "sPr", "W_p": "sXr",
          "detector": "ksar",
          "executions": "sar", "successes": "sar", "uses": "sPr", "episodes": "sr", "belief": "r"}
@@ -263,8 +306,9 @@ _RANK = {"R": 3, "W_R": 3, "q": 3, "W_q": 3, "p": 3, "W_p": 3, "detector": 4, "e
          "successes": 3, "uses": 3, "episodes": 2, "belief": 1}
 #: Largest size of one axis `from_bytes` accepts (far above any machine or replica count).
 _MAX_AXIS = 1 << 31
-#: A group of probabilities sums to 1 within this.
-_SUM_TOLERANCE = 1e-9
+#: A group of probabilities sums to 1 within this (by whether the state is compact: float32
+#: values are rounded to about 6e-8 each).
+_SUM_TOLERANCE = {False: 1e-9, True: 1e-5}
 
 
 def _header_specs(header: object) -> list[tuple[str, np.dtype, tuple[int, ...]]]:
@@ -280,10 +324,11 @@ def _header_specs(header: object) -> list[tuple[str, np.dtype, tuple[int, ...]]]
                   f"detector)")
     specs = []
     n = None
+    compact = isinstance(header[0], dict) and header[0].get("dtype") == "<f4"
     for name, item in zip(names, header, strict=True):
         if not isinstance(item, dict) or item.get("name") != name:
             raise bad(f"expected array {name} next")
-        want = "<f8" if name in _FLOAT else "<i8"
+        want = np.dtype(_dtype_of(name, compact)).newbyteorder("<").str
         if item.get("dtype") != want:
             raise bad(f"{name}: dtype {str(item.get('dtype'))[:20]!r}, expected {want!r}")
         shape = item.get("shape")

@@ -63,6 +63,7 @@ class PageHinkley(Detector):
     help = ("a two-sided Page-Hinkley test on every action's outcomes that restarts what a "
             "change invalidates")
     parameters = (PH_DELTA, PH_THRESHOLD)
+    compiled = True
 
     def update(self, stats: np.ndarray, outcome: np.ndarray) -> np.ndarray:
         return update(stats, outcome, self.options.ph_delta, self.options.ph_threshold)

@@ -39,6 +39,7 @@ class LRI(RewardScheme):
     name = "lri"
     help = "linear reward-inaction, rewarded by the outcomes of the choices made"
     parameters = (STEP,)
+    compiled = True
 
     def update(self, prob: list[float], rows: range, chosen: int, beta: float) -> None:
         lri(prob, rows, chosen, beta, self.options.step)

@@ -57,6 +57,7 @@ class Pursuit(EstimatorScheme):
     help = ("towards the choice of least estimated J by a constant step, or, with resolution "
             "N > 0, by steps of 1/(K*N)")
     parameters = (STEP, RESOLUTION)
+    compiled = True
 
     def update(self, prob: list[float], rows: range, lam: Sequence[float], w: float) -> None:
         pursuit(prob, rows, lam, self.options.step, self.options.resolution)

@@ -32,6 +32,7 @@ class Thompson(EstimatorScheme):
     help = ("the least J under reliabilities sampled from Beta posteriors; p and q say what "
             "the estimates favour")
     samples = True
+    compiled = True
 
     def draw(self, rng: np.random.Generator, R: np.ndarray, W: np.ndarray) -> np.ndarray:
         return rng.beta(1.0 + R * W, 1.0 + (1.0 - R) * W)

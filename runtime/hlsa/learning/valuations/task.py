@@ -20,3 +20,4 @@ class WholeTask(Valuation):
     name = "task"
     help = "a production by the best whole task it leads to"
     whole_task = True
+    compiled = True

@@ -1,0 +1,143 @@
+"""Whole-task valuation in the compiled engine: one replica's hulls, as the reference.
+
+For per-primitive values (R_e, C_e) the hull of a nonterminal X is the upper-left
+convex hull of the (R, C) of the tasks X derives (`hlsa.learning.valuation`).
+`build` computes the hulls of a command's reachable nonterminals by the numpy
+engine's dynamic programme (`_hulls.GroupHulls`): strongly connected components
+in order, each after those it leads to, a cyclic one iterated until nothing
+changes; candidates sorted by cost (then greater reliability), the Pareto front
+kept, then the upper concave chain, with the reference's arithmetic and tests.
+`alternatives` values the productions of X after a prefix as
+`Hulls.alternatives` does. The hulls live in per-chunk scratch, `[X, cap]`
+points per nonterminal: `build` says when a hull needs more room.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["alternatives", "build"]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _own(i: int, n_terms: np.ndarray, terms: np.ndarray, vR: np.ndarray, vC: np.ndarray
+         ) -> tuple[float, float]:
+    """R (product in order, from 1) and C (sum, from 0) of production i's own terminals."""
+    Rb, Cb = 1.0, 0.0
+    for j in range(n_terms[i]):
+        e = terms[i, j]
+        Rb = Rb * vR[e]
+        Cb = Cb + vC[e]
+    return Rb, Cb
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def build(vR: np.ndarray, vC: np.ndarray, grammar: tuple, order: tuple, hR: np.ndarray,
+          hC: np.ndarray, hN: np.ndarray, cR: np.ndarray, cC: np.ndarray, ix: np.ndarray
+          ) -> bool:
+    """The hulls of every reachable nonterminal for primitive values vR, vC into
+    hR[x, :hN[x]], hC[x, :hN[x]]; False when one has more points than hR has columns (the
+    caller grows the scratch and runs the replica again). cR, cC, ix: candidate scratch of
+    at least (most alternatives) * (columns + 1) entries."""
+    n_terms, terms, nxt, first_prod, n_alt = grammar
+    seq, comp_start, comp_len, comp_cyclic, empty = order
+    cap = hR.shape[1]
+    for c in range(comp_start.size):
+        c0, cn = comp_start[c], comp_len[c]
+        for k in range(c0, c0 + cn):
+            hN[seq[k]] = 0
+        passes = cn + 2 if comp_cyclic[c] else 1
+        for _ in range(passes):
+            changed = False
+            for k in range(c0, c0 + cn):
+                x = seq[k]
+                # the candidates: each production's terminals followed by a point of the
+                # hull below it (or by an empty continuation)
+                m = 0
+                for i in range(first_prod[x], first_prod[x] + n_alt[x]):
+                    Rb, Cb = _own(i, n_terms, terms, vR, vC)
+                    y = nxt[i]
+                    if y < 0:
+                        if n_terms[i] > 0:
+                            cR[m], cC[m] = Rb, Cb
+                            m += 1
+                        continue
+                    for h in range(hN[y]):
+                        cR[m], cC[m] = Rb * hR[y, h], Cb + hC[y, h]
+                        m += 1
+                    if n_terms[i] > 0 and empty[y]:
+                        cR[m], cC[m] = Rb, Cb
+                        m += 1
+                # by cost, then by greater reliability (insertion sort: a few points)
+                for j in range(m):
+                    ix[j] = j
+                for j in range(1, m):
+                    t = ix[j]
+                    q = j - 1
+                    while q >= 0 and (cC[ix[q]] > cC[t] or
+                                      (cC[ix[q]] == cC[t] and cR[ix[q]] < cR[t])):
+                        ix[q + 1] = ix[q]
+                        q -= 1
+                    ix[q + 1] = t
+                # the Pareto front (more cost must buy more reliability), then the upper
+                # concave chain over C; the chain is built at the end of the candidates
+                top = 0
+                best = -np.inf
+                base = m
+                for j in range(m):
+                    pR, pC = cR[ix[j]], cC[ix[j]]
+                    if not best < pR:
+                        continue
+                    best = pR
+                    while top >= 2:
+                        aR, aC = cR[base + top - 2], cC[base + top - 2]
+                        bR, bC = cR[base + top - 1], cC[base + top - 1]
+                        if (bR - aR) * (pC - aC) <= (pR - aR) * (bC - aC):
+                            top -= 1
+                        else:
+                            break
+                    cR[base + top], cC[base + top] = pR, pC
+                    top += 1
+                if top > cap:
+                    return False
+                if not changed:
+                    if top != hN[x]:
+                        changed = True
+                    else:
+                        for h in range(top):
+                            if hR[x, h] != cR[base + h] or hC[x, h] != cC[base + h]:
+                                changed = True
+                                break
+                for h in range(top):
+                    hR[x, h], hC[x, h] = cR[base + h], cC[base + h]
+                hN[x] = top
+            if not changed:
+                break
+    return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def alternatives(x: int, R_pre: float, C_pre: float, empty_prefix: bool, vR: np.ndarray,
+                 vC: np.ndarray, grammar: tuple, empty: np.ndarray, hR: np.ndarray,
+                 hC: np.ndarray, hN: np.ndarray, rho: float, null_J: float, out: np.ndarray
+                 ) -> None:
+    """out[k]: J of production k of x valued by the best whole task through it after a
+    prefix of reliability R_pre and cost C_pre (`empty_prefix`: no primitive yet); inf for
+    a production that leads to no task."""
+    n_terms, terms, nxt, first_prod, n_alt = grammar
+    i0 = first_prod[x]
+    for k in range(n_alt[x]):
+        i = i0 + k
+        Rb, Cb = _own(i, n_terms, terms, vR, vC)
+        sigma, c0 = R_pre * Rb, C_pre + Cb
+        y = nxt[i]
+        best = np.inf
+        if y < 0 or empty[y]:
+            best = null_J if (empty_prefix and n_terms[i] == 0) else (1.0 - sigma) + rho * c0
+        if y >= 0:
+            for h in range(hN[y]):
+                J = (1.0 - sigma * hR[y, h]) + rho * (c0 + hC[y, h])
+                if best > J:
+                    best = J
+        out[k] = best
