@@ -53,14 +53,14 @@ _I32 = 2147483647
 # -- the blocks, in either precision ----------------------------------------------------
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _ld(f8: np.ndarray, f4: np.ndarray, cp: bool, i: int) -> float:
     if cp:
         return np.float64(f4[i])
     return f8[i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _st(f8: np.ndarray, f4: np.ndarray, cp: bool, i: int, v: float) -> None:
     if cp:
         f4[i] = v
@@ -68,14 +68,14 @@ def _st(f8: np.ndarray, f4: np.ndarray, cp: bool, i: int, v: float) -> None:
         f8[i] = v
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _ild(i8: np.ndarray, i4: np.ndarray, cp: bool, i: int) -> int:
     if cp:
         return np.int64(i4[i])
     return i8[i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _iadd(i8: np.ndarray, i4: np.ndarray, cp: bool, i: int, d: int) -> bool:
     """Add d to an integer slot; False (nothing written) when a compact one would overflow."""
     if cp:
@@ -91,7 +91,7 @@ def _iadd(i8: np.ndarray, i4: np.ndarray, cp: bool, i: int, d: int) -> bool:
 # -- estimates ----------------------------------------------------------------------------
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _estimate(R: np.ndarray, q: np.ndarray, base: int, Rs: np.ndarray, qs: np.ndarray, e: int,
               first_act: np.ndarray, n_act: np.ndarray, cost: np.ndarray, rho: float,
               greedy: bool) -> tuple[float, float]:
@@ -127,7 +127,7 @@ def _estimate(R: np.ndarray, q: np.ndarray, base: int, Rs: np.ndarray, qs: np.nd
     return Re, Ce
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _block_estimate(f8: np.ndarray, f4: np.ndarray, cp: bool, blk: int, e: int,
                     sR: np.ndarray, sq: np.ndarray, first_act: np.ndarray, n_act: np.ndarray,
                     cost: np.ndarray, rho: float, greedy: bool, tmpR: np.ndarray,
@@ -140,7 +140,7 @@ def _block_estimate(f8: np.ndarray, f4: np.ndarray, cp: bool, blk: int, e: int,
     return _estimate(tmpR, tmpq, 0, ident, ident, e, first_act, n_act, cost, rho, greedy)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _production_J(i: int, n_terms: np.ndarray, terms: np.ndarray, vR: np.ndarray,
                   vC: np.ndarray, rho: float, null_J: float) -> float:
     """J of production i valued by its own terminals, from primitive values vR, vC."""
@@ -159,7 +159,7 @@ def _production_J(i: int, n_terms: np.ndarray, terms: np.ndarray, vR: np.ndarray
 # -- the listeners --------------------------------------------------------------------------
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _mask(v: np.ndarray, i0: int, K: int, top_bit: int) -> np.uint64:
     """Bit k set where v[i0 + k] is the group's maximum (ties: all)."""
     hi = v[i0]
@@ -176,7 +176,7 @@ def _mask(v: np.ndarray, i0: int, K: int, top_bit: int) -> np.uint64:
 # -- one replica's episode ----------------------------------------------------------------
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, sim, streams,
                  scratch, hulls, listen, sums, tag0):
     """Run one episode for replicas lo..hi-1 with chunk c's scratch (module docstring).
@@ -605,7 +605,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     status[1] = hi
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _no_terminals(d_i: np.ndarray, nd: int, n_terms: np.ndarray) -> bool:
     """Whether the derivation has no terminal at all (the empty task)."""
     for k in range(nd):  # noqa: SIM110 (a loop numba compiles plainly)
@@ -614,7 +614,7 @@ def _no_terminals(d_i: np.ndarray, nd: int, n_terms: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _realized(L: int, pos: int, nx: int, x_o: np.ndarray, x_a: np.ndarray, cost: np.ndarray,
               rho: float, null_J: float) -> tuple[float, bool]:
     """The realised J of a production of L terminals executed from position pos (its own:
@@ -633,7 +633,7 @@ def _realized(L: int, pos: int, nx: int, x_o: np.ndarray, x_a: np.ndarray, cost:
     return (1.0 - (1.0 if ok else 0.0)) + rho * C, True
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _truth(a: int, ts: int, rel: np.ndarray, dependent: bool, status: np.ndarray,
            has_rule: np.ndarray, rule_row: np.ndarray, rule_out: np.ndarray,
            rule_act: np.ndarray, rule_val: np.ndarray) -> float:
@@ -646,7 +646,7 @@ def _truth(a: int, ts: int, rel: np.ndarray, dependent: bool, status: np.ndarray
     return rel[ts, a]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _sample(z: np.uint64, g: np.uint64, e: int, tag: int, st_t: np.ndarray, theta: np.ndarray,
             tbest: np.ndarray, tR: np.ndarray, tC: np.ndarray, f8: np.ndarray, f4: np.ndarray,
             cp: bool, blk: int, sR: np.ndarray, sW: np.ndarray, first_act: np.ndarray,
@@ -673,7 +673,7 @@ def _sample(z: np.uint64, g: np.uint64, e: int, tag: int, st_t: np.ndarray, thet
     return z
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _value(e: int, tag: int, st_e: np.ndarray, st_v: np.ndarray, vR: np.ndarray,
            vC: np.ndarray, sRv: np.ndarray, sqv: np.ndarray, f8: np.ndarray, f4: np.ndarray,
            cp: bool, blk: int, sR: np.ndarray, sq: np.ndarray, first_act: np.ndarray,
@@ -692,7 +692,7 @@ def _value(e: int, tag: int, st_e: np.ndarray, st_v: np.ndarray, vR: np.ndarray,
                                        rho, greedy, tmpR, tmpq, ident)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _page_hinkley(dS: np.ndarray, a: int, x: float, delta: float, threshold: float) -> bool:
     """One outcome x into action a's Page-Hinkley statistics (count, mean, U, min U, L,
     min L, alarms), as `hlsa.learning.detectors.page_hinkley.update`; True when it fires
@@ -713,7 +713,7 @@ def _page_hinkley(dS: np.ndarray, a: int, x: float, delta: float, threshold: flo
     return False
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _p_mask(f8: np.ndarray, f4: np.ndarray, cp: bool, blk: int, sp: np.ndarray, i0: int,
             K: int, top_bit: int) -> np.uint64:
     """The argmax mask of a production group, read from the block."""
@@ -729,7 +729,7 @@ def _p_mask(f8: np.ndarray, f4: np.ndarray, cp: bool, blk: int, sp: np.ndarray, 
     return m
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _remask(amax: np.ndarray, at: int, bad: np.ndarray, rs_: int, opt_mask: np.ndarray, s: int,
             g: int, m: np.uint64) -> None:
     """Mask amax[at] (group g of a replica in state s) is m now: its off-optimum count
@@ -740,7 +740,7 @@ def _remask(amax: np.ndarray, at: int, bad: np.ndarray, rs_: int, opt_mask: np.n
     amax[at] = m
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def run_chunks(chunks, ends, status, tables, slots, opts, variants, blocks, det, sim, streams,
                scratch, hulls, listen, sums, tag0):
     """`run_replicas` for each chunk chunks[k] (replicas status[c, 1]..ends[k] - 1, unless

@@ -23,7 +23,7 @@ SCHEME_CODES = {"paper": 0, "pursuit": 1, "lri": 2, "thompson": 3}
 PAPER, PURSUIT, LRI, THOMPSON = 0, 1, 2, 3
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def renormalise(v: np.ndarray, i0: int, K: int) -> None:
     """Divide the group by its sum (added in order)."""
     total = v[i0]
@@ -33,7 +33,7 @@ def renormalise(v: np.ndarray, i0: int, K: int) -> None:
         v[k] = v[k] / total
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def tie(J: np.ndarray, K: int, lam: np.ndarray, l0: int) -> None:
     """One-hot of the argmin of J[:K] into lam[l0 : l0 + K]; exact ties share equally."""
     low = J[0]
@@ -49,7 +49,7 @@ def tie(J: np.ndarray, K: int, lam: np.ndarray, l0: int) -> None:
         lam[l0 + k] = share if J[k] == low else 0.0
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def estimator_update(scheme: int, v: np.ndarray, i0: int, K: int, lam: np.ndarray, w: float,
                      step: float, resolution: int) -> None:
     """One update of an estimator scheme towards lam[i0 : i0 + K] (w: the group's weight
@@ -81,7 +81,7 @@ def estimator_update(scheme: int, v: np.ndarray, i0: int, K: int, lam: np.ndarra
     renormalise(v, i0, K)
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def lri_update(v: np.ndarray, i0: int, K: int, chosen: int, beta: float, step: float) -> None:
     """Linear reward-inaction after choosing row i0 + chosen with reward beta (nothing,
     not even the renormalisation, when beta <= 0)."""

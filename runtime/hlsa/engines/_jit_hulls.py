@@ -20,7 +20,7 @@ from numba import njit
 __all__ = ["alternatives", "build"]
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _own(i: int, n_terms: np.ndarray, terms: np.ndarray, vR: np.ndarray, vC: np.ndarray
          ) -> tuple[float, float]:
     """R (product in order, from 1) and C (sum, from 0) of production i's own terminals."""
@@ -117,7 +117,7 @@ def build(vR: np.ndarray, vC: np.ndarray, grammar: tuple, order: tuple, hR: np.n
     return True
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def alternatives(x: int, R_pre: float, C_pre: float, empty_prefix: bool, vR: np.ndarray,
                  vC: np.ndarray, grammar: tuple, empty: np.ndarray, hR: np.ndarray,
                  hC: np.ndarray, hN: np.ndarray, rho: float, null_J: float, out: np.ndarray
