@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import subprocess
 import sys
 
@@ -21,7 +22,7 @@ import pytest
 from hlsa import Learner, Options, simulate
 from hlsa.engines import compiled
 
-from .conftest import SPECS, act, machine, prod, replay
+from .conftest import act, machine, prod, replay
 from .test_engine_large import CASES, small
 from .test_equivalence import ALPHA, corrected_worst
 
@@ -222,16 +223,35 @@ def test_snapshots_and_continuing_from_a_state() -> None:
     assert short.state.episodes.sum() == 32 * 20        # the state given is not touched
 
 
-@pytest.mark.parametrize("options, words", [
-    (Options(scheme="lri"), "scheme 'lri'"),
-    (Options(valuation="task"), "valuation 'task'"),
-    (Options(detect="page-hinkley"), "change detector"),
+@pytest.mark.parametrize("family, name, options, words", [
+    ("SCHEMES", "lri", Options(scheme="lri"), "scheme 'lri' (it runs 'paper' or 'pursuit' or "
+                                              "'thompson')"),
+    ("VALUATIONS", "task", Options(valuation="task"), "valuation 'task'"),
+    ("DETECTORS", "page-hinkley", Options(detect="page-hinkley"), "change detector"),
 ])
-def test_what_it_does_not_cover_is_refused(options: Options, words: str) -> None:
+def test_what_it_does_not_cover_is_refused(monkeypatch, family: str, name: str,
+                                           options: Options, words: str) -> None:
+    """Every scheme, valuation and detector runs compiled; one that says it does not is
+    refused, by `covers`, with what to do."""
+    import hlsa.learning as learning
+
     m, sc = small()
-    with pytest.raises(hlsa.OptionsError, match=words):
+    assert compiled.covers(options) is None
+    monkeypatch.setattr(getattr(learning, family)[name], "compiled", False)
+    with pytest.raises(hlsa.OptionsError, match=re.escape(words)):
         simulate(m, sc, replicas=4, options=options, engine="compiled")
-    assert compiled.covers(options) is not None and words in compiled.covers(options)
+    why = compiled.covers(options)
+    assert why is not None and words in why and why.endswith("run with engine 'numpy'")
+
+
+def test_refusals_are_one_table(monkeypatch) -> None:
+    """An option the kernel does not run is refused by adding one entry to the table."""
+    m, sc = small()
+    monkeypatch.setattr(compiled, "REFUSALS", (*compiled.REFUSALS, lambda opt: (
+        "forgetting f_p below 1" if opt.f_p < 1 else None)))
+    simulate(m, sc, replicas=4, engine="compiled", record=False)
+    with pytest.raises(hlsa.OptionsError, match="does not cover forgetting f_p below 1; run "):
+        simulate(m, sc, replicas=4, options=Options(f_p=0.5), engine="compiled")
 
 
 def test_other_environments_and_bad_names_are_refused() -> None:
@@ -253,18 +273,6 @@ def test_other_environments_and_bad_names_are_refused() -> None:
         simulate(m, Env(), episodes=3, engine="compiled")
     with pytest.raises(hlsa.OptionsError, match="engine must be one of numpy, compiled"):
         simulate(m, sc, replicas=4, engine="fast")
-
-
-def test_dependent_outcomes_are_refused() -> None:
-    text = (SPECS / "grab_strut_refined_pose.toml").read_text(encoding="utf-8")
-    paper = hlsa.Machine.load(SPECS.parent / "tests" / "hlsa" / "data" /
-                              "grab_strut.machine.json")
-    try:
-        sc = hlsa.Scenario.parse(text, paper)
-    except hlsa.HlsaError:
-        pytest.skip("the refined-pose scenario is for another machine")
-    with pytest.raises(hlsa.OptionsError, match="dependent outcomes"):
-        simulate(paper, sc, replicas=4, engine="compiled")
 
 
 def test_derivation_limit() -> None:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import importlib.util
 import threading
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any
 
@@ -54,8 +55,8 @@ if TYPE_CHECKING:
     from ._metrics import Metrics
     from ._record import Recorder
 
-__all__ = ["COMPILE_SECONDS", "CompiledEngine", "available", "check", "covers", "kernels_cached",
-           "warm"]
+__all__ = ["COMPILE_SECONDS", "REFUSALS", "CompiledEngine", "available", "check", "covers",
+           "kernels_cached", "warm"]
 
 _HINT = "pip install 'grammarc[compiled]' (numba)"
 
@@ -84,11 +85,10 @@ def kernels_cached() -> bool | None:
 
 
 def covers(opt: Options) -> str | None:
-    """Why the compiled engine cannot run with these options, or None when it can (what
-    it covers is said by each scheme, valuation and change detector: `compiled`)."""
-    unsupported = [why for family in (SCHEMES, VALUATIONS) if (why := _uncovered(family, opt))]
-    if not DETECTORS[opt.detect].compiled:
-        unsupported.append(f"the change detector {opt.detect!r}")
+    """Why the compiled engine cannot run with these options, or None when it can: the one
+    place that says so (`REFUSALS`; what each scheme, valuation and change detector covers
+    is said by its `compiled`)."""
+    unsupported = [why for refuse in REFUSALS if (why := refuse(opt)) is not None]
     if not unsupported:
         return None
     return ("the compiled engine does not cover " + "; ".join(unsupported) +
@@ -101,6 +101,19 @@ def _uncovered(family: Registry[Any], opt: Options) -> str | None:
         return None
     runs = " or ".join(repr(n) for n, member in family.items() if member.compiled)
     return f"{family.field} {name!r} (it runs {runs})"
+
+
+def _detector(opt: Options) -> str | None:
+    return None if DETECTORS[opt.detect].compiled else f"the change detector {opt.detect!r}"
+
+
+#: What the compiled engine refuses: each entry gives why for the options, or None. An
+#: option the kernel does not run gets its entry here (and nowhere else).
+REFUSALS: tuple[Callable[[Options], str | None], ...] = (
+    lambda opt: _uncovered(SCHEMES, opt),
+    lambda opt: _uncovered(VALUATIONS, opt),
+    _detector,
+)
 
 
 def check(opt: Options, env: object) -> None:

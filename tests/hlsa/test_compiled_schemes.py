@@ -1,0 +1,164 @@
+"""Every scheme, valuation, detector and precision on the compiled engine: the reference's bits.
+
+Each replica's trace of a compiled run is replayed through `Learner` (with the
+same options, in the same precision) and must give the same bits on every
+array, the detector's statistics included, on the paper's machine, on a
+generated machine with Markov changes of state and with dependent outcomes.
+Compiled replicas are compared statistically with independent learners (their
+choices are random: sampling p and q, Thompson's posterior draws), and the
+engine's own Beta sampler with numpy's distribution.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+
+import hlsa
+import numpy as np
+import pytest
+from hlsa import Learner, Options, simulate
+from hlsa.engines import compiled
+from hlsa.simulation.generate import layered
+
+from .conftest import SPECS, replay
+from .test_equivalence import ALPHA, corrected_worst
+from .test_schemes import SCHEMES
+
+pytestmark = pytest.mark.skipif(not compiled.available(), reason="numba is not installed")
+
+ARRAYS = ("R", "W_R", "q", "W_q", "p", "W_p", "executions", "successes", "uses", "episodes",
+          "belief")
+
+#: the schemes of the numpy engine's tests, the paper's defaults, and each in compact precision
+CASES = {"paper": Options(), **SCHEMES}
+CASES |= {f"{k}-compact": Options.from_dict({**v.to_dict(), "precision": "compact"})
+          for k, v in list(CASES.items())}
+
+
+def _replay(m: hlsa.Machine, sc: hlsa.Scenario, options: Options, N: int) -> None:
+    out = io.StringIO()
+    run = simulate(m, sc, replicas=N, seed=5, options=options, trace=out,
+                   trace_replicas=range(N), engine="compiled")
+    assert run.engine == "compiled"
+    learners = [Learner(m, options=options) for _ in range(N)]
+    for line in out.getvalue().splitlines():
+        row = json.loads(line)
+        replay(learners[row["replica"]], None, row["believed"], row["derivation"],
+               list(zip(row["actions"], row["outcomes"], strict=True)))
+    for r, learner in enumerate(learners):
+        got, want = run.state.replica(r), learner.state
+        assert got.precision == want.precision == options.precision
+        for k in ARRAYS:
+            a, b = getattr(got, k), getattr(want, k)
+            assert a.dtype == b.dtype and np.array_equal(a, b), (k, r)
+        if options.detect != "none":
+            assert np.array_equal(got.detector, want.detector), ("detector", r)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_replay_on_the_paper_machine(paper, lights_off, case: str) -> None:
+    _replay(paper, lights_off, CASES[case], N=8)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_replay_on_a_generated_machine(case: str) -> None:
+    m, sc = layered(primitives=8, actions=3, layers=4, width=3, alternatives=3, states=2,
+                    episodes=25, markov=0.2, seed=3)
+    _replay(m, sc, CASES[case], N=10)
+
+
+@pytest.mark.parametrize("case", ["paper", "lri-task-abort", "thompson-task", "detect-compact"])
+def test_replay_with_dependent_outcomes(paper, case: str) -> None:
+    refined = hlsa.Scenario.load(SPECS / "grab_strut_refined_pose.toml", paper)
+    _replay(paper, refined, CASES[case], N=8)
+
+
+def _independent(paper: hlsa.Machine, sc: hlsa.Scenario, options: Options, N: int, T: int
+                 ) -> hlsa.LearningState:
+    states = []
+    for i in range(N):
+        learner = Learner(paper, options=options, seed=51_000 + i)
+        learner.run(hlsa.Simulator(sc, seed=53_000 + i), T)
+        states.append(learner.state)
+    return hlsa.LearningState.stack(states)
+
+
+def test_thompson_chooses_as_independent_learners(paper, lights_on) -> None:
+    """Thompson's posterior draws come from the engine's own Beta sampler: the replicas'
+    choices are distributed as independent learners' (and a scheme that learns otherwise
+    is told apart, so the test can fail)."""
+    options = CASES["thompson"]
+    N, T = 120, 50
+    a = _independent(paper, lights_on, options, N, T)
+    b = simulate(paper, lights_on, replicas=N, episodes=T, seed=4, options=options,
+                 record=False, engine="compiled").state
+    assert corrected_worst(a, b) >= ALPHA
+    c = simulate(paper, lights_on, replicas=N, episodes=T, seed=4, record=False,
+                 engine="compiled", options=Options(scheme="thompson", f_R=0.5)).state
+    assert corrected_worst(a, c) < ALPHA
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["pursuit", "lri", "thompson-task", "paper-task", "detect",
+                                  "thompson-compact"])
+def test_engines_choose_alike(paper, lights_on, case: str) -> None:
+    options = CASES[case]
+    N, T = 160, 60
+    a = _independent(paper, lights_on, options, N, T)
+    b = simulate(paper, lights_on, replicas=N, episodes=T, seed=4, options=options,
+                 record=False, engine="compiled").state
+    assert corrected_worst(a, b) >= ALPHA, case
+
+
+def _draws(kind: int, n: int, a: float = 1.0, b: float = 1.0, seed: int = 0) -> np.ndarray:
+    from hlsa.engines import _jit_rng
+
+    z, g = _jit_rng.seed_streams(np.random.SeedSequence(seed), 1)
+    return _jit_rng.draws(kind, n, a, b, z[0], g[0])
+
+
+def _ks(x: np.ndarray, y: np.ndarray) -> float:
+    """The two-sample Kolmogorov-Smirnov statistic."""
+    x, y = np.sort(x), np.sort(y)
+    grid = np.concatenate((x, y))
+    return float(np.abs(np.searchsorted(x, grid, "right") / x.size -
+                        np.searchsorted(y, grid, "right") / y.size).max())
+
+
+#: the KS statistic two samples of 20,000 exceed with probability 1e-4 under the same law
+KS_LIMIT = 1.95 * np.sqrt(2 / 20_000)
+
+
+@pytest.mark.parametrize("a, b", [(1.0, 1.0), (1.0, 7.5), (3.2, 1.0), (40.0, 12.0),
+                                  (1.0 + 1e-9, 600.0)])
+def test_beta_sampler_against_numpy(a: float, b: float) -> None:
+    got = _draws(3, 20_000, a, b)
+    want = np.random.default_rng(7).beta(a, b, 20_000)
+    assert ((got > 0) & (got < 1)).all()
+    assert _ks(got, want) < KS_LIMIT, (a, b)
+    assert got.mean() == pytest.approx(a / (a + b), abs=4 * np.sqrt(
+        a * b / ((a + b) ** 2 * (a + b + 1)) / 20_000))
+
+
+@pytest.mark.parametrize("kind, want", [
+    (0, lambda rng, n: rng.random(n)),
+    (1, lambda rng, n: rng.standard_normal(n)),
+    (2, lambda rng, n: rng.gamma(2.5, size=n)),
+])
+def test_uniform_normal_gamma_against_numpy(kind: int, want) -> None:
+    got = _draws(kind, 20_000, 2.5)
+    assert _ks(got, want(np.random.default_rng(3), 20_000)) < KS_LIMIT
+
+
+def test_the_ks_check_can_fail() -> None:
+    """A Beta of other shapes, and a stream's draws against a shifted law, are told apart."""
+    got = _draws(3, 20_000, 2.0, 5.0)
+    assert _ks(got, np.random.default_rng(7).beta(2.0, 4.5, 20_000)) > KS_LIMIT
+    assert _ks(_draws(1, 20_000), np.random.default_rng(3).standard_normal(20_000) + 0.05
+               ) > KS_LIMIT
+
+
+def test_streams_differ_and_repeat() -> None:
+    a, b = _draws(0, 1000, seed=1), _draws(0, 1000, seed=2)
+    assert not np.array_equal(a, b) and np.array_equal(a, _draws(0, 1000, seed=1))
