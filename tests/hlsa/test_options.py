@@ -14,7 +14,7 @@ def test_defaults_are_the_paper_semantics() -> None:
                            "propagation": "expected", "on_failure": "continue", "f_R": 1.0,
                            "f_q": 1.0, "f_p": 1.0, "step": 0.1, "resolution": 0,
                            "detect": "none", "ph_delta": 0.1, "ph_threshold": 8.0,
-                           "max_derivation": 10000}
+                           "max_derivation": 10000, "precision": "full"}
 
 
 def test_round_trip_through_json() -> None:

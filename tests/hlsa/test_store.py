@@ -459,3 +459,32 @@ def test_load_refuses_what_does_not_fit(tmp_path: Path) -> None:
     ep.discard()
     with pytest.raises(StoreError, match="cannot save"):
         learner.save(tmp_path / "no" / "dir" / "x.learner")
+
+
+def test_a_compact_run_is_recorded_as_such_and_resumes_exactly(tmp_path: Path) -> None:
+    """The options record the precision; the snapshot holds float32 estimates and int32
+    counters; resuming in pieces gives the uninterrupted compact learner's bits; a full run
+    on that file is another run, refused."""
+    m = tiny()
+    sc = tiny_scenario(m)
+    compact = Options(precision="compact")
+    for target in (0, 9, 30):
+        durable_run(tmp_path / "c.db", m, sc, target, options=compact)
+    with Store.read(tmp_path / "c.db") as store:
+        assert store.info.options.precision == "compact"
+        st = store.state()
+        assert st.R.dtype == np.float32 and st.executions.dtype == np.int32
+        learner = store.learner()
+    a = Learner(m, options=compact, seed=seed_streams(4)[0])
+    run_session(a, Simulator(sc, seed_streams(4)[1]), 30)
+    assert learner.state.equals(a.state) and learner.state.precision == "compact"
+    conn = sqlite3.connect(tmp_path / "c.db")
+    try:
+        (text,) = conn.execute("SELECT value FROM meta WHERE key = 'options'").fetchone()
+    finally:
+        conn.close()
+    assert json.loads(text)["precision"] == "compact"
+    with Store.open(tmp_path / "new.db", m, options=compact, seed=4) as store:
+        assert store.state().precision == "compact"      # the initial state, compact too
+    with pytest.raises(StoreRefusedError, match="precision"):
+        Store.open(tmp_path / "c.db", m, options=Options(), seed=4, backend="simulator")

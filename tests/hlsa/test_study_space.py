@@ -72,3 +72,16 @@ def test_bad_spaces_say_what_is_wrong(lay: Layout) -> None:
     for grids, samples, msg in cases:
         with pytest.raises(StudyError, match=msg):
             Space.build(grids, lay, samples=samples)
+
+
+def test_precision_is_a_key_of_the_space(lay: Layout) -> None:
+    """A study sweeps the learning state's precision like any option: each point's options
+    (what the results database records) say which; a bad value is refused."""
+    from hlsa.studies.keys import apply
+
+    space = Space.build([[("precision", ["full", "compact"])]], lay)
+    configs = space.configurations()
+    assert configs == [{"precision": "full"}, {"precision": "compact"}]
+    assert [apply(c, space.keys).options.precision for c in configs] == ["full", "compact"]
+    with pytest.raises(StudyError, match="precision"):
+        apply({"precision": "half"}, space.keys)

@@ -294,8 +294,9 @@ class Store:
         is StoreDamagedError."""
         snap = self._snapshot()
         if snap is None:
-            return LearningState.initial(self.layout, 1)
-        return _checked_state(self.path, snap, self.layout)
+            return LearningState.initial(self.layout, 1,
+                                         compact=self.info.options.precision == "compact")
+        return _checked_state(self.path, snap, self.layout, self.info.options.precision)
 
     def learner(self) -> Learner:
         """A learner at the last committed episode: its state and random generator restored
@@ -305,7 +306,7 @@ class Store:
         if snap is None:
             return Learner(self.layout, info.command, info.options,
                            seed=seed_streams(info.seed)[0])
-        state = _checked_state(self.path, snap, self.layout)
+        state = _checked_state(self.path, snap, self.layout, info.options.precision)
         rng = _checked_rng(self.path, snap)
         return Learner(self.layout, info.command, info.options, seed=rng, state=state)
 
@@ -502,12 +503,17 @@ def _checked_rng(path: Path, snap: Snapshot) -> np.random.Generator:
         raise damaged(path, "snapshot", "1", "rng", str(exc)) from None
 
 
-def _checked_state(path: Path, snap: Snapshot, layout: Layout) -> LearningState:
-    """The snapshot's learning state, fitting the machine and usable (StoreDamagedError)."""
+def _checked_state(path: Path, snap: Snapshot, layout: Layout,
+                   precision: str | None = None) -> LearningState:
+    """The snapshot's learning state, fitting the machine (and the options' precision, when
+    given) and usable (StoreDamagedError)."""
     try:
         state = LearningState.from_bytes(snap.state, layout)
         if state.n_replicas != 1:
             raise StoreError(f"it holds {state.n_replicas} replicas, not 1")
+        if precision is not None and state.precision != precision:
+            raise StoreError(f"it is a {state.precision} learning state, the run's options "
+                             f"say precision {precision!r}")
         state.validate(layout)
     except StoreError as exc:
         raise damaged(path, "snapshot", "1", "state", str(exc)) from None
