@@ -268,20 +268,22 @@ class PurePython:
 
 
 def worker(kind: str, name: str, replicas: int, episodes: int, record: str,
-           engine: str = "numpy") -> dict[str, Any]:
+           engine: str = "numpy", options: str = "{}") -> dict[str, Any]:
     import hlsa
     import numpy as np
     from hlsa.engines._kernel import Engine
     from hlsa.engines.compiled import CompiledEngine
 
     machine, scenario, opts, default_T, desc = setup(name)
+    opts = hlsa.Options.from_dict({**opts.to_dict(), **json.loads(options)})
     T = episodes or default_T
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     lay = hlsa.Layout.of(machine)
     out: dict[str, Any] = {"kind": kind, "machine": name, "description": desc,
-                           "replicas": replicas, "episodes": T, "engine": engine}
+                           "replicas": replicas, "episodes": T, "engine": engine,
+                           "options": json.loads(options)}
     if kind == "vectorized":
-        rec: Any = True if record == "all" else ("metrics",) if record == "metrics" else False
+        rec: Any = {"all": True, "metrics": ("metrics",)}.get(record, False)
         if engine != "numpy":        # the kernels' load (or first compilation), apart
             t0 = time.perf_counter()
             hlsa.simulate(machine, scenario, replicas=2, episodes=1, seed=0, options=opts,
@@ -297,8 +299,12 @@ def worker(kind: str, name: str, replicas: int, episodes: int, record: str,
                       record=rec, engine=engine)
         one = time.perf_counter() - t1
         per = (seconds - one) / (T - 1)
-        st = hlsa.LearningState.initial(lay, min(replicas, 1000))
+        out["needs"] = episode_needs(lay, run.state, T)
+        st = hlsa.LearningState.initial(lay, min(replicas, 1000),
+                                        compact=opts.precision == "compact")
         sim = hlsa.BatchSimulator(scenario, st.n_replicas, 0)
+        if opts.detect != "none":
+            st = st.with_detector()
         eng: Any = (Engine(lay, 0, opts, st, np.random.default_rng(0), sim) if engine == "numpy"
                     else CompiledEngine(lay, 0, opts, st, np.random.SeedSequence(0), sim))
         n = st.n_replicas
@@ -332,8 +338,9 @@ REPEAT = {"times": 1}
 
 
 def run_worker(kind: str, name: str, replicas: int, episodes: int = 0,
-               record: str = "metrics", engine: str = "numpy") -> dict[str, Any]:
-    runs = [_run_worker(kind, name, replicas, episodes, record, engine)
+               record: str = "metrics", engine: str = "numpy", options: str = "{}"
+               ) -> dict[str, Any]:
+    runs = [_run_worker(kind, name, replicas, episodes, record, engine, options)
             for _ in range(REPEAT["times"])]
     best = max(runs, key=lambda r: r["episodes_per_second"])
     best["repeats"] = len(runs)
@@ -341,19 +348,19 @@ def run_worker(kind: str, name: str, replicas: int, episodes: int = 0,
 
 
 def _run_worker(kind: str, name: str, replicas: int, episodes: int,
-                record: str, engine: str) -> dict[str, Any]:
+                record: str, engine: str, options: str) -> dict[str, Any]:
     out = subprocess.run([sys.executable, __file__, "--worker", kind, "--machine", name,
                           "--replicas", str(replicas), "--episodes", str(episodes),
-                          "--record", record, "--engine", engine], capture_output=True,
-                         text=True, check=True)
+                          "--record", record, "--engine", engine, "--options", options],
+                         capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
-    ap.add_argument("--replicas", default="50,1000,10000,100000",
-                    help="replica counts of the paper's machine")
+    ap.add_argument("--replicas", default="1000,10000",
+                    help="replica counts of the paper's machine (default 1000,10000)")
     ap.add_argument("--episodes", type=int, default=0, help=argparse.SUPPRESS)
     ap.add_argument("--py-replicas", type=int, default=PY_REPLICAS,
                     help="replicas actually run by pure Python (its rate is extrapolated)")
@@ -361,14 +368,22 @@ def main() -> None:
                     help="run every configuration K times, keep the fastest (default 1)")
     ap.add_argument("--quick", action="store_true",
                     help="fewer configurations (paper at 10,000, the smallest layered one)")
-    ap.add_argument("--worker", choices=["vectorized", "python"], help=argparse.SUPPRESS)
+    ap.add_argument("--section", choices=["all", "sizes", "schemes"], default="all",
+                    help="the replica and machine sizes, every scheme and valuation (with the "
+                         "limit), or both (default)")
+    ap.add_argument("--worker", choices=["vectorized", "python", "probe"],
+                    help=argparse.SUPPRESS)
+    ap.add_argument("--options", default="{}", help=argparse.SUPPRESS)
     ap.add_argument("--machine", default="paper", help=argparse.SUPPRESS)
     ap.add_argument("--record", default="metrics", help=argparse.SUPPRESS)
     ap.add_argument("--engine", default="numpy", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.worker == "probe":
+        print(json.dumps(probe()))
+        return
     if args.worker:
         print(json.dumps(worker(args.worker, args.machine, int(args.replicas), args.episodes,
-                                args.record, args.engine)))
+                                args.record, args.engine, args.options)))
         return
     from hlsa.engines.compiled import available
 
@@ -381,6 +396,19 @@ def main() -> None:
     if args.quick:
         sizes = [10000]
     print(f"HLSA runtime throughput; {platform.python_version()}, {platform.machine()}")
+    rows = _sizes(args, sizes, compiled) if args.section != "schemes" else []
+    schemes = _schemes(args.quick, compiled) if args.section != "sizes" else {}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({
+        "benchmark": "runtime_throughput", "python": platform.python_version(),
+        "platform": platform.platform(), "rows": rows, "schemes": schemes}, indent=2) + "\n",
+        encoding="utf-8")
+    print(f"wrote {args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out}")
+
+
+def _sizes(args: argparse.Namespace, sizes: list[int], compiled: bool) -> list[dict[str, Any]]:
+    """The paper's machine by replica count and the machines by size, on both engines and
+    pure Python (the first table)."""
     rows: list[dict[str, Any]] = []
     py: dict[str, dict[str, Any]] = {}
     configs = [("paper", n) for n in sizes] + [("paper-markov", 10000)]
@@ -429,11 +457,142 @@ def main() -> None:
         d = next(r["vectorized"]["description"] for r in rows if r["machine"] == name)
         print(f"  {name}: {d}")
     _goals(rows)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({
-        "benchmark": "runtime_throughput", "python": platform.python_version(),
-        "platform": platform.platform(), "rows": rows}, indent=2) + "\n", encoding="utf-8")
-    print(f"wrote {args.out.relative_to(ROOT) if args.out.is_relative_to(ROOT) else args.out}")
+    return rows
+
+
+# -- every scheme and valuation, and the limit ------------------------------------------
+
+#: the schemes section's configurations: name -> options (beside the machine's own)
+SCHEME_CASES: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "pursuit": {"scheme": "pursuit", "step": 0.2},
+    "lri": {"scheme": "lri", "step": 0.2},
+    "thompson": {"scheme": "thompson"},
+    "paper-task": {"valuation": "task"},
+    "thompson-task": {"scheme": "thompson", "valuation": "task"},
+    "page-hinkley": {"detect": "page-hinkley"},
+}
+#: machine -> (replicas, episodes) of the schemes section (small: every row is a process)
+SCHEME_MACHINES = {"paper": (4000, 100), "layered-900": (500, 16)}
+SCHEME_MACHINES_QUICK = {"paper": (2000, 60), "layered-155": (1000, 20)}
+
+
+def episode_needs(lay: Any, st: Any, episodes: int) -> dict[str, float]:
+    """What an episode must do at least, per replica, from a run's final state: its
+    executions, the random numbers it draws (one per execution's outcome, one per choice
+    among several actions or productions), and the bytes of the learning state it reads
+    (the groups of the primitives executed and of the nonterminals used, in the compiled
+    engine's block layout: 1 + 5K and 1 + 2K slots)."""
+    import numpy as np
+
+    N = st.n_replicas
+    per = 1.0 / (N * episodes)
+    size = st.R.dtype.itemsize
+    k_act = np.array([len(r) for r in lay.primitive_actions])[lay.action_primitive]
+    k_prod = np.array([len(r) for r in lay.nonterminal_productions])[lay.production_nonterminal]
+    execs = st.executions.sum(axis=(0, 2)).astype(float)       # per action
+    uses = st.uses.sum(axis=(0, 2)).astype(float)              # per production
+    draws = execs.sum() + execs[k_act > 1].sum() + uses[k_prod > 1].sum()
+    slots = 1 + (execs * (1 + 5 * k_act)).sum() * per + (uses * (1 + 2 * k_prod)).sum() * per
+    block = (1 + 5 * lay.n_actions + lay.n_primitives + lay.n_nonterminals +
+             2 * lay.n_productions) * size
+    touched = min(slots * size, block)
+    return {"executions": float(execs.sum() * per), "draws": float(draws * per),
+            "bytes": float(2 * touched)}       # read, and written back
+
+
+def probe() -> dict[str, float]:
+    """This machine's rates: memory bandwidth (a large copy, bytes read and written per
+    second) and random numbers (the compiled engine's SplitMix64 uniforms per second, one
+    thread)."""
+    import numpy as np
+
+    a = np.ones(2 ** 25)                                     # 256 MiB
+    b = np.empty_like(a)
+    best = 0.0
+    for _ in range(3):
+        t0 = time.perf_counter()
+        np.copyto(b, a)
+        best = max(best, 2 * a.nbytes / (time.perf_counter() - t0))
+    out = {"bandwidth": best, "draws_per_second": float("nan")}
+    try:
+        from hlsa.engines import _jit_rng
+    except ImportError:
+        return out
+    z, g = _jit_rng.seed_streams(np.random.SeedSequence(0), 1)
+    _jit_rng.draws(0, 10, 0.0, 0.0, z[0], g[0])
+    n, rate = 2 ** 23, 0.0
+    for _ in range(3):
+        t0 = time.perf_counter()
+        _jit_rng.draws(0, n, 0.0, 0.0, z[0], g[0])
+        rate = max(rate, n / (time.perf_counter() - t0))
+    out["draws_per_second"] = rate
+    return out
+
+
+def limit_seconds(needs: dict[str, float], rates: dict[str, float], threads: int) -> float:
+    """A lower bound on the time of one replica's episode: its bytes at the machine's
+    bandwidth (shared by the threads), or its random numbers at one stream's rate per
+    thread, whichever takes longer."""
+    mem = needs["bytes"] / rates["bandwidth"]
+    rng = needs["draws"] / (rates["draws_per_second"] * threads)
+    return max(mem, rng)
+
+
+def _schemes(quick: bool, compiled: bool) -> dict[str, Any]:
+    """Every scheme and valuation (and the detector) on both engines, the compact state
+    beside the default on the compiled one; each row with its distance from the limit."""
+    out = subprocess.run([sys.executable, __file__, "--worker", "probe"], capture_output=True,
+                         text=True, check=True)
+    rates = json.loads(out.stdout.strip().splitlines()[-1])
+    threads = 1
+    if compiled:
+        import numba
+
+        threads = int(numba.get_num_threads())
+    rows: list[dict[str, Any]] = []
+    machines = SCHEME_MACHINES_QUICK if quick else SCHEME_MACHINES
+    engines = [("numpy", "full")] + ([("compiled", "full"), ("compiled", "compact")]
+                                     if compiled else [])
+    for name, (n, T) in machines.items():
+        for case, extra in SCHEME_CASES.items():
+            for engine, precision in engines:
+                opts = {**extra, "precision": precision}
+                v = run_worker("vectorized", name, n, T, record="none", engine=engine,
+                               options=json.dumps(opts))
+                bound = limit_seconds(v["needs"], rates, threads if engine == "compiled" else 1)
+                rows.append({"machine": name, "case": case, "engine": engine,
+                             "precision": precision, "replicas": n, "episodes": T,
+                             # a run's episodes alone (its start-up and summary apart)
+                             "episodes_per_second": n / v["per_episode"],
+                             "executions_per_second": (n * v["needs"]["executions"] /
+                                                       v["per_episode"]),
+                             "state_bytes_per_replica": v["state_bytes_per_replica"],
+                             "needs": v["needs"], "limit_episodes_per_second": 1 / bound,
+                             "times_the_limit": v["per_episode"] / n / bound})
+    head = (f"{'machine':>12} {'case':>14} {'engine':>8} {'state':>7} | {'eps/s':>10} "
+            f"{'/paper':>6} {'exec/s':>11} | {'B/ep':>6} {'draws':>6} {'limit eps/s':>12} "
+            f"{'x limit':>7}")
+    print()
+    print(f"every scheme and valuation (record off, start-up apart; bandwidth "
+          f"{rates['bandwidth'] / 1e9:.1f} GB/s, "
+          f"{rates['draws_per_second'] / 1e6:.0f} M draws/s per thread, "
+          f"{threads} compiled thread(s))")
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        base = next(b for b in rows if b["machine"] == r["machine"] and b["case"] == "paper"
+                    and b["engine"] == r["engine"] and b["precision"] == r["precision"])
+        print(f"{r['machine']:>12} {r['case']:>14} {r['engine']:>8} {r['precision']:>7} | "
+              f"{r['episodes_per_second']:>10,.0f} "
+              f"{r['episodes_per_second'] / base['episodes_per_second']:>6.2f} "
+              f"{r['executions_per_second']:>11,.0f} | {r['needs']['bytes']:>6,.0f} "
+              f"{r['needs']['draws']:>6.1f} {r['limit_episodes_per_second']:>12,.0f} "
+              f"{r['times_the_limit']:>7.1f}")
+    print("/paper: against the paper scheme on the same machine, engine and precision; "
+          "x limit: the time per episode over the lower bound (bytes of state read and "
+          "written at the copy bandwidth, or random numbers at the stream's rate)")
+    return {"rates": rates, "threads": threads, "rows": rows}
 
 
 def _engines(row: dict[str, Any]) -> list[tuple[dict[str, Any], float, dict[str, Any] | None]]:

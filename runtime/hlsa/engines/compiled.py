@@ -66,8 +66,10 @@ def available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-#: About how long numba takes to compile the kernels the first time, on a 2-core machine.
-COMPILE_SECONDS = 35
+#: About how long numba takes to compile the kernels the first time, on an idle 2-core machine
+#: (measured: 55 s of CPU with the helpers inlined, against 39 s without, for 2 to 3 times
+#: the episodes per second).
+COMPILE_SECONDS = 55
 
 
 def kernels_cached() -> bool | None:
