@@ -294,3 +294,23 @@ def test_without_numba_the_error_says_what_to_install() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert "needs numba" in out and "grammarc[compiled]" in out
+
+
+def test_one_compiled_kernel_serves_every_option(paper, lights_off) -> None:
+    """Options, precisions, recording, dependent outcomes and the ahead-of-time warm-up all
+    call the kernel with the same argument types: numba compiles it once per machine (a
+    second signature would cost another minute on first use)."""
+    from hlsa.engines import _jit
+
+    from .conftest import SPECS
+
+    compiled.warm()
+    refined = hlsa.Scenario.load(SPECS / "grab_strut_refined_pose.toml", paper)
+    for options, sc, record in [
+        (Options(), lights_off, True), (Options(), lights_off, False),
+        (Options(scheme="thompson", valuation="task", precision="compact"), lights_off, True),
+        (Options(detect="page-hinkley", scheme="lri"), refined, False),
+    ]:
+        simulate(paper, sc, replicas=3, episodes=3, options=options, record=record,
+                 engine="compiled")
+    assert len(_jit.run_chunks.signatures) == 1, _jit.run_chunks.signatures

@@ -149,6 +149,12 @@ SCRATCH = 64
 HULL_POINTS = 8
 
 
+def _copy(a: Any, dtype: type) -> np.ndarray:
+    """A writable C-ordered copy: the kernel's signature knows a read-only array from a
+    writable one, and a second signature would be compiled again (about a minute)."""
+    return np.array(a, dtype=dtype, order="C")
+
+
 def _threads() -> int:
     """How many threads the engine runs on: numba's (`NUMBA_NUM_THREADS`, or
     `numba.set_num_threads`)."""
@@ -279,7 +285,7 @@ class CompiledEngine:
         self.trace: dict[int, TraceRow] = {}
         self.measure: np.ndarray | None = None
         self.rs, self.gam = self.jit.seed_streams(seq, N)
-        self.rel = np.ascontiguousarray(env.scenario.reliability, dtype=np.float64)
+        self.rel = _copy(env.scenario.reliability, np.float64)
         self.true = np.zeros(N, dtype=np.int64)
         #: with the truth known: its reliabilities ([S, A]) and the true J of what each
         #: replica ran in the last episode (set up at the first episode)
@@ -348,11 +354,10 @@ class CompiledEngine:
         empty[list(order.empty)] = True
         used = np.array(lay.used_primitives(command), dtype=np.int64)
         self._D = (rew, bound, val_start, val_count, flat,
-                   np.ascontiguousarray(lay.prior, dtype=np.float64),
-                   np.ascontiguousarray(np.broadcast_to(lay.confidence, (S, A)),
-                                        dtype=np.float64),
-                   np.ascontiguousarray(lay.q0, dtype=np.float64),
-                   np.ascontiguousarray(lay.p0, dtype=np.float64),
+                   _copy(lay.prior, np.float64),
+                   _copy(np.broadcast_to(lay.confidence, (S, A)), np.float64),
+                   _copy(lay.q0, np.float64),
+                   _copy(lay.p0, np.float64),
                    (seq, comp_start, comp_len, cyclic, empty), used)
         dep = env.dependence
         if dep is None:
@@ -366,7 +371,7 @@ class CompiledEngine:
                          np.array([r[1] for r in dep.rules], dtype=np.int8),
                          np.array([r[2] for r in dep.rules], dtype=bool).reshape(-1, A),
                          np.array([r[3] for r in dep.rules], dtype=np.float64).reshape(-1, S, A),
-                         np.ascontiguousarray(dep.row_of[:E + 1], dtype=np.int64))
+                         _copy(dep.row_of[:E + 1], np.int64))
             self.n_ref = len(dep.ref)
 
     # -- the listeners' arrays ---------------------------------------------------------
@@ -474,7 +479,7 @@ class CompiledEngine:
             np.copyto(self.true, env.true_state)
         if self.measure is not None and self._measure is None:
             self.run_J = np.zeros(self.N)
-            self._measure = np.ascontiguousarray(self.measure, dtype=np.float64)
+            self._measure = _copy(self.measure, np.float64)
         sums = self.scratch.sums
         sums[-1].fill(0)                       # the preference counts are per episode
         lo = 0
@@ -610,18 +615,23 @@ class CompiledEngine:
 
 
 def warm() -> float:
-    """Compile the kernels now (or load them from numba's cache): seconds it took."""
+    """Compile the kernels now (or load them from numba's cache): seconds it took (two
+    episodes of two replicas of the package's example machine, run by the engine itself)."""
     import time
 
     from ..model.machine import EXAMPLE, Machine
     from ..simulation.scenario import Scenario
-    from .vectorized import simulate
 
     t0 = time.perf_counter()
     m = Machine.model_validate(EXAMPLE)
+    lay = Layout.of(m)
     sc = Scenario.parse("[scenario]\nepisodes = 2\n[reliability]\na1 = 0.2\na2 = 0.5\n"
                         "a3 = 0.9\n", m)
-    simulate(m, sc, replicas=2, engine="compiled")
+    engine = CompiledEngine(lay, 0, Options(), LearningState.initial(lay, 2),
+                            np.random.SeedSequence(0), BatchSimulator(sc, 2, 0))
+    for t in range(2):
+        engine.episode(t)
+    engine.finish()
     return time.perf_counter() - t0
 
 
