@@ -561,15 +561,16 @@ def _schemes(quick: bool, compiled: bool) -> dict[str, Any]:
                 v = run_worker("vectorized", name, n, T, record="none", engine=engine,
                                options=json.dumps(opts))
                 bound = limit_seconds(v["needs"], rates, threads if engine == "compiled" else 1)
+                # a run's episodes alone (start-up and summary apart), unless noise makes the
+                # 1-episode run look dearer than that: then the whole run's time
+                per = v["per_episode"] if v["per_episode"] > 0 else v["seconds"] / T
                 rows.append({"machine": name, "case": case, "engine": engine,
                              "precision": precision, "replicas": n, "episodes": T,
-                             # a run's episodes alone (its start-up and summary apart)
-                             "episodes_per_second": n / v["per_episode"],
-                             "executions_per_second": (n * v["needs"]["executions"] /
-                                                       v["per_episode"]),
+                             "episodes_per_second": n / per,
+                             "executions_per_second": n * v["needs"]["executions"] / per,
                              "state_bytes_per_replica": v["state_bytes_per_replica"],
                              "needs": v["needs"], "limit_episodes_per_second": 1 / bound,
-                             "times_the_limit": v["per_episode"] / n / bound})
+                             "times_the_limit": per / n / bound})
     head = (f"{'machine':>12} {'case':>14} {'engine':>8} {'state':>7} | {'eps/s':>10} "
             f"{'/paper':>6} {'exec/s':>11} | {'B/ep':>6} {'draws':>6} {'limit eps/s':>12} "
             f"{'x limit':>7}")
