@@ -186,14 +186,22 @@ def test_run_on_the_compiled_engine(capsys: pytest.CaptureFixture[str]) -> None:
     assert status == 0 and json.loads(out)["engine"] == "numpy"
 
 
-@pytest.mark.parametrize("extra, words", [
-    (["--scheme", "lri"], "--engine compiled: the compiled engine does not cover scheme 'lri'"),
-    (["--valuation", "task"], "valuation 'task'"),
-    (["--db", "x.db", "-n", "3"], "--engine compiled runs the vectorised simulator's replicas"),
+@pytest.mark.parametrize("extra, off, words", [
+    (["--scheme", "lri"], ("SCHEMES", "lri"),
+     "--engine compiled: the compiled engine does not cover scheme 'lri'"),
+    (["--valuation", "task"], ("VALUATIONS", "task"), "valuation 'task'"),
+    (["--db", "x.db", "-n", "3"], None,
+     "--engine compiled runs the vectorised simulator's replicas"),
 ])
 def test_run_compiled_engine_refuses_what_it_does_not_cover(
-        extra: list[str], words: str, tmp_path: Path, capsys: pytest.CaptureFixture[str],
-        monkeypatch: pytest.MonkeyPatch) -> None:
+        extra: list[str], off: tuple[str, str] | None, words: str, tmp_path: Path,
+        capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """The compiled engine runs every scheme and valuation of the package; one whose
+    `compiled` flag is off (a scheme registered from outside, say) is refused up front."""
+    import hlsa.learning
+
+    if off is not None:
+        monkeypatch.setattr(getattr(hlsa.learning, off[0])[off[1]], "compiled", False)
     monkeypatch.chdir(tmp_path)
     status, _, err = run(["run", str(PAPER), "--scenario", str(LIGHTS_ON), "--engine",
                             "compiled", *extra], capsys)
