@@ -22,7 +22,7 @@ import pytest
 from hlsa import Learner, Options, simulate
 from hlsa.engines import compiled
 
-from .conftest import SPECS, act, machine, prod, replay
+from .conftest import act, machine, prod, replay
 from .test_engine_large import CASES, small
 from .test_equivalence import ALPHA, corrected_worst
 
@@ -225,22 +225,53 @@ def test_snapshots_and_continuing_from_a_state() -> None:
     assert short.state.episodes.sum() == 32 * 20        # the state given is not touched
 
 
+@pytest.mark.parametrize("family, name, options, words", [
+    ("SCHEMES", "lri", Options(scheme="lri"), "scheme 'lri' (it runs 'paper' or 'pursuit' or "
+                                              "'thompson')"),
+    ("VALUATIONS", "task", Options(valuation="task"), "valuation 'task'"),
+    ("DETECTORS", "page-hinkley", Options(detect="page-hinkley"), "change detector"),
+])
+def test_what_it_does_not_cover_is_refused(monkeypatch, family: str, name: str,
+                                           options: Options, words: str) -> None:
+    """Every scheme, valuation and detector runs compiled; one that says it does not is
+    refused, by `covers`, with what to do."""
+    import hlsa.learning as learning
+
+    m, sc = small()
+    assert compiled.covers(options) is None
+    monkeypatch.setattr(getattr(learning, family)[name], "compiled", False)
+    with pytest.raises(hlsa.OptionsError, match=re.escape(words)):
+        simulate(m, sc, replicas=4, options=options, engine="compiled")
+    why = compiled.covers(options)
+    assert why is not None and words in why and why.endswith("run with engine 'numpy'")
+
+
 @pytest.mark.parametrize("options, words", [
-    (Options(scheme="lri"), "scheme 'lri'"),
-    (Options(valuation="task"), "valuation 'task'"),
-    (Options(detect="page-hinkley"), "change detector"),
-    (Options(detect="page-hinkley", ph_on="error"), "change detector"),
+    (Options(detect="page-hinkley", ph_on="error"), "the detector on prediction errors"),
     (Options(estimates="context"), "estimates 'context'"),
     (Options(scheme="top-two", explore=1.0), "scheme 'top-two'"),
-    (Options(estimates="context", scheme="thompson", valuation="task"),
-     "scheme 'thompson' (it runs 'paper'); valuation 'task' (it runs 'production'); "
-     "estimates 'context'"),
+    (Options(scheme="thompson", explore=1.0), "forced exploration (explore 1)"),
+    (Options(estimates="context", scheme="lri", valuation="task"),
+     "estimates 'context' (it runs 'action')"),
 ])
-def test_what_it_does_not_cover_is_refused(options: Options, words: str) -> None:
+def test_what_the_kernel_does_not_run_is_refused(options: Options, words: str) -> None:
+    """Conditioned estimates, top-two, forced exploration and the detector on prediction
+    errors run on the numpy engine only."""
     m, sc = small()
     with pytest.raises(hlsa.OptionsError, match=re.escape(words)):
         simulate(m, sc, replicas=4, options=options, engine="compiled")
-    assert compiled.covers(options) is not None and words in compiled.covers(options)
+    why = compiled.covers(options)
+    assert why is not None and words in why
+
+
+def test_refusals_are_one_table(monkeypatch) -> None:
+    """An option the kernel does not run is refused by adding one entry to the table."""
+    m, sc = small()
+    monkeypatch.setattr(compiled, "REFUSALS", (*compiled.REFUSALS, lambda opt: (
+        "forgetting f_p below 1" if opt.f_p < 1 else None)))
+    simulate(m, sc, replicas=4, engine="compiled", record=False)
+    with pytest.raises(hlsa.OptionsError, match="does not cover forgetting f_p below 1; run "):
+        simulate(m, sc, replicas=4, options=Options(f_p=0.5), engine="compiled")
 
 
 def test_other_environments_and_bad_names_are_refused() -> None:
@@ -264,18 +295,6 @@ def test_other_environments_and_bad_names_are_refused() -> None:
         simulate(m, sc, replicas=4, engine="fast")
 
 
-def test_dependent_outcomes_are_refused() -> None:
-    text = (SPECS / "grab_strut_refined_pose.toml").read_text(encoding="utf-8")
-    paper = hlsa.Machine.load(SPECS.parent / "tests" / "hlsa" / "data" /
-                              "grab_strut.machine.json")
-    try:
-        sc = hlsa.Scenario.parse(text, paper)
-    except hlsa.HlsaError:
-        pytest.skip("the refined-pose scenario is for another machine")
-    with pytest.raises(hlsa.OptionsError, match="dependent outcomes"):
-        simulate(paper, sc, replicas=4, engine="compiled")
-
-
 def test_derivation_limit() -> None:
     m, sc = long_loop()
     with pytest.raises(hlsa.DerivationLimitError, match="more than 20 productions"):
@@ -295,3 +314,23 @@ def test_without_numba_the_error_says_what_to_install() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert "needs numba" in out and "grammarc[compiled]" in out
+
+
+def test_one_compiled_kernel_serves_every_option(paper, lights_off) -> None:
+    """Options, precisions, recording, dependent outcomes and the ahead-of-time warm-up all
+    call the kernel with the same argument types: numba compiles it once per machine (a
+    second signature would cost another minute on first use)."""
+    from hlsa.engines import _jit
+
+    from .conftest import SPECS
+
+    compiled.warm()
+    refined = hlsa.Scenario.load(SPECS / "grab_strut_refined_pose.toml", paper)
+    for options, sc, record in [
+        (Options(), lights_off, True), (Options(), lights_off, False),
+        (Options(scheme="thompson", valuation="task", precision="compact"), lights_off, True),
+        (Options(detect="page-hinkley", scheme="lri"), refined, False),
+    ]:
+        simulate(paper, sc, replicas=3, episodes=3, options=options, record=record,
+                 engine="compiled")
+    assert len(_jit.run_chunks.signatures) == 1, _jit.run_chunks.signatures

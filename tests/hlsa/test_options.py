@@ -16,7 +16,7 @@ def test_defaults_are_the_paper_semantics() -> None:
                            "explore": 0.0, "leader": 0.5, "challenges": 10,
                            "detect": "none", "ph_delta": 0.1, "ph_threshold": 8.0,
                            "ph_on": "outcome", "context_depth": 1, "shrinkage": 0.25,
-                           "max_derivation": 10000}
+                           "max_derivation": 10000, "precision": "full"}
 
 
 def test_round_trip_through_json() -> None:

@@ -143,7 +143,11 @@ class Learner:
         self.contexts = self.estimator.contexts(self.layout)
         given = state is not None
         if state is None:
-            state = LearningState.initial(self.layout, 1)
+            state = LearningState.initial(self.layout, 1,
+                                          compact=self.options.precision == "compact")
+        elif state.precision != self.options.precision:
+            raise OptionsError(f"the learning state's precision is {state.precision}, the "
+                               f"options' {self.options.precision}")
         if self.detector.active:
             state = state.with_detector()
         if self.contexts is not None:

@@ -76,6 +76,7 @@ class PageHinkley(Detector):
     help = ("a two-sided Page-Hinkley test on every action's outcomes that restarts what a "
             "change invalidates")
     parameters = (PH_DELTA, PH_THRESHOLD, PH_ON)
+    compiled = True
 
     def errors(self) -> bool:
         return bool(self.options.ph_on == "error")

@@ -53,6 +53,7 @@ class Thompson(EstimatorScheme):
             "the estimates favour")
     samples = True
     parameters = (EXPLORE,)
+    compiled = True
 
     def describe(self) -> str:
         c = self.options.explore
