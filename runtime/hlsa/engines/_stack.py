@@ -25,7 +25,7 @@ own terminals gathers them wherever they lie in the task.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
@@ -33,9 +33,6 @@ from ..model.layout import Layout
 from ._episode import Episode
 from ._learn import by_value
 from ._sampled import Sample
-
-if TYPE_CHECKING:
-    from ._kernel import Engine
 
 __all__ = ["StackDerivation", "StackTables"]
 
@@ -63,7 +60,9 @@ class StackTables:
 class StackDerivation:
     """Derives and runs a context-free command's task for the replicas of a group."""
 
-    def __init__(self, engine: Engine, pick: Pick) -> None:
+    def __init__(self, engine: Any, pick: Pick) -> None:
+        # `engine` is the numpy engine (`_kernel.Engine`), which drives this module: typed
+        # loosely, so that the two make no import circle, not even for a type checker
         self.eng = engine
         self.pick = pick
         self.tab = StackTables(engine.lay)

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 from ..model.derivation import yield_of
 from ..model.graph import components
 from ..model.layout import Layout
-from .valuation import TIE, Best, Point, _hull
+from .points import TIE, Best, Point, _hull
 
 __all__ = ["EMPTY", "Hull", "HullOrder", "TreeHulls", "TreeStack", "combine"]
 
