@@ -64,7 +64,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--engine", choices=["numpy", "compiled"], default="numpy",
                    help="how the simulator's replicas run: numpy (default) or compiled "
                         "(numba, the 'compiled' extra: faster on large machines, its own "
-                        "random streams; the paper's scheme only); see docs/runtime.md")
+                        "random streams; regular commands, every scheme but top-two); see "
+                        "docs/runtime.md")
     p.add_argument("--format", choices=["text", "json"], default="text")
     p.add_argument("--plot", metavar="FILE.png",
                    help="draw the production probabilities and J estimates against the episode")
@@ -127,5 +128,17 @@ def run(args: argparse.Namespace) -> int:
         names = [c.name for c in machine.commands]
         hint = did_you_mean(args.command, names, f"the commands are: {', '.join(names)}")
         raise Exit(2, f"--command {args.command}: no such command in {args.spec}; {hint}")
+    _check_context_free(options, machine)
     scenario = None if args.scenario is None else read_scenario(args.scenario, machine)
     return int(mode.learn(args, machine, scenario, options))
+
+
+def _check_context_free(options: Options, machine: Any) -> None:
+    """Exit 2 when the options cannot learn the machine's context-free commands."""
+    from hlsa import Layout, OptionsError
+    from hlsa.learning.coverage import check_context_free
+
+    try:
+        check_context_free(options, Layout.of(machine))
+    except OptionsError as exc:
+        raise Exit(2, str(exc)) from None

@@ -109,6 +109,21 @@ def test_compile_writes_version_2_and_run_learns_with_it(
            "context-free commands yet; run with engine 'numpy'" in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("extra, words", [
+    (["--estimates", "context"], "conditioned estimates (estimates 'context') cover regular "
+                                 "commands only; use estimates 'action'"),
+    (["--scheme", "top-two"], "scheme 'top-two' covers regular commands only; use scheme "
+                              "'thompson'"),
+])
+def test_what_covers_regular_commands_only_is_refused_up_front(
+        extra: list[str], words: str, capsys: pytest.CaptureFixture[str]) -> None:
+    status, out, err = run(["run", str(TIDY), "--scenario", str(ROOT / "specs" / "tidy.toml"),
+                            "--episodes", "3", *extra], capsys)
+    assert status == 2 and out == ""
+    assert f"grammarc: error: command tidy is context-free: {words}" in err
+    assert "Traceback" not in err
+
+
 def test_check_json_summary_of_a_context_free_command(capsys: pytest.CaptureFixture[str]) -> None:
     status, out, _ = run(["check", "--format", "json", str(TIDY)], capsys)
     assert status == 0
