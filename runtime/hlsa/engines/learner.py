@@ -544,11 +544,9 @@ class Episode:
                     if walk is not None:
                         walk.expand(i)
                     continue
-                if walk is not None:
+                if walk is not None:            # whole tasks: the rest of the stack's hulls
                     costs = walk.alternatives(x)
                     walk.expand(i)
-                elif hulls is not None:
-                    costs = hulls.alternatives(x, *_prefix(lay, self._derivation[:k], values))
                 else:
                     if x not in local:
                         local[x] = [production_cost(lay, R, q, j, opt.propagation, cache)
