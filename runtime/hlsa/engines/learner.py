@@ -534,37 +534,42 @@ class Episode:
         local: dict[int, list[float]] = {}
         node = graph.start
         sites: list[int] = []                   # of the terminals before this use
+
+        def own_costs(x: int, prods: range) -> list[float]:
+            """Each production of x valued by its own terminals (computed once)."""
+            if x not in local:
+                local[x] = [production_cost(lay, R, q, j, opt.propagation, cache)
+                            for j in prods]
+            return local[x]
+
+        def learn_use(k: int, i: int, x: int, prods: range, costs: list[float]) -> None:
+            """Step c for the k-th production of the derivation, i, with these costs."""
+            name = lay.nonterminals[x]
+            if name not in pcost:
+                pcost[name] = {lay.production_text[j]: c
+                               for j, c in zip(prods, costs, strict=True)}
+            W_p[x] = opt.f_p * W_p[x] + 1.0
+            if isinstance(scheme, EstimatorScheme):
+                scheme.update(p, prods, tie_lambda(costs), W_p[x])
+            else:
+                assert isinstance(scheme, RewardScheme)
+                J = realized[-1] if by_task else realized[k]
+                if J is not None:
+                    beta = max(0.0, 1.0 - J / bounds[x])
+                    scheme.update(p, prods, i - prods.start, beta)
+
         for k, i in enumerate(self._derivation):
             x = lay.production_nonterminal_list[i]
             prods = lay.nonterminal_productions[x]
             if cf:
                 if walk is not None:
                     walk.next()
-                if len(prods) == 1:
-                    if walk is not None:
-                        walk.expand(i)
-                    continue
-                if walk is not None:            # whole tasks: the rest of the stack's hulls
-                    costs = walk.alternatives(x)
+                if len(prods) > 1:
+                    # whole tasks: the rest of the stack's hulls; else own terminals
+                    costs = walk.alternatives(x) if walk is not None else own_costs(x, prods)
+                    learn_use(k, i, x, prods, costs)
+                if walk is not None:
                     walk.expand(i)
-                else:
-                    if x not in local:
-                        local[x] = [production_cost(lay, R, q, j, opt.propagation, cache)
-                                    for j in prods]
-                    costs = local[x]
-                name = lay.nonterminals[x]
-                if name not in pcost:
-                    pcost[name] = {lay.production_text[j]: c
-                                   for j, c in zip(prods, costs, strict=True)}
-                W_p[x] = opt.f_p * W_p[x] + 1.0
-                if isinstance(scheme, EstimatorScheme):
-                    scheme.update(p, prods, tie_lambda(costs), W_p[x])
-                else:
-                    assert isinstance(scheme, RewardScheme)
-                    J = realized[-1] if by_task else realized[k]
-                    if J is not None:
-                        beta = max(0.0, 1.0 - J / bounds[x])
-                        scheme.update(p, prods, i - prods.start, beta)
                 continue
             edges = graph.productions(node)
             if len(prods) > 1:
@@ -577,23 +582,8 @@ class Episode:
                     costs = [_sites_cost(lay, values, here)
                              for _j, here, _n in graph.productions(at)]
                 else:
-                    if x not in local:
-                        local[x] = [production_cost(lay, R, q, j, opt.propagation, cache)
-                                    for j in prods]
-                    costs = local[x]
-                name = lay.nonterminals[x]
-                if name not in pcost:
-                    pcost[name] = {lay.production_text[j]: c
-                                   for j, c in zip(prods, costs, strict=True)}
-                W_p[x] = opt.f_p * W_p[x] + 1.0
-                if isinstance(scheme, EstimatorScheme):
-                    scheme.update(p, prods, tie_lambda(costs), W_p[x])
-                else:
-                    assert isinstance(scheme, RewardScheme)
-                    J = realized[-1] if by_task else realized[k]
-                    if J is not None:
-                        beta = max(0.0, 1.0 - J / bounds[x])
-                        scheme.update(p, prods, i - prods.start, beta)
+                    costs = own_costs(x, prods)
+                learn_use(k, i, x, prods, costs)
             _i, here, node = edges[i - prods.start]
             sites.extend(here)
         return pcost
