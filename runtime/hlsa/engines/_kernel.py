@@ -123,7 +123,7 @@ class Engine:
         #: to the [S, A] true reliabilities when the environment tells them
         self.measure: np.ndarray | None = None
         #: a context-free command's derivation, with a stack per replica (None: regular)
-        self.stack = StackDerivation(self, _pick) if lay.command_context_free[command] else None
+        self.stack = StackDerivation(self) if lay.command_context_free[command] else None
 
     def working_nbytes(self) -> int:
         """Bytes of the arrays the engine keeps beside the learning state (caches, pending
@@ -481,20 +481,17 @@ class Engine:
 
     # -- a step where replicas are at different nonterminals: gathered pairs ----------
 
-    def _gathered_step(self, ep: Episode, act: np.ndarray, x: np.ndarray,
-                       alive: np.ndarray | None) -> np.ndarray:
-        """The active replicas (positions `act` in the group) at nonterminals x; their next
-        nonterminals. Draws, from the learners' stream, one uniform per active replica for
-        the choice (when some has several productions), then, at each position, one per
-        replica that executes there for the action (when some primitive there has several);
-        from the simulator's stream, one per replica that executes at each position."""
+    def _choose(self, ep: Episode, act: np.ndarray, x: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """The production (id, and index in its subset) each replica at positions act uses
+        for its nonterminal x: by the sample, or one uniform per replica from the learners'
+        stream when some has several; its uses counted and logged."""
         lay, tab, st, rng = self.lay, self.tab, self.st, self.rng
         g = ep.group
         s, N = g.s, self.N
         P = lay.n_productions
         m = act.size
-        r = g.rid[act]                           # columns (for the arrays)
-        rg = g.gid[act]                          # replicas (for the environment)
+        r = g.rid[act]
         n_alt = tab.n_alt[x]
         k = np.zeros(m, dtype=np.int64)
         several = n_alt > 1
@@ -522,6 +519,21 @@ class Engine:
             ep.steps_log.append((act, i))
         if ep.sample is not None:
             ep.sample.advance(i, act)
+        return i, k
+
+    def _gathered_step(self, ep: Episode, act: np.ndarray, x: np.ndarray,
+                       alive: np.ndarray | None) -> np.ndarray:
+        """The active replicas (positions `act` in the group) at nonterminals x; their next
+        nonterminals. Draws, from the learners' stream, one uniform per active replica for
+        the choice (when some has several productions), then, at each position, one per
+        replica that executes there for the action (when some primitive there has several);
+        from the simulator's stream, one per replica that executes at each position."""
+        lay, tab = self.lay, self.tab
+        g = ep.group
+        m = act.size
+        r = g.rid[act]                           # columns (for the arrays)
+        rg = g.gid[act]                          # replicas (for the environment)
+        i, k = self._choose(ep, act, x)
         nodes = None
         if self.cond is not None:
             assert ep.node is not None

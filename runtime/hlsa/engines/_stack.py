@@ -24,14 +24,12 @@ own terminals gathers them wherever they lie in the task.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from ..model.layout import Layout
 from ._episode import Episode
-from ._learn import by_value
 from ._sampled import Sample
 
 __all__ = ["StackDerivation", "StackTables"]
@@ -40,8 +38,6 @@ __all__ = ["StackDerivation", "StackTables"]
 #: the columns of the replicas still deriving when they are half or fewer: a few deep
 #: derivations do not cost a deep stack for every replica).
 DEPTH = 16
-
-Pick = Callable[[np.ndarray, np.ndarray, np.ndarray, int, int], np.ndarray]
 
 
 class StackTables:
@@ -60,11 +56,10 @@ class StackTables:
 class StackDerivation:
     """Derives and runs a context-free command's task for the replicas of a group."""
 
-    def __init__(self, engine: Any, pick: Pick) -> None:
+    def __init__(self, engine: Any) -> None:
         # `engine` is the numpy engine (`_kernel.Engine`), which drives this module: typed
         # loosely, so that the two make no import circle, not even for a type checker
         self.eng = engine
-        self.pick = pick
         self.tab = StackTables(engine.lay)
 
     def run(self, ep: Episode) -> None:
@@ -118,42 +113,12 @@ class StackDerivation:
 
     def _choose(self, ep: Episode, act: np.ndarray, x: np.ndarray) -> np.ndarray:
         """The production each active replica (positions act) uses for its nonterminal x;
-        its uses counted and logged."""
+        its uses counted and logged (the engine's choice, after the sample's walk pops x)."""
         eng = self.eng
-        lay, tab, st = eng.lay, eng.tab, eng.st
-        g = ep.group
-        s, N, P = g.s, eng.N, lay.n_productions
-        m = act.size
-        r = g.rid[act]
-        n_alt = tab.n_alt[x]
-        k = np.zeros(m, dtype=np.int64)
-        several = n_alt > 1
         if ep.sample is not None:
             ep.sample.at(act)
-        if several.any() and ep.sample is not None:
-            for xx in np.unique(x[several]).tolist():
-                sel = np.flatnonzero(x == xx)
-                k[sel] = ep.sample.production(xx, act[sel])
-        elif several.any():
-            u = eng.rng.random(m)
-            for c, sel in by_value(n_alt):
-                if c < 2:
-                    continue
-                if sel is None:
-                    k = self.pick(st.p, (s * P + tab.first_prod[x]) * N + r, u, c, N)
-                else:
-                    k[sel] = self.pick(st.p, (s * P + tab.first_prod[x[sel]]) * N + r[sel],
-                                       u[sel], c, N)
-        if several.any():
-            cs = slice(None) if several.all() else np.flatnonzero(several)
-            ep.use_r.append(r[cs])
-            ep.use_x.append(x[cs])
-        i = tab.first_prod[x] + k
-        ep.used.append((s * P + i) * N + r)
-        if eng.log:
-            ep.steps_log.append((act, i))
-        if ep.sample is not None:
-            ep.sample.advance(i, act)
+        i, _k = eng._choose(ep, act, x)
+        m = act.size
         for pos, gg in eng._traced_now:
             if (hit := np.searchsorted(act, gg)) < m and act[hit] == gg:
                 eng.trace[pos].derivation.append(int(i[hit]))
