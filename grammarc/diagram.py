@@ -273,35 +273,9 @@ def _most_probable_cf(lay: Layout, c: int,
     Dijkstra: the cost -log f of a production is its own plus its nonterminals' best), as
     the productions of its leftmost derivation; its probability; and how many other tasks
     are as probable (None: more than TIES_COUNTED derivations are)."""
-    nts = lay.command_nonterminals[c]
-    cost: dict[int, float] = {}
-    choice: dict[int, int] = {}
-    waiting: dict[int, list[int]] = {}
-    need: dict[int, int] = {}
-    partial: dict[int, float] = {}
-    heap: list[tuple[float, int]] = []
-    for x in nts:
-        for i in lay.nonterminal_productions[x]:
-            if p[i] <= 0:
-                continue
-            kids = lay.production_nonterminals[i]
-            need[i] = len(kids)
-            partial[i] = -math.log(p[i])
-            for y in kids:
-                waiting.setdefault(y, []).append(i)
-            if not kids:
-                heapq.heappush(heap, (partial[i], i))
-    while heap:
-        d, i = heapq.heappop(heap)
-        x = int(lay.production_nonterminal[i])
-        if x in cost:
-            continue
-        cost[x], choice[x] = d, i
-        for j in waiting.get(x, ()):
-            partial[j] += d
-            need[j] -= 1
-            if need[j] == 0:
-                heapq.heappush(heap, (partial[j], j))
+    from hlsa.model.derivation import least_costs
+
+    cost, _choice = least_costs(lay, lay.command_nonterminals[c], p)
     start = lay.command_start[c]
     if start not in cost:
         return None, 0.0, 0

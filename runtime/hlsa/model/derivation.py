@@ -28,11 +28,12 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 
 from .layout import Layout
 
-__all__ = ["FIXED_CAP", "Stack", "fixed_derivation", "most_probable", "yield_of"]
+__all__ = ["FIXED_CAP", "Stack", "fixed_derivation", "least_costs", "most_probable",
+           "yield_of"]
 
 #: The most productions `fixed_derivation` derives (a tree of fixed choices can be finite and
 #: still too large to list: `X1 -> X2 X2`, `X2 -> X3 X3`, ...).
@@ -143,13 +144,27 @@ def most_probable(lay: Layout, command: int, p: Sequence[float]
     has a positive probability (or the best is larger than `FIXED_CAP`). Knuth's
     generalisation of Dijkstra's algorithm: a production's cost -log p plus its
     nonterminals' least costs, nonterminals settled cheapest first."""
+    cost, choice = least_costs(lay, lay.reachable(command), p)
+    start = lay.command_start[command]
+    if start not in cost:
+        return None, 0.0
+    derivation = fixed_derivation(lay, start, choice)  # settled before its uses: acyclic
+    return derivation, (0.0 if derivation is None else math.exp(-cost[start]))
+
+
+def least_costs(lay: Layout, nonterminals: Iterable[int], p: Sequence[float]
+                ) -> tuple[dict[int, float], dict[int, int]]:
+    """Per nonterminal (of `nonterminals`) that derives something with a positive
+    probability, the least cost -log p of a derivation from it and the production that
+    starts one: Knuth's generalisation of Dijkstra's algorithm (a production costs its own
+    -log p plus its nonterminals' least costs; nonterminals settled cheapest first)."""
     cost: dict[int, float] = {}
     choice: dict[int, int] = {}
     waiting: dict[int, list[int]] = {}
     need: dict[int, int] = {}
     partial: dict[int, float] = {}
     heap: list[tuple[float, int]] = []
-    for x in lay.reachable(command):
+    for x in nonterminals:
         for i in lay.nonterminal_productions[x]:
             if not p[i] > 0:
                 continue
@@ -171,8 +186,4 @@ def most_probable(lay: Layout, command: int, p: Sequence[float]
             need[j] -= 1
             if need[j] == 0:
                 heapq.heappush(heap, (partial[j], j))
-    start = lay.command_start[command]
-    if start not in cost:
-        return None, 0.0
-    derivation = fixed_derivation(lay, start, choice)  # settled before its uses: acyclic
-    return derivation, (0.0 if derivation is None else math.exp(-cost[start]))
+    return cost, choice
