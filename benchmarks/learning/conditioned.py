@@ -37,7 +37,7 @@ from contenders import Contender, Outcome, run
 from hlsa.simulation.generate_dependent import dependent_chain
 from hlsa.simulation.generate_language import chain_language
 from machines import LARGE, NONSTATIONARY, Bench, Sizes, _spec
-from measures import AT, measure
+from measures import AT, measure, render, table_cell
 
 import grammarc
 
@@ -169,12 +169,6 @@ def _job(key: str, size: Size, c: Contender, seed: int) -> tuple[Outcome, dict[s
     return o, m
 
 
-def _cell(v: Any, horizon: int | None = None) -> str:
-    if v is None:
-        return f">{horizon}" if horizon else "-"
-    return f"{v:.3f}" if isinstance(v, float) else str(v)
-
-
 def table(b: Bench, metrics: dict[str, dict[str, Any]], markdown: bool = False) -> str:
     """One row per configuration: episodes to 95 % and wrong after 1000 (whole-task
     criterion), regret, after the switch, false alarms."""
@@ -186,23 +180,15 @@ def table(b: Bench, metrics: dict[str, dict[str, Any]], markdown: bool = False) 
     rows = [head]
     for name, m in metrics.items():
         horizon = m["episodes"] if sw is None else min(sw, m["episodes"])
-        row = [name, _cell(m["to95"]["task"], horizon), _cell(m["wrong_at"]["task"]),
+        row = [name, table_cell(m["to95"]["task"], horizon), table_cell(m["wrong_at"]["task"]),
                f"{m['regret']:.1f}"]
         if sw is not None:
-            row += [_cell(m["after_switch95"]["task"], m["episodes"] - sw),
-                    _cell(m.get("at_window"))]
+            row += [table_cell(m["after_switch95"]["task"], m["episodes"] - sw),
+                    table_cell(m.get("at_window"))]
         fa = m.get("false_alarms")
         row += ["" if fa is None else f"{100 * fa:.1f} %", f"{m['seconds']:.0f}"]
         rows.append(row)
-    if markdown:
-        out = ["| " + " | ".join(r) + " |" for r in rows]
-        out.insert(1, "|" + "|".join(" --- " for _ in head) + "|")
-        return "\n".join(out)
-    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
-    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in
-                       enumerate(zip(r, widths, strict=True))) for r in rows]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    return render(rows, markdown)
 
 
 def _to95(m: dict[str, Any]) -> float:
@@ -222,7 +208,7 @@ def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict
         ok = [n for n in names if res[dep[0]][n]["kind"] == "hlsa"
               and all(_to95(res[k][n]) <= 1000 for k in dep)]
         detail = "; ".join(
-            f"{k}: " + ", ".join(f"{n} {_cell(m['to95']['task'], 1000)}"
+            f"{k}: " + ", ".join(f"{n} {table_cell(m['to95']['task'], 1000)}"
                                  for n, m in res[k].items() if "detect" not in n)
             for k in dep)
         out.append({"goal": text, "met": bool(ok),
@@ -237,7 +223,7 @@ def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict
         rows = [(n, m) for n, m in cell.items() if m["kind"] == "hlsa" and "detect" not in n]
         ok = [n for n, m in rows if _to95(m) <= 400 and m["wrong_at"]["task"] is not None
               and m["wrong_at"]["task"] * replicas <= replicas / 1000]
-        detail = ", ".join(f"{n}: {_cell(m['to95']['task'], 1000)}, wrong after {AT}: "
+        detail = ", ".join(f"{n}: {table_cell(m['to95']['task'], 1000)}, wrong after {AT}: "
                            + ("n/a" if m["wrong_at"]["task"] is None else
                               f"{round(m['wrong_at']['task'] * replicas)}/{replicas}")
                            for n, m in rows)
@@ -263,7 +249,7 @@ def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict
                 "detect" not in n or (worst is not None and worst < 0.05))
             if fine:
                 ok.append(n)
-            parts.append(f"{n}: {_cell(after, m['episodes'] - WORN_SWITCH)}"
+            parts.append(f"{n}: {table_cell(after, m['episodes'] - WORN_SWITCH)}"
                          + ("" if worst is None else f", worst false alarms {100 * worst:.1f} %"))
         out.append({"goal": text, "met": bool(ok),
                     "detail": f"meeting it: {', '.join(ok) or 'none'}; " + "; ".join(parts)})
@@ -277,8 +263,8 @@ def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict
         v = large["thompson/production context"]["to95"]["task"]
         out.append({"goal": text, "met": v is not None and 10 * v <= 3000,
                     "detail": "thompson/production context: "
-                              f"{_cell(v, 1000)}; without: "
-                              f"{_cell(large['thompson/production']['to95']['task'], 1000)}"})
+                              f"{table_cell(v, 1000)}; without: "
+                              f"{table_cell(large['thompson/production']['to95']['task'], 1000)}"})
     else:
         out.append({"goal": text, "met": None, "detail": "not run"})
     # after a switch: the hierarchy against the bandits built for switches
@@ -300,9 +286,9 @@ def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict
         out.append({"goal": f"after the switch ({k}): the hierarchy against the discounted "
                             "and sliding-window bandits", "met": None,
                     "detail": f"best hierarchy, {hn}: 95 % after "
-                              f"{_cell(h['after_switch95']['task'], h['episodes'])}, final "
+                              f"{table_cell(h['after_switch95']['task'], h['episodes'])}, final "
                               f"{h['final']['task']:.3f}, regret {h['regret']:.1f}; best bandit, "
-                              f"{bn}: {_cell(b['after_switch95']['task'], b['episodes'])}, "
+                              f"{bn}: {table_cell(b['after_switch95']['task'], b['episodes'])}, "
                               f"final {b['final']['task']:.3f}, regret {b['regret']:.1f}"})
     return out
 

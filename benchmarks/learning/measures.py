@@ -76,3 +76,23 @@ def curves(out: Outcome) -> dict[str, list[float]]:
         "prefers_task": np.round(out.prefers[:, 1], 4).tolist(),
         "regret": np.round(out.regret, 5).tolist(),
     }
+
+
+def table_cell(v: Any, horizon: int | None = None) -> str:
+    """A table cell: a measured value, or `>horizon` (`-`) where it was not reached."""
+    if v is None:
+        return f">{horizon}" if horizon else "-"
+    return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+
+def render(rows: list[list[str]], markdown: bool = False) -> str:
+    """Rows of cells (the first the header) as aligned text, or as a Markdown table."""
+    if markdown:
+        out = ["| " + " | ".join(r) + " |" for r in rows]
+        out.insert(1, "|" + "|".join(" --- " for _ in rows[0]) + "|")
+        return "\n".join(out)
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in
+                       enumerate(zip(r, widths, strict=True))) for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)

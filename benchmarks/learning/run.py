@@ -38,7 +38,7 @@ import numpy as np
 from contenders import Contender, Outcome, changed_subsets, contenders, ground_truth, run
 from goals import evaluate
 from machines import Bench, Sizes, benches
-from measures import AT, curves, measure
+from measures import AT, curves, measure, render, table_cell
 
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_JSON = ROOT / "benchmarks" / "results" / "learning.json"
@@ -122,14 +122,6 @@ def _cost(b: Bench, c: Contender) -> float:
     return (c.episodes or b.episodes) * weight * (6.0 if b.key == "large" else 1.0)
 
 
-def _cell(v: Any, horizon: int | None = None) -> str:
-    if v is None:
-        return f">{horizon}" if horizon else "-"
-    if isinstance(v, float):
-        return f"{v:.3f}"
-    return str(v)
-
-
 def table(bench: Bench, metrics: dict[str, dict[str, Any]], markdown: bool = False) -> str:
     """The machine's table: one row per contender (aligned text, or Markdown)."""
     sw = bench.switch
@@ -146,30 +138,22 @@ def table(bench: Bench, metrics: dict[str, dict[str, Any]], markdown: bool = Fal
     rows = [head]
     for name, m in metrics.items():
         T = m["episodes"] if sw is None else min(sw, m["episodes"])
-        row = [name, _cell(m["to95"]["production"], T), _cell(m["to95"]["task"], T),
-               _cell(m["wrong_at"]["production"]), _cell(m["wrong_at"]["task"]),
+        row = [name, table_cell(m["to95"]["production"], T), table_cell(m["to95"]["task"], T),
+               table_cell(m["wrong_at"]["production"]), table_cell(m["wrong_at"]["task"]),
                f"{m['regret']:.1f}" + ("" if m["regret_episodes"] == AT
                                        else f" ({m['regret_episodes']})")]
         if sw is not None:
             rest = m["episodes"] - sw
-            row += [_cell(m.get("after_switch95", {}).get("production"), rest),
-                    _cell(m.get("after_switch95", {}).get("task"), rest)]
+            row += [table_cell(m.get("after_switch95", {}).get("production"), rest),
+                    table_cell(m.get("after_switch95", {}).get("task"), rest)]
         for x in subsets:
-            row.append(_cell(m.get("subsets95", {}).get(x), m.get("window")))
+            row.append(table_cell(m.get("subsets95", {}).get(x), m.get("window")))
         if alarms:
             fa = m.get("false_alarms")
             row.append("" if fa is None else f"{100 * fa:.1f} %")
         row.append(f"{m['seconds']:.1f}")
         rows.append(row)
-    if markdown:
-        out = ["| " + " | ".join(r) + " |" for r in rows]
-        out.insert(1, "|" + "|".join(" --- " for _ in head) + "|")
-        return "\n".join(out)
-    widths = [max(len(r[i]) for r in rows) for i in range(len(head))]
-    lines = ["  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in
-                       enumerate(zip(r, widths, strict=True))) for r in rows]
-    lines.insert(1, "  ".join("-" * w for w in widths))
-    return "\n".join(lines)
+    return render(rows, markdown)
 
 
 def describe(bench: Bench) -> dict[str, Any]:
