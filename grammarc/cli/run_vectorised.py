@@ -39,17 +39,20 @@ def problem(args: argparse.Namespace) -> str | None:
     return None
 
 
-def compiling(engine: str) -> tuple[float, str] | None:
+def compiling(engine: str, options: Options | None = None) -> tuple[float, str] | None:
     """Say that the compiled engine's kernels are being compiled: at once when numba's cache
-    does not hold them, else (the `waiting` of a progress bar) if the first episodes are
-    slow in coming (new array types)."""
+    does not hold the variant these options need (any variant when None: a sweep's points
+    differ), else (the `waiting` of a progress bar) if the first episodes are slow in coming
+    (new array types, or a variant the options alone did not tell)."""
     if engine != "compiled":
         return None
-    from hlsa.engines.compiled import COMPILE_SECONDS, kernels_cached
+    from hlsa.engines.compiled import COMPILE_SECONDS, general_variant, kernels_cached
 
-    line = (f"grammarc: compiling the kernels (once, about {COMPILE_SECONDS} s; later runs "
+    general = None if options is None else general_variant(options)
+    seconds = COMPILE_SECONDS["plain" if general is False else "general"]
+    line = (f"grammarc: compiling the kernels (once, about {seconds} s; later runs "
             f"load them from numba's cache)")
-    if kernels_cached() is False:
+    if kernels_cached(general) is False:
         print(line, file=sys.stderr)
         return None
     return 5.0, line.replace("(once,", "for this run's array types (once,")
@@ -108,7 +111,7 @@ def learn(args: argparse.Namespace, machine: Machine, scenario: Scenario | None,
                 except OSError as exc:
                     raise Exit(2, f"cannot write {args.trace}: {exc.strerror}") from None
             bar = ProgressBar(f"{command}: {replicas} replicas", stream=sys.stderr,
-                              waiting=compiling(args.engine))
+                              waiting=compiling(args.engine, options))
             try:
                 result = simulate(machine, scenario, command=command, episodes=args.episodes,
                                   replicas=replicas, seed=args.seed, options=options,

@@ -76,14 +76,14 @@ def test_the_compiled_engine_says_it_compiles(monkeypatch: pytest.MonkeyPatch,
 
     if not compiled.available():
         pytest.skip("numba is not installed")
-    monkeypatch.setattr(compiled, "kernels_cached", lambda: False)
+    monkeypatch.setattr(compiled, "kernels_cached", lambda general=None: False)
     status = main(["run", str(SPECS / "grab_strut.hgd"), "--scenario",
                    str(SPECS / "grab_strut_lights_on.toml"), "-n", "3", "-r", "2",
                    "--engine", "compiled"])
     assert status == 0
     err = capsys.readouterr().err
     assert err.startswith(f"grammarc: compiling the kernels (once, about "
-                          f"{compiled.COMPILE_SECONDS} s;")
+                          f"{compiled.COMPILE_SECONDS['plain']} s;")
 
 
 def test_kernels_are_cached_after_a_compiled_run() -> None:
@@ -98,3 +98,31 @@ def test_kernels_are_cached_after_a_compiled_run() -> None:
                              "a2 = 0.5\na3 = 0.9\n", m)
     hlsa.simulate(m, sc, replicas=2, engine="compiled")
     assert compiled.kernels_cached() is True
+    assert compiled.kernels_cached(general=False) is True
+    hlsa.simulate(m, sc, replicas=2, engine="compiled",
+                  options=hlsa.Options(precision="compact"))
+    assert compiled.kernels_cached(general=True) is True
+
+
+def test_each_run_says_the_variant_it_compiles(monkeypatch: pytest.MonkeyPatch,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """The message names the time of the variant the options need (the general one takes
+    longer), and asks the cache about that variant."""
+    from hlsa import Options
+    from hlsa.engines import compiled
+
+    from grammarc.cli.run_vectorised import compiling
+
+    asked: list[bool | None] = []
+
+    def nothing_cached(general: bool | None = None) -> bool:
+        asked.append(general)
+        return False
+
+    monkeypatch.setattr(compiled, "kernels_cached", nothing_cached)
+    for options, variant in [(Options(), "plain"), (Options(scheme="thompson"), "general"),
+                             (Options(precision="compact"), "general"), (None, "general")]:
+        assert compiling("compiled", options) is None
+        assert f"about {compiled.COMPILE_SECONDS[variant]} s;" in capsys.readouterr().err
+    assert asked == [False, True, True, None]
+    assert compiling("numpy", Options()) is None and asked == [False, True, True, None]

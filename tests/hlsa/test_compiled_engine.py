@@ -316,10 +316,11 @@ def test_without_numba_the_error_says_what_to_install() -> None:
     assert "needs numba" in out and "grammarc[compiled]" in out
 
 
-def test_one_compiled_kernel_serves_every_option(paper, lights_off) -> None:
-    """Options, precisions, recording, dependent outcomes and the ahead-of-time warm-up all
-    call the kernel with the same argument types: numba compiles it once per machine (a
-    second signature would cost another minute on first use)."""
+def test_two_compiled_variants_serve_every_option(paper, lights_off) -> None:
+    """Options, precisions, recording, dependent outcomes and the ahead-of-time warm-up call
+    the kernel with one of two argument types, the plain variant's or the general one's
+    (`compiled.general_variant`): numba compiles at most two per machine (a third signature
+    would cost another minute on first use)."""
     from hlsa.engines import _jit
 
     from .conftest import SPECS
@@ -330,7 +331,9 @@ def test_one_compiled_kernel_serves_every_option(paper, lights_off) -> None:
         (Options(), lights_off, True), (Options(), lights_off, False),
         (Options(scheme="thompson", valuation="task", precision="compact"), lights_off, True),
         (Options(detect="page-hinkley", scheme="lri"), refined, False),
+        (Options(), refined, True), (Options(scheme="pursuit"), lights_off, True),
     ]:
         simulate(paper, sc, replicas=3, episodes=3, options=options, record=record,
                  engine="compiled")
-    assert len(_jit.run_chunks.signatures) == 1, _jit.run_chunks.signatures
+    flags = sorted(str(sig[5].types[-1]) for sig in _jit.run_chunks.signatures)
+    assert flags == ["bool", "none"], _jit.run_chunks.signatures

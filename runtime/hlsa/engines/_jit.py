@@ -39,6 +39,7 @@ from numba import njit
 
 from ._jit_groups import LRI, SCHEME_CODES, THOMPSON, estimator_update, lri_update, tie
 from ._jit_hulls import alternatives, build
+from ._jit_prefetch import prefetch
 from ._jit_rng import beta, seed_streams, uniform
 
 __all__ = ["DONE", "GROW", "HULLS", "LIMIT", "OVERFLOW", "SCHEME_CODES", "run_chunks",
@@ -189,7 +190,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      start, rho, null_J, S, B) = tables
     sq, sR, sW, sx, ss, sWq, sp, su, sWp = slots
     (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
-     ph_delta, ph_threshold) = opts
+     ph_delta, ph_threshold, general) = opts
     (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
      used) = variants
     f8, f4, i8, i4 = blocks
@@ -221,7 +222,17 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     A, E = sq.size, sWq.size
     cap_d, cap_x = d_i.size, x_e.size
     sampling = scheme == THOMPSON
+    if not general:      # None: numba compiles this variant apart, without these features
+        sampling, by_task, cp, detect, dependent = False, False, False, False, False
+    line = 16 if cp else 8                       # slots per cache line
     for r in range(lo, hi):
+        if r + 1 < hi:                           # the next replica's block, while this runs
+            nb = (r + 1) * S + belief[r + 1]
+            for k in range(0, B + line, line):
+                if cp:
+                    prefetch(f4, min(nb * B + k, f4.size - 1))
+                else:
+                    prefetch(f8, min(nb * B + k, f8.size - 1))
         s = belief[r]
         ts = true[r]
         z = rs[r]

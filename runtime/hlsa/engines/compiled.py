@@ -59,7 +59,7 @@ if TYPE_CHECKING:
     from ._record import Recorder
 
 __all__ = ["COMPILE_SECONDS", "CONTEXT_FREE", "REFUSALS", "CompiledEngine", "available", "check",
-           "covers", "kernels_cached", "warm"]
+           "covers", "general_variant", "kernels_cached", "warm"]
 
 _HINT = "pip install 'grammarc[compiled]' (numba)"
 
@@ -69,22 +69,45 @@ def available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-#: About how long numba takes to compile the kernels the first time, on an idle 2-core machine
-#: (measured: 55 s of CPU with the helpers inlined, against 39 s without, for 2 to 3 times
-#: the episodes per second).
-COMPILE_SECONDS = 55
+#: About how long numba takes to compile a variant of the kernels the first time, on an idle
+#: 2-core machine, in seconds of CPU: the plain variant (the paper's scheme and every
+#: estimator or reward scheme with production valuation, full precision, no detector, no
+#: dependent outcomes) and the general one (every option). Measured with the helpers inlined,
+#: which gives 2 to 3 times the episodes per second of calls (53 and 60 s of CPU on a loaded
+#: machine; numba's typing, not LLVM, takes most of it, so the plain variant is not much quicker).
+COMPILE_SECONDS = {"plain": 50, "general": 55}
+
+#: The position of the variant's flag in the kernel's signature (the options' tuple, last).
+_OPTS_ARG = 5
 
 
-def kernels_cached() -> bool | None:
-    """Whether numba's on-disk cache holds the kernels for this version of the engine (the
-    first run compiles them, about `COMPILE_SECONDS`; later ones load them in about a
+def general_variant(opt: Options, dependent: bool = False) -> bool:
+    """Whether a run with these options (and dependent outcomes, or not) needs the kernels'
+    general variant, not the plain one: sampling, whole-task hulls, the compact state, the
+    change detector or dependent outcomes. The plain variant is compiled apart without them
+    (numba prunes their branches): a kernel half the size, about a third less time per
+    episode."""
+    return (SCHEMES.of(opt).samples or VALUATIONS.of(opt).whole_task
+            or opt.precision == "compact" or DETECTORS.of(opt).active or dependent)
+
+
+def kernels_cached(general: bool | None = None) -> bool | None:
+    """Whether numba's on-disk cache holds the kernels for this version of the engine: the
+    `general` variant or the plain one (`general_variant`), or any when None (the first run
+    of a variant compiles it, about `COMPILE_SECONDS`; later ones load it in about a
     second); None when it cannot tell (no numba, or a numba whose cache it cannot read)."""
     if not available():
         return None
     try:
+        from numba import types
+
         from . import _jit
 
-        return bool(_jit.run_chunks._cache._cache_file._load_index())
+        index = _jit.run_chunks._cache._cache_file._load_index()
+        if general is None:
+            return bool(index)
+        flag = types.boolean if general else types.none
+        return any(key[0][_OPTS_ARG].types[-1] == flag for key in index)
     except Exception:  # a numba whose private cache API differs: say nothing
         return None
 
@@ -352,7 +375,8 @@ class CompiledEngine:
                    int(self.jit.SCHEME_CODES[opt.scheme]), float(getattr(opt, "step", 0.1)),
                    int(getattr(opt, "resolution", 0)), bool(by_task),
                    opt.precision == "compact", bool(detect),
-                   float(getattr(opt, "ph_delta", 0.0)), float(getattr(opt, "ph_threshold", 1.0)))
+                   float(getattr(opt, "ph_delta", 0.0)), float(getattr(opt, "ph_threshold", 1.0)),
+                   True if general_variant(opt, env.dependence is not None) else None)
         del scheme
         rew = np.array([[action_reward(lay, a, False), action_reward(lay, a, True)]
                         for a in range(A)], dtype=np.float64).reshape(A, 2)
@@ -635,9 +659,10 @@ class CompiledEngine:
         self._blocks = None
 
 
-def warm() -> float:
-    """Compile the kernels now (or load them from numba's cache): seconds it took (two
-    episodes of two replicas of the package's example machine, run by the engine itself)."""
+def warm(general: bool = False) -> float:
+    """Compile a variant of the kernels now (`general_variant`; or load it from numba's cache):
+    seconds it took (two episodes of two replicas of the package's example machine, run by
+    the engine itself)."""
     import time
 
     from ..model.machine import EXAMPLE, Machine
@@ -648,7 +673,8 @@ def warm() -> float:
     lay = Layout.of(m)
     sc = Scenario.parse("[scenario]\nepisodes = 2\n[reliability]\na1 = 0.2\na2 = 0.5\n"
                         "a3 = 0.9\n", m)
-    engine = CompiledEngine(lay, 0, Options(), LearningState.initial(lay, 2),
+    opt = Options(precision="compact") if general else Options()
+    engine = CompiledEngine(lay, 0, opt, LearningState.initial(lay, 2),
                             np.random.SeedSequence(0), BatchSimulator(sc, 2, 0))
     for t in range(2):
         engine.episode(t)
@@ -657,7 +683,7 @@ def warm() -> float:
 
 
 if __name__ == "__main__":  # pragma: no cover - `python -m hlsa.engines.compiled`
-    cached = kernels_cached()
-    print(f"hlsa: {'loading' if cached else 'compiling'} the compiled engine's kernels ...",
-          flush=True)
-    print(f"hlsa: ready in {warm():.1f} s")
+    for general, name in ((False, "plain"), (True, "general")):
+        doing = "loading" if kernels_cached(general) else "compiling"
+        print(f"hlsa: {doing} the compiled engine's {name} kernels ...", flush=True)
+        print(f"hlsa: ready in {warm(general):.1f} s", flush=True)
