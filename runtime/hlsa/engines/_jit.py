@@ -29,7 +29,15 @@ several threads at once.
 
 Precision: the block buffer is passed as four views (float64, float32,
 int64, int32), two of them empty, and `compact` says which are used, so both
-precisions run the same compiled code (one signature).
+precisions run the same compiled code.
+
+Variants: the options' last flag, `general`, is True or None. None is the
+plain variant: numba compiles it apart (another signature), and since the
+flag's type is None the branches of sampling, whole-task hulls, the compact
+state, the detector and dependent outcomes fold away, for half the machine
+code and a third less time per episode. Each replica's loop also prefetches
+the next replica's block (`_jit_prefetch`): the blocks lie too far apart for
+the hardware to guess.
 """
 
 from __future__ import annotations

@@ -23,8 +23,10 @@ its arrays are handed back at the end (`finish`), and `snapshot` builds a
 state from the blocks.
 
 The kernels compile once per machine (numba's cache, beside the package or
-in `NUMBA_CACHE_DIR`): one compiled family serves every option and both
-precisions. `python -m hlsa.engines.compiled` compiles them ahead of time.
+in `NUMBA_CACHE_DIR`), in two variants: the plain one (`general_variant`
+false: no sampling, whole-task hulls, compact state, detector or dependent
+outcomes, which numba prunes) and the general one for every other option.
+`python -m hlsa.engines.compiled` compiles both ahead of time.
 """
 
 from __future__ import annotations
