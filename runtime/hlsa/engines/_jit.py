@@ -40,6 +40,7 @@ from numba import njit
 from ._jit_groups import LRI, SCHEME_CODES, THOMPSON, estimator_update, lri_update, tie
 from ._jit_hulls import alternatives, build
 from ._jit_rng import beta, seed_streams, uniform
+from ._jit_stack import apart, begin, expand, pop, realized
 
 __all__ = ["DONE", "GROW", "HULLS", "LIMIT", "OVERFLOW", "SCHEME_CODES", "run_chunks",
            "seed_streams"]
@@ -186,10 +187,10 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     caller has grown the scratch), status[1] the replica it stopped at. The arguments
     come in tuples (see `compiled.CompiledEngine`)."""
     (n_terms, terms, nxt, prod_nt, first_prod, n_alt, first_act, n_act, act_prim, cost,
-     start, rho, null_J, S, B) = tables
+     start, rho, null_J, S, B, n_syms, pushed) = tables
     sq, sR, sW, sx, ss, sWq, sp, su, sWp = slots
     (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
-     ph_delta, ph_threshold) = opts
+     ph_delta, ph_threshold, context_free) = opts
     (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
      used) = variants
     f8, f4, i8, i4 = blocks
@@ -198,7 +199,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     rs, gam = streams
     (d_i_, x_e_, x_a_, x_o_, n_out_, st_e_, st_x_, st_v_, st_l_, st_t_, st_d_, R_, W_, q_,
      Wq_, p_, Wp_, oq_, op_, lama_, lamp_, vR_, vC_, th_, tb_, tR_, tC_, seen_, dS_, fired_,
-     dep_, depok_, extra_, tmpR_, tmpq_, ident) = scratch
+     dep_, depok_, extra_, tmpR_, tmpq_, ident, stk_, stk_own_, x_k_, cf_ok_, cf_C_,
+     cf_n_) = scratch
     hR_, hC_, hN_, cR_, cC_, ix_ = hulls
     (do_metrics, amax, NG, bad, opt_mask, g_of_x, g_of_e, top_bit, path_len, path_g,
      path_need, do_p, do_q, do_J, p_col, q_col, J_col, hold_start, hold_count, hold, Jv,
@@ -214,6 +216,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     seen, dS, fired = seen_[c], dS_[c], fired_[c]
     dep, depok, extra, tmpR, tmpq = dep_[c], depok_[c], extra_[c], tmpR_[c], tmpq_[c]
     hR, hC, hN, cR, cC, ix = hR_[c], hC_[c], hN_[c], cR_[c], cC_[c], ix_[c]
+    stk, stk_own, x_k, cf_ok, cf_C, cf_n = (stk_[c], stk_own_[c], x_k_[c], cf_ok_[c], cf_C_[c],
+                                            cf_n_[c])
     p_d, p_d2, q_d, q_d2, J_d, J_d2 = p_d_[c], p_d2_[c], q_d_[c], q_d2_[c], J_d_[c], J_d2_[c]
     stamp_J, at_d, pref = stamp_J_[c], at_d_[c], pref_[c]
     grammar = (n_terms, terms, nxt, first_prod, n_alt)
@@ -248,6 +252,39 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         run_R, run_C, ran = 1.0, 0.0, False
         x = start
         grow = False
+        if context_free:                         # leftmost, with a stack (_jit_stack)
+            top = begin(stk, stk_own, x)
+            x = -1                               # (the regular chain below does nothing)
+            while top > 0:
+                sym, own, top = pop(stk, stk_own, top)
+                if sym >= 0:                     # a primitive task: run it now
+                    n0 = nx
+                    z, nx, alive, run_R, run_C, ran, room = _execute(
+                        sym, z, gg, tag, nx, cap_x, alive, run_R, run_C, ran, ts,
+                        (sampling, measuring, dependent, abort),
+                        (rel, measure, dep, depok, has_rule, rule_row, rule_out, rule_act,
+                         rule_val, row_of),
+                        (st_t, theta, tbest, tR, tC), (f8, f4, cp, blk, sR, sW, sq),
+                        (x_e, x_a, x_o), first_act, n_act, cost, rho)
+                    if not room:
+                        grow = True
+                        break
+                    if nx > n0:
+                        x_k[n0] = own
+                    continue
+                if nd >= limit:
+                    status[0] = LIMIT
+                    status[1] = r
+                    return
+                if nd >= cap_d:
+                    grow = True
+                    break
+                z, i = _choose(~sym, z, gg, tag, sampling, n_alt, first_prod, n_terms, terms,
+                               st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR, sW, sp,
+                               first_act, n_act, cost, rho, null_J, seen)
+                d_i[nd] = i
+                top = expand(stk, stk_own, top, pushed, n_syms, i, nd)
+                nd += 1
         while x >= 0:
             if nd >= limit:
                 status[0] = LIMIT
@@ -420,6 +457,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             cost_all += cost[x_a[k]]
         J_task = null_J if _no_terminals(d_i, nd, n_terms) else \
             (1.0 - (1.0 if ok_all else 0.0)) + rho * cost_all
+        if context_free and scheme == LRI:       # its productions' terminals lie apart
+            apart(nd, nx, x_k, x_o, x_a, cost, cf_ok, cf_C, cf_n)
         pos = 0
         for k in range(nd):
             i = d_i[k]
@@ -439,6 +478,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 if scheme == LRI:
                     if by_task:
                         J, valid = J_task, True
+                    elif context_free:
+                        J, valid = realized(k, L, cf_ok, cf_C, cf_n, rho, null_J)
                     else:
                         J, valid = _realized(L, pos, nx, x_o, x_a, cost, rho, null_J)
                     if valid:
@@ -631,6 +672,113 @@ def _realized(L: int, pos: int, nx: int, x_o: np.ndarray, x_a: np.ndarray, cost:
         if k > pos:
             C = C + cost[x_a[k]]
     return (1.0 - (1.0 if ok else 0.0)) + rho * C, True
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _choose(x: int, z: np.uint64, gg: np.uint64, tag: int, sampling: bool, n_alt: np.ndarray,
+            first_prod: np.ndarray, n_terms: np.ndarray, terms: np.ndarray, st_t: np.ndarray,
+            theta: np.ndarray, tbest: np.ndarray, tR: np.ndarray, tC: np.ndarray,
+            f8: np.ndarray, f4: np.ndarray, cp: bool, blk: int, sR: np.ndarray, sW: np.ndarray,
+            sp: np.ndarray, first_act: np.ndarray, n_act: np.ndarray, cost: np.ndarray,
+            rho: float, null_J: float, seen: np.ndarray) -> tuple[np.uint64, int]:
+    """The production of nonterminal x in a context-free derivation, as the regular chain
+    chooses one: sampled from p, or (Thompson) the least sampled J of its own terminals
+    (the first on a tie)."""
+    K = n_alt[x]
+    i = first_prod[x]
+    if K == 1:
+        return z, i
+    if sampling:
+        for k in range(K):
+            ii = i + k
+            for j in range(n_terms[ii]):
+                z = _sample(z, gg, terms[ii, j], tag, st_t, theta, tbest, tR, tC, f8, f4, cp,
+                            blk, sR, sW, first_act, n_act, cost, rho)
+            seen[k] = _production_J(ii, n_terms, terms, tR, tC, rho, null_J)
+        best = 0
+        for k in range(1, K):
+            if seen[k] < seen[best]:
+                best = k
+        return z, i + best
+    z, u = uniform(z, gg)
+    cum = _ld(f8, f4, cp, blk + sp[i])
+    k = 0
+    while k < K - 1 and u >= cum:
+        k += 1
+        cum = cum + _ld(f8, f4, cp, blk + sp[i + k])
+    return z, i + k
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _execute(e: int, z: np.uint64, gg: np.uint64, tag: int, nx: int, cap_x: int, alive: bool,
+             run_R: float, run_C: float, ran: bool, ts: int, flags: tuple, truth: tuple,
+             thompson: tuple, block: tuple, log: tuple, first_act: np.ndarray,
+             n_act: np.ndarray, cost: np.ndarray, rho: float
+             ) -> tuple[np.uint64, int, bool, float, float, bool, bool]:
+    """Primitive task e of a context-free derivation, as the regular chain runs one: its
+    action (from q, or Thompson's of least sampled J), the outcome from the scenario,
+    logged at nx; after a failure with abort, only what it would have cost (measuring).
+    The stream, executions, alive, the run's true R, C and whether it ran, and False
+    (nothing done) when the log is full. (The arguments come in tuples: Python passes
+    more than 30 as *args, which numba cannot inline.)"""
+    sampling, measuring, dependent, abort = flags
+    (rel, measure, dep, depok, has_rule, rule_row, rule_out, rule_act, rule_val,
+     row_of) = truth
+    st_t, theta, tbest, tR, tC = thompson
+    f8, f4, cp, blk, sR, sW, sq = block
+    x_e, x_a, x_o = log
+    a0, KA = first_act[e], n_act[e]
+    if not alive:
+        if measuring:                # what it would have cost on average, under q
+            Re, Ce = 0.0, 0.0
+            for a in range(a0, a0 + KA):
+                qa = _ld(f8, f4, cp, blk + sq[a])
+                Re += qa * _truth(a, ts, measure, dependent, depok, has_rule, rule_row,
+                                  rule_out, rule_act, rule_val)
+                Ce += qa * cost[a]
+            if dependent and row_of[e] >= 0:
+                depok[row_of[e]] = 1
+            run_R *= Re
+            run_C += Ce
+            ran = True
+        return z, nx, alive, run_R, run_C, ran, True
+    if nx >= cap_x:
+        return z, nx, alive, run_R, run_C, ran, False
+    a = a0
+    if KA > 1:
+        if sampling:
+            z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR, sW,
+                        first_act, n_act, cost, rho)
+            a = tbest[e]
+        else:
+            z, u = uniform(z, gg)
+            cum = _ld(f8, f4, cp, blk + sq[a0])
+            k = 0
+            while k < KA - 1 and u >= cum:
+                k += 1
+                cum = cum + _ld(f8, f4, cp, blk + sq[a0 + k])
+            a += k
+    if dependent:
+        ra = _truth(a, ts, rel, dependent, dep, has_rule, rule_row, rule_out, rule_act,
+                    rule_val)
+    else:
+        ra = rel[ts, a]
+    z, u = uniform(z, gg)
+    o = u < ra
+    if dependent and row_of[e] >= 0:
+        dep[row_of[e]] = 1 if o else 2
+    x_e[nx], x_a[nx], x_o[nx] = e, a, o
+    nx += 1
+    if measuring:
+        run_R *= _truth(a, ts, measure, dependent, depok, has_rule, rule_row, rule_out,
+                        rule_act, rule_val)
+        if dependent and row_of[e] >= 0:
+            depok[row_of[e]] = 1
+        run_C += cost[a]
+        ran = True
+    if abort and not o:
+        alive = False
+    return z, nx, alive, run_R, run_C, ran, True
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")

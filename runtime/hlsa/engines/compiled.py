@@ -41,16 +41,19 @@ from ..errors import DerivationLimitError, OptionsError
 from ..learning.detectors import DETECTORS
 from ..learning.estimates import production_cost
 from ..learning.estimators import ESTIMATORS
+from ..learning.moments import limit_note
 from ..learning.options import Options
 from ..learning.registry import Registry
 from ..learning.schemes import SCHEMES, action_reward, reward_bounds
 from ..learning.state import LearningState
 from ..learning.valuations import VALUATIONS
+from ..model.derivation import yield_of
 from ..model.layout import Layout
 from ..simulation.simulator import BatchSimulator
 from ._group import Group
 from ._hulls import HullOrder
 from ._kernel import TraceRow, listener_nbytes
+from ._stack import StackTables
 from ._state_blocks import Blocks
 from ._tables import Tables
 
@@ -89,9 +92,18 @@ def kernels_cached() -> bool | None:
         return None
 
 
-#: Why the compiled engine refuses a context-free command (it derives regular ones only).
-CONTEXT_FREE = ("the compiled engine does not run context-free commands yet; run with engine "
-                "'numpy'")
+#: Why the compiled engine refuses a context-free command valuing whole tasks (the hulls of
+#: derivation trees are the numpy engine's and the reference's only).
+CONTEXT_FREE = ("the compiled engine values a context-free command's productions by their own "
+                "terminals only (valuation 'production'; with scheme 'lri', also 'task'); run "
+                "with engine 'numpy' to value whole tasks")
+
+
+def _context_free(opt: Options) -> bool:
+    """Whether the kernel can learn a context-free command with these options: not by the
+    best whole task through each production (the trees' hulls), which every scheme but
+    lri (it learns from the realised whole task) would need."""
+    return not VALUATIONS.of(opt).whole_task or opt.scheme == "lri"
 
 
 def covers(opt: Options, layout: Layout | None = None, command: int | None = None
@@ -99,8 +111,8 @@ def covers(opt: Options, layout: Layout | None = None, command: int | None = Non
     """Why the compiled engine cannot run with these options (and, given the machine's
     `layout`, its `command`: default every command), or None when it can: the one place
     that says so (`REFUSALS`; what each scheme, valuation, estimator and change detector
-    covers is said by its `compiled`; it derives regular commands only)."""
-    if layout is not None:
+    covers is said by its `compiled`; a context-free command, `CONTEXT_FREE`)."""
+    if layout is not None and not _context_free(opt):
         cmds = range(len(layout.commands)) if command is None else [command]
         cf = [layout.commands[c] for c in cmds if layout.command_context_free[c]]
         if cf:
@@ -211,6 +223,8 @@ class _Scratch:
         C, E, X, A, P = (chunks, lay.n_primitives, lay.n_nonterminals, lay.n_actions,
                          lay.n_productions)
         self.C, self.L = C, tab.max_terms
+        #: most symbols a production pushes (a context-free derivation's stack)
+        self.L_syms = max(1, max((len(t) for t in lay.production_symbols), default=1))
         self.K = K = max(tab.max_alt, int(tab.n_act.max(initial=1)), 1)
         f, i = np.float64, np.int64
         self.n_out = np.zeros((C, 2), dtype=i)
@@ -242,6 +256,13 @@ class _Scratch:
         self.x_a = np.zeros((C, cap * self.L), dtype=np.int64)
         self.x_o = np.zeros((C, cap * self.L), dtype=bool)
         self.fired = np.zeros((C, cap * self.L), dtype=np.int64)
+        # a context-free derivation's stack (symbols and the productions that pushed them),
+        # each execution's production, and each production's own outcomes, cost and count
+        self.stk = np.zeros((C, cap * self.L_syms + 1), dtype=np.int64)
+        self.stk_own = np.zeros((C, cap * self.L_syms + 1), dtype=np.int64)
+        self.x_k = np.zeros((C, cap * self.L), dtype=np.int64)
+        self.cf = (np.zeros((C, cap), dtype=bool), np.zeros((C, cap)),
+                   np.zeros((C, cap), dtype=np.int64))
 
     def grow_hulls(self, points: int) -> None:
         """Room for hulls of `points` points per nonterminal."""
@@ -255,7 +276,7 @@ class _Scratch:
     def args(self) -> tuple[np.ndarray, ...]:
         return (self.d_i, self.x_e, self.x_a, self.x_o, self.n_out, *self.stamps,
                 *self.values, *self.sample, self.seen, self.dS, self.fired, *self.dep,
-                self.extra, *self.tmp, self.ident)
+                self.extra, *self.tmp, self.ident, self.stk, self.stk_own, self.x_k, *self.cf)
 
     def nbytes(self) -> int:
         return sum(a.nbytes for a in self.args() + self.hulls + self.sums)
@@ -300,6 +321,8 @@ class CompiledEngine:
         self.jit = _kernels()
         self.lay, self.c, self.opt, self.st, self.env = lay, command, opt, st, env
         self.tab = Tables(lay)
+        #: every production's symbols as a context-free command's stack pushes them
+        self.stack = StackTables(lay)
         #: what the recorder starts from
         self.learn = _Estimates(lay, opt, st)
         self.N = N = st.n_replicas
@@ -341,7 +364,8 @@ class CompiledEngine:
         null_J = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
         self._G = (tab.n_terms, tab.terms, tab.next, tab.prod_nt, tab.first_prod, tab.n_alt,
                    tab.first_act, tab.n_act, tab.act_prim, tab.cost,
-                   int(lay.command_start[command]), float(lay.rho), float(null_J), S, b.slots)
+                   int(lay.command_start[command]), float(lay.rho), float(null_J), S, b.slots,
+                   self.stack.n_syms, self.stack.pushed)
         self._T = (b.q, b.R, b.W_R, b.executions, b.successes, b.W_q, b.p, b.uses, b.W_p)
         scheme = SCHEMES.of(opt)
         by_task = VALUATIONS.of(opt).whole_task
@@ -352,7 +376,8 @@ class CompiledEngine:
                    int(self.jit.SCHEME_CODES[opt.scheme]), float(getattr(opt, "step", 0.1)),
                    int(getattr(opt, "resolution", 0)), bool(by_task),
                    opt.precision == "compact", bool(detect),
-                   float(getattr(opt, "ph_delta", 0.0)), float(getattr(opt, "ph_threshold", 1.0)))
+                   float(getattr(opt, "ph_delta", 0.0)), float(getattr(opt, "ph_threshold", 1.0)),
+                   bool(lay.command_context_free[command]))
         del scheme
         rew = np.array([[action_reward(lay, a, False), action_reward(lay, a, True)]
                         for a in range(A)], dtype=np.float64).reshape(A, 2)
@@ -546,7 +571,7 @@ class CompiledEngine:
                     f"command {self.lay.commands[self.c]}: in episode {self.t}, replica {r}'s "
                     f"derivation used more than {self.opt.max_derivation} productions "
                     f"(max_derivation); the run stops and nothing is learned from that "
-                    f"episode")
+                    f"episode{self._limit_note(r)}")
             if (codes == jit.OVERFLOW).any():
                 r = int(status[ids[np.flatnonzero(codes == jit.OVERFLOW)[0]], 1])
                 raise OptionsError(
@@ -558,6 +583,14 @@ class CompiledEngine:
                 sc.grow(2 * sc.cap)
             if (codes == jit.HULLS).any():
                 sc.grow_hulls(2 * sc.points)
+
+    def _limit_note(self, r: int) -> str:
+        """For a context-free command: where replica r's learned probabilities in its
+        believed state took its derivations (as the other engines say)."""
+        if not self.lay.command_context_free[self.c]:
+            return ""
+        s = int(self.st.belief[r])
+        return limit_note(self.lay, self.c, s, self.snapshot().p[s, :, r])
 
     def _spread(self, ids: np.ndarray, ends: np.ndarray, args: tuple[Any, ...]) -> None:
         """Run chunks ids over the threads: thread k takes a contiguous share of them (the
@@ -593,7 +626,10 @@ class CompiledEngine:
         sc = self.scratch
         nd, nx = int(sc.n_out[c, 0]), int(sc.n_out[c, 1])
         row.derivation = sc.d_i[c, :nd].tolist()
-        row.task = [e for i in row.derivation for e in self.lay.production_terminals[i]]
+        if self.lay.command_context_free[self.c]:
+            row.task = yield_of(self.lay, row.derivation, self.lay.command_start[self.c])[0]
+        else:
+            row.task = [e for i in row.derivation for e in self.lay.production_terminals[i]]
         row.executions = list(zip(sc.x_a[c, :nx].tolist(), sc.x_o[c, :nx].tolist(),
                                   strict=True))
 
