@@ -37,16 +37,18 @@ CASES |= {f"{k}-compact": Options.from_dict({**v.to_dict(), "precision": "compac
           for k, v in list(CASES.items())}
 
 
-def _replay(m: hlsa.Machine, sc: hlsa.Scenario, options: Options, N: int) -> None:
+def _replay(m: hlsa.Machine, sc: hlsa.Scenario, options: Options, N: int,
+            episodes: int | None = None) -> list[dict]:
     out = io.StringIO()
-    run = simulate(m, sc, replicas=N, seed=5, options=options, trace=out,
+    run = simulate(m, sc, replicas=N, episodes=episodes, seed=5, options=options, trace=out,
                    trace_replicas=range(N), engine="compiled")
     assert run.engine == "compiled"
     learners = [Learner(m, options=options) for _ in range(N)]
-    for line in out.getvalue().splitlines():
-        row = json.loads(line)
-        replay(learners[row["replica"]], None, row["believed"], row["derivation"],
-               list(zip(row["actions"], row["outcomes"], strict=True)))
+    rows = [json.loads(line) for line in out.getvalue().splitlines()]
+    for row in rows:
+        record = replay(learners[row["replica"]], None, row["believed"], row["derivation"],
+                        list(zip(row["actions"], row["outcomes"], strict=True)))
+        assert list(record.task) == row["task"]
     for r, learner in enumerate(learners):
         got, want = run.state.replica(r), learner.state
         assert got.precision == want.precision == options.precision
@@ -55,6 +57,7 @@ def _replay(m: hlsa.Machine, sc: hlsa.Scenario, options: Options, N: int) -> Non
             assert a.dtype == b.dtype and np.array_equal(a, b), (k, r)
         if options.detect != "none":
             assert np.array_equal(got.detector, want.detector), ("detector", r)
+    return rows
 
 
 @pytest.mark.parametrize("case", sorted(CASES))

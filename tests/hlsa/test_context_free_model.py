@@ -104,7 +104,8 @@ def test_a_regular_layout_has_its_symbols_too(paper) -> None:
     assert lay.production_nonterminals == ((1,), (1,), (2,), (), ())
 
 
-def test_the_runtime_runs_context_free_commands_and_the_compiled_engine_refuses_them() -> None:
+def test_the_runtime_runs_context_free_commands_and_the_compiled_engine_refuses_tree_hulls(
+        ) -> None:
     from hlsa.engines.compiled import CONTEXT_FREE, covers
 
     m = Machine.from_data(copy.deepcopy(TIDY))
@@ -116,8 +117,9 @@ def test_the_runtime_runs_context_free_commands_and_the_compiled_engine_refuses_
         n = task.count("pick")
         assert task == ("pick",) * n + ("place",) * (n + 1)
     why = f"command tidy is context-free: {CONTEXT_FREE}"
-    assert covers(hlsa.Options(), lay) == why
-    assert covers(hlsa.Options(), lay, 0) == why
+    assert covers(hlsa.Options(), lay) is None
+    assert covers(hlsa.Options(valuation="task"), lay) == why
+    assert covers(hlsa.Options(valuation="task"), lay, 0) == why
 
 
 def test_a_context_free_spec_and_its_scenario_run() -> None:
@@ -128,5 +130,6 @@ def test_a_context_free_spec_and_its_scenario_run() -> None:
     run = simulate(m, scenario, replicas=2, episodes=2, seed=1)
     assert run.episodes == 2 and run.grammar("clear") is not None
     with pytest.raises(hlsa.OptionsError, match="command tidy is context-free: the compiled "
-                                                "engine does not run context-free commands"):
-        simulate(m, scenario, replicas=2, episodes=2, seed=1, engine="compiled")
+                                                "engine values a context-free command's"):
+        simulate(m, scenario, replicas=2, episodes=2, seed=1, engine="compiled",
+                 options=hlsa.Options(valuation="task"))
