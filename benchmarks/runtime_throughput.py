@@ -15,9 +15,17 @@ installed, on the compiled engine (`engine="compiled"`, over all the
 machine's cores; its kernels are loaded, or compiled once, before the clock
 starts, and the load is reported apart). Context-free machines (the four
 context-free specs of specs/ on their scenarios, 100 episodes, 2,000
-replicas by default) run on the numpy engine against the reference
-`hlsa.Learner` (pure Python, ask/tell, a few replicas one after the other);
-the compiled engine refuses them, and the table says so. The pure-Python
+replicas by default on the numpy engine, 20,000 on the compiled one) run
+against the reference `hlsa.Learner` (pure Python, ask/tell, a few replicas
+one after the other); beside the rack and the cabinet, whose productions hold
+at most one nonterminal each, run their regular twins (`twin-*`: every
+production's terminals first, then its nonterminal as the next one; the same
+primitives, actions, subsets, probabilities and scenario, so the same
+distribution of productions and executions per episode, and the same
+learning), for the goal "a context-free machine on the compiled engine at no
+less than half the episodes per second of a regular machine with the same
+expected productions and executions per episode"; the table gives both
+measured per episode. The pure-Python
 reference of the regular machines, written below, is a straightforward
 implementation of the paper's semantics run one replica after the other (its
 rate does not depend on the replica count: it runs a few hundred replicas and
@@ -29,7 +37,8 @@ summary (a run's time beyond its episodes, in episodes).
 
     python benchmarks/runtime_throughput.py [--out FILE] [--replicas 50,1000,...] [--quick]
                                             [--repeat K] [--context-free-only]
-                                            [--cf-replicas N] [--cf-learners N]
+                                            [--cf-replicas N] [--cf-compiled-replicas N]
+                                            [--cf-learners N]
 
 Prints a table and writes JSON (default benchmarks/results/runtime_throughput.json).
 """
@@ -69,8 +78,11 @@ CONTEXT_FREE = {
     "cf-subassembly": ("subassembly", "subassembly", 1.0),
     "cf-cabinet": ("cabinet", "cabinet", 1.0),
 }
+#: regular twins of the linear context-free machines (at most one nonterminal per production)
+TWINS = {"twin-strut_rack": "cf-strut_rack", "twin-cabinet": "cf-cabinet"}
 CF_EPISODES = 100
 CF_REPLICAS = 2000
+CF_COMPILED_REPLICAS = 20000
 CF_LEARNERS = 20
 MARKOV = ("\n[transitions]\nobserved = true\nlights_on = { lights_off = 0.05 }\n"
           "lights_off = { lights_on = 0.05 }\n")
@@ -94,11 +106,40 @@ def load_machine() -> tuple[Any, str]:
     return hlsa.Machine.load(MACHINE_JSON), "tests/hlsa/data/grab_strut.machine.json"
 
 
+def twin(machine: Any) -> Any:
+    """The regular twin of a context-free machine whose productions hold at most one
+    nonterminal each: every production's terminals in order, then that nonterminal as its
+    next one (the number of productions and executions of a task is the same)."""
+    import hlsa
+
+    data = machine.model_dump(mode="json")
+    data["version"] = 1
+    for command in data["commands"]:
+        command["context_free"] = False
+        for k in ("expected_productions", "expected_length", "expected_cost"):
+            command.pop(k, None)
+        for x in command["nonterminals"]:
+            for p in x["productions"]:
+                nts = [s for s in p.pop("symbols") if s not in p["terminals"]]
+                if len(nts) > 1:
+                    raise ValueError(f"{x['name']} has a production of {len(nts)} "
+                                     f"nonterminals: it has no regular twin")
+                p["next"] = nts[0] if nts else None
+    return hlsa.Machine.model_validate(data)
+
+
 def setup(name: str) -> tuple[Any, Any, Any, int, str]:
     """(machine, scenario, options, episodes, description) of a named configuration."""
     import hlsa
     from hlsa.simulation.generate import layered
 
+    if name in TWINS:
+        m, _, opts, T, _ = setup(TWINS[name])
+        regular = twin(m)
+        spec, scenario, _ = CONTEXT_FREE[TWINS[name]]
+        sc = hlsa.Scenario.load(ROOT / "specs" / f"{scenario}.toml", regular)
+        return (regular, sc, opts, T, f"regular twin of specs/{spec}.hgd on {scenario}.toml "
+                                      f"(terminals first, then the nonterminal)")
     if name in CONTEXT_FREE:
         from grammarc import compile_file
 
@@ -339,6 +380,7 @@ def worker(kind: str, name: str, replicas: int, episodes: int, record: str,
                    state_bytes_per_replica=sum(a.nbytes for a in st.arrays().values()) / n,
                    working_bytes_per_replica=eng.working_nbytes() / n,
                    executions=int(run.state.executions.sum()),
+                   productions=int(run.state.uses.sum()),
                    p_final=run.state.p[0].mean(axis=1)[:5].tolist())
     elif kind == "learner":          # the reference: hlsa.Learner, one replica after another
         learners = [hlsa.Learner(machine, options=opts, seed=i) for i in range(replicas)]
@@ -406,10 +448,15 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true",
                     help="fewer configurations (paper at 10,000, the smallest layered one)")
     ap.add_argument("--context-free-only", action="store_true",
-                    help="only the context-free machines (numpy engine against hlsa.Learner)")
+                    help="only the context-free machines and their regular twins (both engines "
+                         "against hlsa.Learner)")
     ap.add_argument("--cf-replicas", type=int, default=CF_REPLICAS, metavar="N",
                     help=f"replicas of the numpy engine on context-free machines "
                          f"(default {CF_REPLICAS:,})")
+    ap.add_argument("--cf-compiled-replicas", type=int, default=CF_COMPILED_REPLICAS,
+                    metavar="N", help=f"replicas of the compiled engine on context-free "
+                                      f"machines and their twins (default "
+                                      f"{CF_COMPILED_REPLICAS:,})")
     ap.add_argument("--cf-learners", type=int, default=CF_LEARNERS, metavar="N",
                     help=f"hlsa.Learner replicas on context-free machines, run one after "
                          f"the other (default {CF_LEARNERS}; its rate is extrapolated)")
@@ -462,18 +509,24 @@ def _sizes(args: argparse.Namespace, sizes: list[int], compiled: bool) -> list[d
     configs += [(name, 10000) for name in layered_names]
     if args.context_free_only:
         configs = []
-    configs += [(name, args.cf_replicas) for name in CONTEXT_FREE]
+    # each context-free machine, then its regular twin (if it has one): side by side
+    twin_of = {cf: t for t, cf in TWINS.items()}
+    configs += [(x, args.cf_replicas) for name in CONTEXT_FREE
+                for x in (name, twin_of.get(name)) if x is not None]
     for name, n in configs:
-        if name in CONTEXT_FREE:
+        if name in CONTEXT_FREE or name in TWINS:
             if name not in py:
                 py[name] = run_worker("learner", name, args.cf_learners)
             vec = run_worker("vectorized", name, n)
-            rows.append({"machine": name, "replicas": n, "vectorized": vec,
-                         "pure_python": py[name],
-                         "speedup": vec["episodes_per_second"] /
-                         py[name]["episodes_per_second"],
-                         "compiled_refused": "context-free commands: the compiled engine does "
-                                             "not run them yet"})
+            row = {"machine": name, "replicas": n, "vectorized": vec, "pure_python": py[name],
+                   "speedup": vec["episodes_per_second"] / py[name]["episodes_per_second"]}
+            if compiled:
+                comp = run_worker("vectorized", name, args.cf_compiled_replicas,
+                                  engine="compiled")
+                row["compiled"] = comp
+                row["compiled_speedup"] = (comp["episodes_per_second"] /
+                                           py[name]["episodes_per_second"])
+            rows.append(row)
             continue
         if name not in py:
             py[name] = run_worker("python", name, args.py_replicas if "layered" not in name
@@ -500,7 +553,7 @@ def _sizes(args: argparse.Namespace, sizes: list[int], compiled: bool) -> list[d
     for row in rows:
         p = row["pure_python"]
         for v, speedup, allt in _engines(row):
-            print(f"{row['machine']:>14} {row['replicas']:>8,} {v['engine']:>8} | "
+            print(f"{row['machine']:>14} {v['replicas']:>8,} {v['engine']:>8} | "
                   f"{v['episodes_per_second']:>10,.0f} {v['executions_per_second']:>11,.0f} "
                   f"{speedup:>7.1f}x | {v['rss_above_imports_mib']:>7.1f} "
                   f"{v['state_bytes_per_replica']:>9,.0f} {v['working_bytes_per_replica']:>8,.0f} "
@@ -510,8 +563,15 @@ def _sizes(args: argparse.Namespace, sizes: list[int], compiled: bool) -> list[d
     print("* pure Python runs replicas one after the other: its rate is the same at every size "
           "(extrapolated); start+end: a run's cost beyond its episodes, in episodes")
     if any(r["machine"] in CONTEXT_FREE for r in rows):
-        print("  cf-*: the pure-Python reference is hlsa.Learner (ask/tell, with hlsa.Simulator); "
-              "the compiled engine refuses context-free commands")
+        print("  cf-*, twin-*: the pure-Python reference is hlsa.Learner (ask/tell, with "
+              "hlsa.Simulator)")
+        for r in rows:
+            if r["machine"] in CONTEXT_FREE or r["machine"] in TWINS:
+                for v, _, _ in _engines(r):
+                    n = v["replicas"] * v["episodes"]
+                    print(f"  {r['machine']} ({v['engine']}): {v['productions'] / n:.3f} "
+                          f"productions, {v['executions'] / n:.3f} executions per episode "
+                          f"(measured)")
     loads = [r["compiled"]["load_seconds"] for r in rows if "compiled" in r]
     if loads:
         print(f"  compiled engine: kernels loaded in {min(loads):.2f} to {max(loads):.2f} s per "
@@ -699,6 +759,14 @@ def _goals(rows: list[dict[str, Any]]) -> None:
         eps = markov["vectorized"]["episodes_per_second"]
         say(f"paper machine with Markov changes of state >= 2 M episodes/s (numpy): "
             f"{eps:,.0f}/s", eps >= 2e6)
+    for t, cf in TWINS.items():
+        a = next((r for r in rows if r["machine"] == cf and "compiled" in r), None)
+        b = next((r for r in rows if r["machine"] == t and "compiled" in r), None)
+        if a is None or b is None:
+            continue
+        ratio = a["compiled"]["episodes_per_second"] / b["compiled"]["episodes_per_second"]
+        say(f"{cf} on the compiled engine >= half the episodes/s of its regular twin {t} "
+            f"(the same productions and executions per episode): {ratio:.2f}x", ratio >= 0.5)
     for r in rows:
         for v, _, _ in _engines(r):
             if v["working_bytes_per_replica"] > v["state_bytes_per_replica"]:
