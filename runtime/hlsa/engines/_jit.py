@@ -3,12 +3,15 @@
 Imported only when a run asks for the compiled engine (it needs numba, the
 `compiled` extra). Each replica runs the reference learner's semantics
 literally (docs/runtime.md, step 4), for every scheme, valuation and option:
-its task is derived and executed with its own random stream (`_jit_rng`),
-then, in execution order, every reliability update (a), with the change
-detector's; every execution of a multi-action primitive updates q by the
-scheme (b); every use of a conflicting nonterminal updates p by the scheme,
-valued by its own terminals or by the best whole task through it (c, with
-the hulls of `_jit_hulls`); then the detector's restarts. The arithmetic is
+its task is derived and executed with its own random stream (`_jit_rng`;
+a context-free command's leftmost, with a stack: `_jit_stack`), then, in
+execution order, every reliability update (a), with the change detector's;
+every execution of a multi-action primitive updates q by the scheme (b);
+every use of a conflicting nonterminal updates p by the scheme, valued by its
+own terminals (for a context-free command they lie apart in the task: each
+execution is logged with its production's position) or by the best whole task
+through it (c, with the hulls of `_jit_hulls`; regular commands only); then
+the detector's restarts. The arithmetic is
 the reference's, operation for operation, so a replica's trace replayed
 through `Learner` gives the same bits.
 

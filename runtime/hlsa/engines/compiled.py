@@ -10,7 +10,10 @@ trace replayed through `Learner` gives the same bits), with its own random
 stream (SplitMix64, seeded from the run's seed): a seed reproduces a run of
 this engine, but not the numpy engine's run of the same seed.
 
-It needs numba (the `compiled` extra) and runs regular commands with every
+It needs numba (the `compiled` extra) and runs regular and context-free
+commands (a context-free one derived leftmost with a stack, `_jit_stack`;
+valued by its productions' own terminals, or with lri by the realised whole
+task, not by the trees' hulls: `CONTEXT_FREE`) with every
 learning scheme, valuation and change detector that says so (`compiled`:
 all but top-two; not conditioned estimates, forced exploration or the
 detector on prediction errors), both precisions
