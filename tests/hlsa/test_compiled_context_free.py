@@ -84,6 +84,8 @@ CASES = {
     "subassembly-detect-lri-compact": ("subassembly", Options(
         scheme="lri", detect="page-hinkley", ph_threshold=1.0, precision="compact")),
     "cabinet-abort": ("cabinet", Options(on_failure="abort", f_q=0.8)),
+    # lri's realised J of a production's own primitive tasks, some of them not run
+    "cabinet-lri-abort": ("cabinet", Options(scheme="lri", step=0.2, on_failure="abort")),
     "cabinet-thompson-abort-detect": ("cabinet", Options(scheme="thompson", f_R=0.9,
                                                          on_failure="abort",
                                                          detect="page-hinkley",
