@@ -255,3 +255,16 @@ def test_whole_task_hulls_are_refused_with_what_runs_them() -> None:
                                                 "engine values"):
         simulate(m, sc, replicas=2, episodes=2, seed=1, engine="compiled",
                  options=Options(valuation="task"))
+
+
+def test_context_free_commands_use_the_same_compiled_kernel(paper, lights_off) -> None:
+    """A context-free command calls the kernel with a regular one's argument types: one
+    signature, compiled once per machine."""
+    from hlsa.engines import _jit
+
+    simulate(paper, lights_off, replicas=3, episodes=3, engine="compiled")
+    m, sc = _context_free("strut_rack-dependent")
+    for options in (Options(), Options(scheme="thompson", precision="compact"),
+                    Options(scheme="lri", valuation="task", detect="page-hinkley")):
+        simulate(m, sc, replicas=3, episodes=3, options=options, engine="compiled")
+    assert len(_jit.run_chunks.signatures) == 1, _jit.run_chunks.signatures
