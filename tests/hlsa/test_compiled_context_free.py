@@ -268,3 +268,22 @@ def test_context_free_commands_use_the_same_compiled_kernel(paper, lights_off) -
                     Options(scheme="lri", valuation="task", detect="page-hinkley")):
         simulate(m, sc, replicas=3, episodes=3, options=options, engine="compiled")
     assert len(_jit.run_chunks.signatures) == 1, _jit.run_chunks.signatures
+
+
+def test_a_compiled_sweep_of_a_context_free_machine(tmp_path: Path) -> None:
+    """A study on the compiled engine runs a context-free machine (each point as its own
+    run gives it), and refuses a grid that values its whole tasks by the trees' hulls,
+    naming the configuration."""
+    from .test_study_engines import _alone
+
+    m, sc = _context_free("tidy")
+    st = hlsa.Study(m, sc, grid={"scheme": ["paper", "lri"]}, seeds=[0], replicas=10,
+                    episodes=20, metrics=["at_optimum", "regret"], engine="compiled")
+    result = st.run(workers=1, db=tmp_path / "tidy.db")
+    assert result.done == 2 and not result.failures
+    for rec in result.records:
+        assert rec.values == _alone(st, rec.index)
+    with pytest.raises(hlsa.StudyError, match=r"^valuation=task: command tidy is context-free: "
+                                              r"the compiled engine values"):
+        hlsa.Study(m, sc, grid={"valuation": ["production", "task"]}, seeds=[0], replicas=10,
+                   episodes=20, engine="compiled")
