@@ -102,14 +102,11 @@ def test_compile_writes_version_2_and_run_learns_with_it(
                              "--episodes", "3", "--replicas", "4"], capsys)
     assert status == 0, err
     assert "learned grammar (subcritical): a derivation ends with probability 1" in text
-    status, _, err = run(["run", str(TIDY), "--scenario", str(ROOT / "specs" / "tidy.toml"),
-                          "--episodes", "3", "--engine", "compiled", "--valuation", "task"],
-                         capsys)
-    assert status == 2
-    assert "--engine compiled: command tidy is context-free: the compiled engine values a " \
-           "context-free command's productions by their own terminals only (valuation " \
-           "'production'; with scheme 'lri', also 'task'); run with engine 'numpy' to value " \
-           "whole tasks" in err and "Traceback" not in err
+    status, text, err = run(["run", str(out), "--scenario", str(ROOT / "specs" / "tidy.toml"),
+                             "--episodes", "3", "--replicas", "4", "--engine", "compiled",
+                             "--valuation", "task"], capsys)
+    assert status == 0 and "Traceback" not in err, err
+    assert "learned grammar (subcritical): a derivation ends with probability 1" in text
 
 
 @pytest.mark.parametrize("extra, words", [
@@ -217,8 +214,7 @@ def _context_free_scenarios() -> list[tuple[Path, Path]]:
 def test_run_learns_every_context_free_spec_end_to_end(
         spec: tuple[Path, Path], capsys: pytest.CaptureFixture[str]) -> None:
     """`grammarc run` on each context-free spec with its scenario: the report and the JSON
-    give the learned grammar per state; the compiled engine learns it too, and refuses
-    whole-task valuation by the trees' hulls (exit 2, no traceback)."""
+    give the learned grammar per state, on both engines and with both valuations."""
     hgd, toml = spec
     args = ["run", str(hgd), "--scenario", str(toml), "--episodes", "15", "--replicas", "4"]
     status, text, err = run(args, capsys)
@@ -233,10 +229,8 @@ def test_run_learns_every_context_free_spec_end_to_end(
         assert 0.0 <= g["termination"] <= 1.0 and g["kind"] in (
             "subcritical", "near-critical", "critical", "supercritical")
         assert g["expected_length"] is None or g["expected_length"] > 0
-    status, text, err = run([*args, "--engine", "compiled"], capsys)
-    assert status == 0 and "Traceback" not in err, err
-    assert 1 <= text.count("learned grammar (") <= len(machine.states)
-    status, _, err = run([*args, "--engine", "compiled", "--valuation", "task"], capsys)
-    assert status == 2 and "Traceback" not in err
-    assert "is context-free: the compiled engine values a context-free command's" in err
+    for extra in (["--engine", "compiled"], ["--engine", "compiled", "--valuation", "task"]):
+        status, text, err = run([*args, *extra], capsys)
+        assert status == 0 and "Traceback" not in err, err
+        assert 1 <= text.count("learned grammar (") <= len(machine.states)
 

@@ -2,13 +2,12 @@
 
 Each replica's trace of a compiled run on the context-free machines of specs/
 is replayed through `Learner` and must give the same bits, for every scheme
-and option the kernel runs on them (production valuation; lri also by the
-whole task); derivations that outgrow the scratch run again with more room;
-the derivation limit stops a run whose learned grammar drifts towards a
-supercritical one, and says so; the listeners (metrics, recorded trajectories)
-are checked against independent computations; the random choices are compared
-statistically with independent learners; whole-task valuation by the trees'
-hulls is refused with a message that says what runs it.
+and option the kernel runs, both valuations (whole tasks by the hulls of
+derivation trees); derivations and hulls that outgrow the scratch run again
+with more room; the derivation limit stops a run whose learned grammar drifts
+towards a supercritical one, and says so; the listeners (metrics, recorded
+trajectories) are checked against independent computations; the random
+choices are compared statistically with independent learners.
 """
 
 from __future__ import annotations
@@ -90,6 +89,22 @@ CASES = {
                                                          on_failure="abort",
                                                          detect="page-hinkley",
                                                          ph_threshold=1.5)),
+    # whole tasks valued by the hulls of derivation trees
+    "rack-paper-task": ("strut_rack", SCHEMES["paper-task"]),
+    "rack-thompson-task-compact": ("strut_rack", Options(scheme="thompson", valuation="task",
+                                                         f_R=0.9, precision="compact")),
+    "tidy-markov-pursuit-discrete-task": ("tidy-markov", SCHEMES["pursuit-discrete-task"]),
+    "tidy-markov-thompson-task": ("tidy-markov", SCHEMES["thompson-task"]),
+    "subassembly-task-abort-greedy": ("subassembly", Options(valuation="task",
+                                                             on_failure="abort",
+                                                             propagation="greedy")),
+    "subassembly-task-detect": ("subassembly", Options(
+        valuation="task", detect="page-hinkley", ph_threshold=1.5)),
+    "cabinet-thompson-task-abort": ("cabinet", Options(scheme="thompson", valuation="task",
+                                                       on_failure="abort")),
+    "cabinet-pursuit-task-compact": ("cabinet", Options(scheme="pursuit", step=0.2,
+                                                        valuation="task",
+                                                        precision="compact")),
 }
 
 
@@ -133,18 +148,35 @@ def _deep() -> tuple[hlsa.Machine, hlsa.Scenario]:
     return m, sc
 
 
-def test_deep_derivations_outgrow_the_scratch(monkeypatch) -> None:
-    """Derivations of about 33 productions, nested 20 deep, with a scratch of 4 at first:
-    the replicas run again with more room (the stack grows with it) and give the
-    reference's bits, and the bits of a run with room enough."""
+@pytest.mark.parametrize("options", [Options(on_failure="abort"),
+                                     Options(valuation="task", on_failure="abort"),
+                                     Options(scheme="thompson", valuation="task")],
+                         ids=["paper-abort", "paper-task-abort", "thompson-task"])
+def test_deep_derivations_outgrow_the_scratch(monkeypatch, options: Options) -> None:
+    """Derivations of about 33 productions, nested 20 deep, with a scratch of 4 and hulls
+    of 1 point at first: the replicas run again with more room (the stack and its trees'
+    hulls grow with it) and give the reference's bits, and the bits of a run with room
+    enough. (Thompson's whole tasks soon stop at once: there only the hulls grow.)"""
     m, sc = _deep()
     monkeypatch.setattr(compiled, "SCRATCH", 4)
-    run, learners = replayed(m, sc, Options(on_failure="abort"), 12)
-    assert run.state.uses.sum() > 12 * 3 * 16               # long derivations did happen
+    monkeypatch.setattr(compiled, "HULL_POINTS", 1)
+    grown: list[str] = []
+    for name in ("grow", "grow_hulls"):
+        original = getattr(compiled._Scratch, name)
+        monkeypatch.setattr(compiled._Scratch, name,
+                            lambda self, n, _f=original, _name=name: (grown.append(_name),
+                                                                       _f(self, n))[1])
+    run, learners = replayed(m, sc, options, 12)
+    if options.scheme != "thompson":
+        assert run.state.uses.sum() > 12 * 3 * 8            # long derivations did happen
+        assert grown.count("grow") > 1                      # past the first scratch
+    if options.valuation == "task":
+        assert grown.count("grow_hulls") > 1                # and past one point per hull
     assert_same_bits(run, learners, "deep")
     monkeypatch.setattr(compiled, "SCRATCH", 4096)
+    monkeypatch.setattr(compiled, "HULL_POINTS", 64)
     roomy = simulate(m, sc, replicas=12, seed=5, engine="compiled", record=False,
-                     options=Options(on_failure="abort"))
+                     options=options)
     assert roomy.state.equals(run.state)
 
 
@@ -239,24 +271,6 @@ def test_statistically_indistinguishable_from_independent_learners() -> None:
     assert _worst(seq, other) < ALPHA
 
 
-def test_whole_task_hulls_are_refused_with_what_runs_them() -> None:
-    """Valuing whole tasks by the trees' hulls (every scheme but lri) is the numpy engine's:
-    the compiled engine refuses it on a context-free command, and says so; on a regular
-    command, and with lri, it runs."""
-    m, sc = _context_free("tidy")
-    lay = hlsa.Layout.of(m)
-    why = f"command tidy is context-free: {compiled.CONTEXT_FREE}"
-    for scheme in ("paper", "pursuit", "thompson"):
-        assert compiled.covers(Options(scheme=scheme, valuation="task"), lay) == why
-        assert compiled.covers(Options(scheme=scheme, valuation="task")) is None
-    assert compiled.covers(Options(scheme="lri", valuation="task"), lay) is None
-    assert "run with engine 'numpy'" in why and "valuation 'production'" in why
-    with pytest.raises(hlsa.OptionsError, match="command tidy is context-free: the compiled "
-                                                "engine values"):
-        simulate(m, sc, replicas=2, episodes=2, seed=1, engine="compiled",
-                 options=Options(valuation="task"))
-
-
 def test_context_free_commands_use_the_same_compiled_kernel(paper, lights_off) -> None:
     """A context-free command calls the kernel with a regular one's argument types: one
     signature, compiled once per machine."""
@@ -265,25 +279,22 @@ def test_context_free_commands_use_the_same_compiled_kernel(paper, lights_off) -
     simulate(paper, lights_off, replicas=3, episodes=3, engine="compiled")
     m, sc = _context_free("strut_rack-dependent")
     for options in (Options(), Options(scheme="thompson", precision="compact"),
-                    Options(scheme="lri", valuation="task", detect="page-hinkley")):
+                    Options(scheme="lri", valuation="task", detect="page-hinkley"),
+                    Options(scheme="thompson", valuation="task")):
         simulate(m, sc, replicas=3, episodes=3, options=options, engine="compiled")
     assert len(_jit.run_chunks.signatures) == 1, _jit.run_chunks.signatures
 
 
 def test_a_compiled_sweep_of_a_context_free_machine(tmp_path: Path) -> None:
-    """A study on the compiled engine runs a context-free machine (each point as its own
-    run gives it), and refuses a grid that values its whole tasks by the trees' hulls,
-    naming the configuration."""
+    """A study on the compiled engine runs a context-free machine, with both valuations:
+    each point gives what it gives as its own run."""
     from .test_study_engines import _alone
 
     m, sc = _context_free("tidy")
-    st = hlsa.Study(m, sc, grid={"scheme": ["paper", "lri"]}, seeds=[0], replicas=10,
-                    episodes=20, metrics=["at_optimum", "regret"], engine="compiled")
+    st = hlsa.Study(m, sc, grid={"scheme": ["paper", "lri"], "valuation": ["production", "task"]},
+                    seeds=[0], replicas=10, episodes=20, metrics=["at_optimum", "regret"],
+                    engine="compiled")
     result = st.run(workers=1, db=tmp_path / "tidy.db")
-    assert result.done == 2 and not result.failures
+    assert result.done == 4 and not result.failures
     for rec in result.records:
         assert rec.values == _alone(st, rec.index)
-    with pytest.raises(hlsa.StudyError, match=r"^valuation=task: command tidy is context-free: "
-                                              r"the compiled engine values"):
-        hlsa.Study(m, sc, grid={"valuation": ["production", "task"]}, seeds=[0], replicas=10,
-                   episodes=20, engine="compiled")

@@ -104,9 +104,8 @@ def test_a_regular_layout_has_its_symbols_too(paper) -> None:
     assert lay.production_nonterminals == ((1,), (1,), (2,), (), ())
 
 
-def test_the_runtime_runs_context_free_commands_and_the_compiled_engine_refuses_tree_hulls(
-        ) -> None:
-    from hlsa.engines.compiled import CONTEXT_FREE, covers
+def test_the_runtime_runs_context_free_commands_on_every_engine() -> None:
+    from hlsa.engines.compiled import covers
 
     m = Machine.from_data(copy.deepcopy(TIDY))
     lay = Layout.of(m)
@@ -116,10 +115,8 @@ def test_the_runtime_runs_context_free_commands_and_the_compiled_engine_refuses_
         task = learner.run_episode(lambda e, a: True).task
         n = task.count("pick")
         assert task == ("pick",) * n + ("place",) * (n + 1)
-    why = f"command tidy is context-free: {CONTEXT_FREE}"
-    assert covers(hlsa.Options(), lay) is None
-    assert covers(hlsa.Options(valuation="task"), lay) == why
-    assert covers(hlsa.Options(valuation="task"), lay, 0) == why
+    for options in (hlsa.Options(), hlsa.Options(valuation="task", scheme="thompson")):
+        assert covers(options, lay) is None and covers(options, lay, 0) is None
 
 
 def test_a_context_free_spec_and_its_scenario_run() -> None:
@@ -129,7 +126,6 @@ def test_a_context_free_spec_and_its_scenario_run() -> None:
     scenario = hlsa.Scenario.load(SPECS / "tidy.toml", m)
     run = simulate(m, scenario, replicas=2, episodes=2, seed=1)
     assert run.episodes == 2 and run.grammar("clear") is not None
-    with pytest.raises(hlsa.OptionsError, match="command tidy is context-free: the compiled "
-                                                "engine values a context-free command's"):
-        simulate(m, scenario, replicas=2, episodes=2, seed=1, engine="compiled",
-                 options=hlsa.Options(valuation="task"))
+    run = simulate(m, scenario, replicas=2, episodes=2, seed=1, engine="compiled",
+                   options=hlsa.Options(valuation="task"))
+    assert run.engine == "compiled" and run.grammar("clear") is not None

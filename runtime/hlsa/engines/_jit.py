@@ -44,6 +44,7 @@ from ._jit_groups import LRI, SCHEME_CODES, THOMPSON, estimator_update, lri_upda
 from ._jit_hulls import alternatives, build
 from ._jit_rng import beta, seed_streams, uniform
 from ._jit_stack import apart, begin, expand, pop, realized
+from ._jit_trees import tree_alternatives, tree_build, tree_enter, tree_fold
 
 __all__ = ["DONE", "GROW", "HULLS", "LIMIT", "OVERFLOW", "SCHEME_CODES", "run_chunks",
            "seed_streams"]
@@ -195,7 +196,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
      ph_delta, ph_threshold, context_free) = opts
     (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
-     used) = variants
+     used, trees) = variants
     f8, f4, i8, i4 = blocks
     (belief, true, rel, measure, run_J, measuring, dependent, has_rule, rule_row, rule_out,
      rule_act, rule_val, row_of) = sim
@@ -204,7 +205,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      Wq_, p_, Wp_, oq_, op_, lama_, lamp_, vR_, vC_, th_, tb_, tR_, tC_, seen_, dS_, fired_,
      dep_, depok_, extra_, tmpR_, tmpq_, ident, stk_, stk_own_, x_k_, cf_ok_, cf_C_,
      cf_n_) = scratch
-    hR_, hC_, hN_, cR_, cC_, ix_ = hulls
+    hR_, hC_, hN_, cR_, cC_, ix_, eR_, eC_, eN_, eE_, tcR_, tcC_, tix_, gR_, gC_ = hulls
     (do_metrics, amax, NG, bad, opt_mask, g_of_x, g_of_e, top_bit, path_len, path_g,
      path_need, do_p, do_q, do_J, p_col, q_col, J_col, hold_start, hold_count, hold, Jv,
      nJ) = listen
@@ -221,6 +222,11 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     hR, hC, hN, cR, cC, ix = hR_[c], hC_[c], hN_[c], cR_[c], cC_[c], ix_[c]
     stk, stk_own, x_k, cf_ok, cf_C, cf_n = (stk_[c], stk_own_[c], x_k_[c], cf_ok_[c], cf_C_[c],
                                             cf_n_[c])
+    # a context-free command's hulls of derivation trees (_jit_trees)
+    syms = (n_syms, pushed)
+    t_nt = (hR, hC, hN, trees[4])
+    t_tr = (eR_[c], eC_[c], eN_[c], eE_[c], tcR_[c], tcC_[c], tix_[c], gR_[c], gC_[c])
+    t_order = (trees[0], trees[1], trees[2], trees[3])
     p_d, p_d2, q_d, q_d2, J_d, J_d2 = p_d_[c], p_d2_[c], q_d_[c], q_d2_[c], J_d_[c], J_d2_[c]
     stamp_J, at_d, pref = stamp_J_[c], at_d_[c], pref_[c]
     grammar = (n_terms, terms, nxt, first_prod, n_alt)
@@ -245,7 +251,11 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 e = used[u_]
                 z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR,
                             sW, first_act, n_act, cost, rho)
-            if not build(tR, tC, grammar, order, hR, hC, hN, cR, cC, ix):
+            if context_free:
+                built = tree_build(tR, tC, t_order, syms, t_nt, t_tr, first_prod, n_alt)
+            else:
+                built = build(tR, tC, grammar, order, hR, hC, hN, cR, cC, ix)
+            if not built:
                 status[0] = HULLS
                 status[1] = r
                 return
@@ -257,10 +267,17 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         grow = False
         if context_free:                         # leftmost, with a stack (_jit_stack)
             top = begin(stk, stk_own, x)
+            trees_now = sampling and by_task     # Thompson's sample valued by whole tasks
+            if trees_now:
+                tree_enter(x, t_nt, t_tr)
             x = -1                               # (the regular chain below does nothing)
             while top > 0:
                 sym, own, top = pop(stk, stk_own, top)
                 if sym >= 0:                     # a primitive task: run it now
+                    if trees_now:
+                        R_pre = R_pre * tR[sym]
+                        C_pre = C_pre + tC[sym]
+                        emp = False
                     n0 = nx
                     z, nx, alive, run_R, run_C, ran, room = _execute(
                         sym, z, gg, tag, nx, cap_x, alive, run_R, run_C, ran, ts,
@@ -282,9 +299,28 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 if nd >= cap_d:
                     grow = True
                     break
-                z, i = _choose(~sym, z, gg, tag, sampling, n_alt, first_prod, n_terms, terms,
-                               st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR, sW, sp,
-                               first_act, n_act, cost, rho, null_J, seen)
+                if trees_now:
+                    i = first_prod[~sym]
+                    if n_alt[~sym] > 1:
+                        if not tree_alternatives(~sym, top, R_pre, C_pre, emp, tR, tC,
+                                                 first_prod, n_alt, syms, t_nt, t_tr, rho,
+                                                 null_J, seen):
+                            status[0] = HULLS
+                            status[1] = r
+                            return
+                        best = 0
+                        for k in range(1, n_alt[~sym]):
+                            if seen[k] < seen[best]:
+                                best = k
+                        i += best
+                    if not tree_fold(i, top, tR, tC, syms, t_nt, t_tr):
+                        status[0] = HULLS
+                        status[1] = r
+                        return
+                else:
+                    z, i = _choose(~sym, z, gg, tag, sampling, n_alt, first_prod, n_terms,
+                                   terms, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR, sW,
+                                   sp, first_act, n_act, cost, rho, null_J, seen)
                 d_i[nd] = i
                 top = expand(stk, stk_own, top, pushed, n_syms, i, nd)
                 nd += 1
@@ -448,11 +484,19 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 e = used[u_]
                 _value(e, tag, st_e, st_v, vR, vC, sRv, sqv, f8, f4, cp, blk, sR, sq,
                        first_act, n_act, cost, rho, greedy, tmpR, tmpq, ident)
-            if not build(vR, vC, grammar, order, hR, hC, hN, cR, cC, ix):
+            if context_free:
+                built = tree_build(vR, vC, t_order, syms, t_nt, t_tr, first_prod, n_alt)
+            else:
+                built = build(vR, vC, grammar, order, hR, hC, hN, cR, cC, ix)
+            if not built:
                 status[0] = HULLS
                 status[1] = r
                 return
         R_pre, C_pre, emp = 1.0, 0.0, True
+        walk = whole and context_free            # the derivation replayed with its trees
+        if walk:
+            w_top = begin(stk, stk_own, start)
+            tree_enter(start, t_nt, t_tr)
         # the realised J of the whole task (lri valuing whole tasks)
         ok_all, cost_all = True, 0.0
         for k in range(nx):
@@ -468,6 +512,14 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             xx = prod_nt[i]
             K = n_alt[xx]
             L = n_terms[i]
+            if walk:                  # the primitive tasks above xx into the prefix, pop xx
+                while True:
+                    sym, own, w_top = pop(stk, stk_own, w_top)
+                    if sym < 0:
+                        break
+                    R_pre = R_pre * vR[sym]
+                    C_pre = C_pre + vC[sym]
+                    emp = False
             if K > 1:
                 i0 = first_prod[xx]
                 if st_x[xx] != tag:
@@ -491,7 +543,15 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                             beta_ = 0.0
                         lri_update(spv, i0, K, i - i0, beta_, step)
                 else:
-                    if whole:
+                    if walk:
+                        if not tree_alternatives(xx, w_top, R_pre, C_pre, emp, vR, vC,
+                                                 first_prod, n_alt, syms, t_nt, t_tr, rho,
+                                                 null_J, seen):
+                            status[0] = HULLS
+                            status[1] = r
+                            return
+                        tie(seen, K, lam_p, i0)
+                    elif whole:
                         alternatives(xx, R_pre, C_pre, emp, vR, vC, grammar, empty, hR, hC,
                                      hN, rho, null_J, seen)
                         tie(seen, K, lam_p, i0)
@@ -506,7 +566,13 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                             seen[kk] = _production_J(ii, n_terms, terms, vR, vC, rho, null_J)
                         tie(seen, K, lam_p, i0)
                     estimator_update(scheme, spv, i0, K, lam_p, W, step, resolution)
-            if whole:
+            if walk:                  # push i's symbols with their trees' hulls
+                if not tree_fold(i, w_top, vR, vC, syms, t_nt, t_tr):
+                    status[0] = HULLS
+                    status[1] = r
+                    return
+                w_top = expand(stk, stk_own, w_top, pushed, n_syms, i, k)
+            elif whole:
                 for j in range(L):
                     e = terms[i, j]
                     R_pre = R_pre * vR[e]

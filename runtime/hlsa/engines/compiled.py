@@ -11,9 +11,8 @@ stream (SplitMix64, seeded from the run's seed): a seed reproduces a run of
 this engine, but not the numpy engine's run of the same seed.
 
 It needs numba (the `compiled` extra) and runs regular and context-free
-commands (a context-free one derived leftmost with a stack, `_jit_stack`;
-valued by its productions' own terminals, or with lri by the realised whole
-task, not by the trees' hulls: `CONTEXT_FREE`) with every
+commands (a context-free one derived leftmost with a stack, `_jit_stack`,
+whole tasks valued by the hulls of its derivation trees, `_jit_trees`) with every
 learning scheme, valuation and change detector that says so (`compiled`:
 all but top-two; not conditioned estimates, forced exploration or the
 detector on prediction errors), both precisions
@@ -49,6 +48,7 @@ from ..learning.options import Options
 from ..learning.registry import Registry
 from ..learning.schemes import SCHEMES, action_reward, reward_bounds
 from ..learning.state import LearningState
+from ..learning.tree_hulls import HullOrder as TreeOrder
 from ..learning.valuations import VALUATIONS
 from ..model.derivation import yield_of
 from ..model.layout import Layout
@@ -64,7 +64,7 @@ if TYPE_CHECKING:
     from ._metrics import Metrics
     from ._record import Recorder
 
-__all__ = ["COMPILE_SECONDS", "CONTEXT_FREE", "REFUSALS", "CompiledEngine", "available", "check",
+__all__ = ["COMPILE_SECONDS", "REFUSALS", "CompiledEngine", "available", "check",
            "covers", "kernels_cached", "warm"]
 
 _HINT = "pip install 'grammarc[compiled]' (numba)"
@@ -95,31 +95,13 @@ def kernels_cached() -> bool | None:
         return None
 
 
-#: Why the compiled engine refuses a context-free command valuing whole tasks (the hulls of
-#: derivation trees are the numpy engine's and the reference's only).
-CONTEXT_FREE = ("the compiled engine values a context-free command's productions by their own "
-                "terminals only (valuation 'production'; with scheme 'lri', also 'task'); run "
-                "with engine 'numpy' to value whole tasks")
-
-
-def _context_free(opt: Options) -> bool:
-    """Whether the kernel can learn a context-free command with these options: not by the
-    best whole task through each production (the trees' hulls), which every scheme but
-    lri (it learns from the realised whole task) would need."""
-    return not VALUATIONS.of(opt).whole_task or opt.scheme == "lri"
-
-
 def covers(opt: Options, layout: Layout | None = None, command: int | None = None
            ) -> str | None:
-    """Why the compiled engine cannot run with these options (and, given the machine's
-    `layout`, its `command`: default every command), or None when it can: the one place
-    that says so (`REFUSALS`; what each scheme, valuation, estimator and change detector
-    covers is said by its `compiled`; a context-free command, `CONTEXT_FREE`)."""
-    if layout is not None and not _context_free(opt):
-        cmds = range(len(layout.commands)) if command is None else [command]
-        cf = [layout.commands[c] for c in cmds if layout.command_context_free[c]]
-        if cf:
-            return f"command {cf[0]} is context-free: {CONTEXT_FREE}"
+    """Why the compiled engine cannot run with these options, or None when it can: the one
+    place that says so (`REFUSALS`; what each scheme, valuation, estimator and change
+    detector covers is said by its `compiled`). It runs every command, regular or
+    context-free: `layout` and `command` are taken for the callers that name them."""
+    del layout, command
     unsupported = [why for refuse in REFUSALS if (why := refuse(opt)) is not None]
     if not unsupported:
         return None
@@ -222,7 +204,7 @@ class _Scratch:
 
     def __init__(self, lay: Layout, tab: Tables, cap: int, hull_points: int,
                  n_sums: tuple[int, int, int], n_J: int, chunks: int, n_ref: int,
-                 detect: bool) -> None:
+                 detect: bool, trees: bool = False) -> None:
         C, E, X, A, P = (chunks, lay.n_primitives, lay.n_nonterminals, lay.n_actions,
                          lay.n_productions)
         self.C, self.L = C, tab.max_terms
@@ -247,6 +229,10 @@ class _Scratch:
                      np.zeros((C, max(n_J, 1)), dtype=i), np.zeros((C, S), dtype=i),
                      np.zeros((C, 2), dtype=i))
         self.X = X
+        #: whether the episodes value a context-free command's whole tasks (the trees'
+        #: hulls beside its stack: `_jit_trees`)
+        self.trees = trees
+        self.points, self.cap = hull_points, cap
         self.grow(cap)
         self.grow_hulls(hull_points)
 
@@ -266,15 +252,37 @@ class _Scratch:
         self.x_k = np.zeros((C, cap * self.L), dtype=np.int64)
         self.cf = (np.zeros((C, cap), dtype=bool), np.zeros((C, cap)),
                    np.zeros((C, cap), dtype=np.int64))
+        self._grow_trees()
 
     def grow_hulls(self, points: int) -> None:
         """Room for hulls of `points` points per nonterminal."""
         C, X = self.C, self.X
         self.points = points
         m = 2 * self.K * (points + 1)
-        self.hulls = (np.zeros((C, X, points)), np.zeros((C, X, points)),
-                      np.zeros((C, X), dtype=np.int64), np.zeros((C, m)), np.zeros((C, m)),
-                      np.zeros((C, m), dtype=np.int64))
+        self._hulls = (np.zeros((C, X, points)), np.zeros((C, X, points)),
+                       np.zeros((C, X), dtype=np.int64), np.zeros((C, m)), np.zeros((C, m)),
+                       np.zeros((C, m), dtype=np.int64))
+        self._grow_trees()
+
+    def _grow_trees(self) -> None:
+        """The trees' hulls of a context-free derivation: one per entry of its stack, and
+        the candidates of one hull (a product of two, or a nonterminal's alternatives)."""
+        C, H = self.C, self.points
+        D = self.cap * self.L_syms + 1 if self.trees else 1
+        if not self.trees:
+            H = 1
+        m = 2 * max(H * H, 2 * H) + 2
+        g = 2 * self.K * H + 2
+        self.tree = (np.zeros((C, D, H)), np.zeros((C, D, H)), np.zeros((C, D), dtype=np.int64),
+                     np.zeros((C, D), dtype=bool), np.zeros((C, m)), np.zeros((C, m)),
+                     np.zeros((C, max(m, g)), dtype=np.int64), np.zeros((C, g)),
+                     np.zeros((C, g)))
+
+    @property
+    def hulls(self) -> tuple[np.ndarray, ...]:
+        """The kernel's hulls: the regular ones (or a context-free command's nonterminals'),
+        then the trees' beside its stack."""
+        return self._hulls + self.tree
 
     def args(self) -> tuple[np.ndarray, ...]:
         return (self.d_i, self.x_e, self.x_a, self.x_o, self.n_out, *self.stamps,
@@ -374,6 +382,8 @@ class CompiledEngine:
         by_task = VALUATIONS.of(opt).whole_task
         detect = DETECTORS.of(opt).active
         self.detect = detect
+        #: a context-free command valued by whole tasks: the trees' hulls (`_jit_trees`)
+        self.trees = bool(lay.command_context_free[command] and by_task and opt.scheme != "lri")
         self._O = (float(opt.f_R), float(opt.f_q), float(opt.f_p), opt.on_failure == "abort",
                    opt.propagation == "greedy", int(opt.max_derivation),
                    int(self.jit.SCHEME_CODES[opt.scheme]), float(getattr(opt, "step", 0.1)),
@@ -407,7 +417,7 @@ class CompiledEngine:
                    _copy(np.broadcast_to(lay.confidence, (S, A)), np.float64),
                    _copy(lay.q0, np.float64),
                    _copy(lay.p0, np.float64),
-                   (seq, comp_start, comp_len, cyclic, empty), used)
+                   (seq, comp_start, comp_len, cyclic, empty), used, self._tree_order(lay, command))
         dep = env.dependence
         if dep is None:
             self._dep = (False, np.zeros(A, dtype=bool), np.zeros(0, dtype=np.int64),
@@ -422,6 +432,24 @@ class CompiledEngine:
                          np.array([r[3] for r in dep.rules], dtype=np.float64).reshape(-1, S, A),
                          _copy(dep.row_of[:E + 1], np.int64))
             self.n_ref = len(dep.ref)
+
+    def _tree_order(self, lay: Layout, command: int) -> tuple[np.ndarray, ...]:
+        """How a context-free command's trees' hulls are computed (`tree_hulls.HullOrder`):
+        its components in order, their sizes, which are cyclic, and which nonterminals
+        derive the empty task (empty arrays unless it values whole tasks)."""
+        X = lay.n_nonterminals
+        i8 = np.int64
+        if not self.trees:
+            return (np.zeros(0, dtype=i8), np.zeros(0, dtype=i8), np.zeros(0, dtype=i8),
+                    np.zeros(0, dtype=bool), np.zeros(X, dtype=bool))
+        order = TreeOrder(lay, command)
+        seq = np.array([x for comp, _ in order.components for x in comp], dtype=i8)
+        comp_len = np.array([len(comp) for comp, _ in order.components], dtype=i8)
+        comp_start = np.concatenate(([0], np.cumsum(comp_len)[:-1])).astype(i8)
+        cyclic = np.array([cyc for _, cyc in order.components], dtype=bool)
+        empty = np.zeros(X, dtype=bool)
+        empty[list(order.empty)] = True
+        return seq, comp_start, comp_len, cyclic, empty
 
     # -- the listeners' arrays ---------------------------------------------------------
 
@@ -473,7 +501,7 @@ class CompiledEngine:
             sizes, n_J = (1, 1, 1), 1
         self._L = (*met_args, *rec_args)
         self.scratch = _Scratch(self.lay, self.tab, cap, HULL_POINTS, sizes, n_J, self.C,
-                                self.n_ref, self.detect)
+                                self.n_ref, self.detect, self.trees)
 
     def working_nbytes(self) -> int:
         """Bytes of the arrays the engine keeps beside the learning state (streams, scratch,
