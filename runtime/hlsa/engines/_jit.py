@@ -10,8 +10,9 @@ every execution of a multi-action primitive updates q by the scheme (b);
 every use of a conflicting nonterminal updates p by the scheme, valued by its
 own terminals (for a context-free command they lie apart in the task: each
 execution is logged with its production's position) or by the best whole task
-through it (c, with the hulls of `_jit_hulls`; regular commands only); then
-the detector's restarts. The arithmetic is
+through it (c, with the hulls of `_jit_hulls`; a context-free command's, of
+its derivation trees beside its stack, `_jit_trees`); then the detector's
+restarts. The arithmetic is
 the reference's, operation for operation, so a replica's trace replayed
 through `Learner` gives the same bits.
 
