@@ -526,6 +526,14 @@ def _sizes(args: argparse.Namespace, sizes: list[int], compiled: bool) -> list[d
                 row["compiled"] = comp
                 row["compiled_speedup"] = (comp["episodes_per_second"] /
                                            py[name]["episodes_per_second"])
+            if name in CONTEXT_FREE:        # whole tasks valued by the trees' hulls
+                task = json.dumps({"valuation": "task"})
+                row["task_valuation"] = {"numpy": run_worker("vectorized", name, n,
+                                                             options=task)}
+                if compiled:
+                    row["task_valuation"]["compiled"] = run_worker(
+                        "vectorized", name, args.cf_compiled_replicas, engine="compiled",
+                        options=task)
             rows.append(row)
             continue
         if name not in py:
@@ -572,6 +580,10 @@ def _sizes(args: argparse.Namespace, sizes: list[int], compiled: bool) -> list[d
                     print(f"  {r['machine']} ({v['engine']}): {v['productions'] / n:.3f} "
                           f"productions, {v['executions'] / n:.3f} executions per episode "
                           f"(measured)")
+                if "task_valuation" in r:
+                    rates = ", ".join(f"{e} {v['episodes_per_second']:,.0f} ({v['replicas']:,} "
+                                      f"replicas)" for e, v in r["task_valuation"].items())
+                    print(f"  {r['machine']}, valuation task: episodes/s {rates}")
     loads = [r["compiled"]["load_seconds"] for r in rows if "compiled" in r]
     if loads:
         print(f"  compiled engine: kernels loaded in {min(loads):.2f} to {max(loads):.2f} s per "
