@@ -39,16 +39,18 @@ def problem(args: argparse.Namespace) -> str | None:
     return None
 
 
-def compiling(engine: str, options: Options | None = None) -> tuple[float, str] | None:
+def compiling(engine: str, options: Options | None = None, context_free: bool = False
+              ) -> tuple[float, str] | None:
     """Say that the compiled engine's kernels are being compiled: at once when numba's cache
-    does not hold the variant these options need (any variant when None: a sweep's points
-    differ), else (the `waiting` of a progress bar) if the first episodes are slow in coming
-    (new array types, or a variant the options alone did not tell)."""
+    does not hold the variant these options (and a context-free command, or not) need (any
+    variant when None: a sweep's points differ), else (the `waiting` of a progress bar) if
+    the first episodes are slow in coming (new array types, or a variant the options alone
+    did not tell: dependent outcomes)."""
     if engine != "compiled":
         return None
     from hlsa.engines.compiled import COMPILE_SECONDS, general_variant, kernels_cached
 
-    general = None if options is None else general_variant(options)
+    general = None if options is None else general_variant(options, False, context_free)
     seconds = COMPILE_SECONDS["plain" if general is False else "general"]
     line = (f"grammarc: compiling the kernels (once, about {seconds} s; later runs "
             f"load them from numba's cache)")
@@ -111,7 +113,9 @@ def learn(args: argparse.Namespace, machine: Machine, scenario: Scenario | None,
                 except OSError as exc:
                     raise Exit(2, f"cannot write {args.trace}: {exc.strerror}") from None
             bar = ProgressBar(f"{command}: {replicas} replicas", stream=sys.stderr,
-                              waiting=compiling(args.engine, options))
+                              waiting=compiling(args.engine, options,
+                                                lay.command_context_free[lay.command_index(
+                                                    command)]))
             try:
                 result = simulate(machine, scenario, command=command, episodes=args.episodes,
                                   replicas=replicas, seed=args.seed, options=options,

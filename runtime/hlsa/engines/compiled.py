@@ -10,7 +10,9 @@ trace replayed through `Learner` gives the same bits), with its own random
 stream (SplitMix64, seeded from the run's seed): a seed reproduces a run of
 this engine, but not the numpy engine's run of the same seed.
 
-It needs numba (the `compiled` extra) and runs regular commands with every
+It needs numba (the `compiled` extra) and runs regular and context-free
+commands (a context-free one derived leftmost with a stack, `_jit_stack`,
+whole tasks valued by the hulls of its derivation trees, `_jit_trees`) with every
 learning scheme, valuation and change detector that says so (`compiled`:
 all but top-two; not conditioned estimates, forced exploration or the
 detector on prediction errors), both precisions
@@ -24,8 +26,9 @@ state from the blocks.
 
 The kernels compile once per machine (numba's cache, beside the package or
 in `NUMBA_CACHE_DIR`), in two variants: the plain one (`general_variant`
-false: no sampling, whole-task hulls, compact state, detector or dependent
-outcomes, which numba prunes) and the general one for every other option.
+false: no sampling, whole-task hulls, compact state, detector, dependent
+outcomes or context-free command, which numba prunes) and the general one for
+every other run.
 `python -m hlsa.engines.compiled` compiles both ahead of time.
 """
 
@@ -43,16 +46,20 @@ from ..errors import DerivationLimitError, OptionsError
 from ..learning.detectors import DETECTORS
 from ..learning.estimates import production_cost
 from ..learning.estimators import ESTIMATORS
+from ..learning.moments import limit_note
 from ..learning.options import Options
 from ..learning.registry import Registry
 from ..learning.schemes import SCHEMES, action_reward, reward_bounds
 from ..learning.state import LearningState
+from ..learning.tree_hulls import HullOrder as TreeOrder
 from ..learning.valuations import VALUATIONS
+from ..model.derivation import yield_of
 from ..model.layout import Layout
 from ..simulation.simulator import BatchSimulator
 from ._group import Group
 from ._hulls import HullOrder
 from ._kernel import TraceRow, listener_nbytes
+from ._stack import StackTables
 from ._state_blocks import Blocks
 from ._tables import Tables
 
@@ -60,8 +67,8 @@ if TYPE_CHECKING:
     from ._metrics import Metrics
     from ._record import Recorder
 
-__all__ = ["COMPILE_SECONDS", "CONTEXT_FREE", "REFUSALS", "CompiledEngine", "available", "check",
-           "covers", "general_variant", "kernels_cached", "warm"]
+__all__ = ["COMPILE_SECONDS", "REFUSALS", "CompiledEngine", "available", "check", "covers",
+           "general_variant", "kernels_cached", "warm"]
 
 _HINT = "pip install 'grammarc[compiled]' (numba)"
 
@@ -83,14 +90,15 @@ COMPILE_SECONDS = {"plain": 50, "general": 55}
 _OPTS_ARG = 5
 
 
-def general_variant(opt: Options, dependent: bool = False) -> bool:
-    """Whether a run with these options (and dependent outcomes, or not) needs the kernels'
-    general variant, not the plain one: sampling, whole-task hulls, the compact state, the
-    change detector or dependent outcomes. The plain variant is compiled apart without them
-    (numba prunes their branches): a kernel half the size, about a third less time per
-    episode."""
+def general_variant(opt: Options, dependent: bool = False, context_free: bool = False) -> bool:
+    """Whether a run with these options (and dependent outcomes, or a context-free command,
+    or not) needs the kernels' general variant, not the plain one: sampling, whole-task
+    hulls, the compact state, the change detector, dependent outcomes or a derivation with
+    a stack. The plain variant is compiled apart without them (numba prunes their
+    branches): a kernel half the size, about a third less time per episode."""
     return (SCHEMES.of(opt).samples or VALUATIONS.of(opt).whole_task
-            or opt.precision == "compact" or DETECTORS.of(opt).active or dependent)
+            or opt.precision == "compact" or DETECTORS.of(opt).active or dependent
+            or context_free)
 
 
 def kernels_cached(general: bool | None = None) -> bool | None:
@@ -114,22 +122,13 @@ def kernels_cached(general: bool | None = None) -> bool | None:
         return None
 
 
-#: Why the compiled engine refuses a context-free command (it derives regular ones only).
-CONTEXT_FREE = ("the compiled engine does not run context-free commands yet; run with engine "
-                "'numpy'")
-
-
 def covers(opt: Options, layout: Layout | None = None, command: int | None = None
            ) -> str | None:
-    """Why the compiled engine cannot run with these options (and, given the machine's
-    `layout`, its `command`: default every command), or None when it can: the one place
-    that says so (`REFUSALS`; what each scheme, valuation, estimator and change detector
-    covers is said by its `compiled`; it derives regular commands only)."""
-    if layout is not None:
-        cmds = range(len(layout.commands)) if command is None else [command]
-        cf = [layout.commands[c] for c in cmds if layout.command_context_free[c]]
-        if cf:
-            return f"command {cf[0]} is context-free: {CONTEXT_FREE}"
+    """Why the compiled engine cannot run with these options, or None when it can: the one
+    place that says so (`REFUSALS`; what each scheme, valuation, estimator and change
+    detector covers is said by its `compiled`). It runs every command, regular or
+    context-free: `layout` and `command` are taken for the callers that name them."""
+    del layout, command
     unsupported = [why for refuse in REFUSALS if (why := refuse(opt)) is not None]
     if not unsupported:
         return None
@@ -232,10 +231,12 @@ class _Scratch:
 
     def __init__(self, lay: Layout, tab: Tables, cap: int, hull_points: int,
                  n_sums: tuple[int, int, int], n_J: int, chunks: int, n_ref: int,
-                 detect: bool) -> None:
+                 detect: bool, trees: bool = False) -> None:
         C, E, X, A, P = (chunks, lay.n_primitives, lay.n_nonterminals, lay.n_actions,
                          lay.n_productions)
         self.C, self.L = C, tab.max_terms
+        #: most symbols a production pushes (a context-free derivation's stack)
+        self.L_syms = max(1, max((len(t) for t in lay.production_symbols), default=1))
         self.K = K = max(tab.max_alt, int(tab.n_act.max(initial=1)), 1)
         f, i = np.float64, np.int64
         self.n_out = np.zeros((C, 2), dtype=i)
@@ -255,6 +256,10 @@ class _Scratch:
                      np.zeros((C, max(n_J, 1)), dtype=i), np.zeros((C, S), dtype=i),
                      np.zeros((C, 2), dtype=i))
         self.X = X
+        #: whether the episodes value a context-free command's whole tasks (the trees'
+        #: hulls beside its stack: `_jit_trees`)
+        self.trees = trees
+        self.points, self.cap = hull_points, cap
         self.grow(cap)
         self.grow_hulls(hull_points)
 
@@ -267,20 +272,49 @@ class _Scratch:
         self.x_a = np.zeros((C, cap * self.L), dtype=np.int64)
         self.x_o = np.zeros((C, cap * self.L), dtype=bool)
         self.fired = np.zeros((C, cap * self.L), dtype=np.int64)
+        # a context-free derivation's stack (symbols and the productions that pushed them),
+        # each execution's production, and each production's own outcomes, cost and count
+        self.stk = np.zeros((C, cap * self.L_syms + 1), dtype=np.int64)
+        self.stk_own = np.zeros((C, cap * self.L_syms + 1), dtype=np.int64)
+        self.x_k = np.zeros((C, cap * self.L), dtype=np.int64)
+        self.cf = (np.zeros((C, cap), dtype=bool), np.zeros((C, cap)),
+                   np.zeros((C, cap), dtype=np.int64))
+        self._grow_trees()
 
     def grow_hulls(self, points: int) -> None:
         """Room for hulls of `points` points per nonterminal."""
         C, X = self.C, self.X
         self.points = points
         m = 2 * self.K * (points + 1)
-        self.hulls = (np.zeros((C, X, points)), np.zeros((C, X, points)),
-                      np.zeros((C, X), dtype=np.int64), np.zeros((C, m)), np.zeros((C, m)),
-                      np.zeros((C, m), dtype=np.int64))
+        self._hulls = (np.zeros((C, X, points)), np.zeros((C, X, points)),
+                       np.zeros((C, X), dtype=np.int64), np.zeros((C, m)), np.zeros((C, m)),
+                       np.zeros((C, m), dtype=np.int64))
+        self._grow_trees()
+
+    def _grow_trees(self) -> None:
+        """The trees' hulls of a context-free derivation: one per entry of its stack, and
+        the candidates of one hull (a product of two, or a nonterminal's alternatives)."""
+        C, H = self.C, self.points
+        D = self.cap * self.L_syms + 1 if self.trees else 1
+        if not self.trees:
+            H = 1
+        m = 2 * max(H * H, 2 * H) + 2
+        g = 2 * self.K * H + 2
+        self.tree = (np.zeros((C, D, H)), np.zeros((C, D, H)), np.zeros((C, D), dtype=np.int64),
+                     np.zeros((C, D), dtype=bool), np.zeros((C, m)), np.zeros((C, m)),
+                     np.zeros((C, max(m, g)), dtype=np.int64), np.zeros((C, g)),
+                     np.zeros((C, g)))
+
+    @property
+    def hulls(self) -> tuple[np.ndarray, ...]:
+        """The kernel's hulls: the regular ones (or a context-free command's nonterminals'),
+        then the trees' beside its stack."""
+        return self._hulls + self.tree
 
     def args(self) -> tuple[np.ndarray, ...]:
         return (self.d_i, self.x_e, self.x_a, self.x_o, self.n_out, *self.stamps,
                 *self.values, *self.sample, self.seen, self.dS, self.fired, *self.dep,
-                self.extra, *self.tmp, self.ident)
+                self.extra, *self.tmp, self.ident, self.stk, self.stk_own, self.x_k, *self.cf)
 
     def nbytes(self) -> int:
         return sum(a.nbytes for a in self.args() + self.hulls + self.sums)
@@ -325,6 +359,8 @@ class CompiledEngine:
         self.jit = _kernels()
         self.lay, self.c, self.opt, self.st, self.env = lay, command, opt, st, env
         self.tab = Tables(lay)
+        #: every production's symbols as a context-free command's stack pushes them
+        self.stack = StackTables(lay)
         #: what the recorder starts from
         self.learn = _Estimates(lay, opt, st)
         self.N = N = st.n_replicas
@@ -366,19 +402,24 @@ class CompiledEngine:
         null_J = (1.0 - lay.null_reliability) + lay.rho * lay.null_cost
         self._G = (tab.n_terms, tab.terms, tab.next, tab.prod_nt, tab.first_prod, tab.n_alt,
                    tab.first_act, tab.n_act, tab.act_prim, tab.cost,
-                   int(lay.command_start[command]), float(lay.rho), float(null_J), S, b.slots)
+                   int(lay.command_start[command]), float(lay.rho), float(null_J), S, b.slots,
+                   self.stack.n_syms, self.stack.pushed)
         self._T = (b.q, b.R, b.W_R, b.executions, b.successes, b.W_q, b.p, b.uses, b.W_p)
         scheme = SCHEMES.of(opt)
         by_task = VALUATIONS.of(opt).whole_task
         detect = DETECTORS.of(opt).active
         self.detect = detect
+        #: a context-free command valued by whole tasks: the trees' hulls (`_jit_trees`)
+        self.trees = bool(lay.command_context_free[command] and by_task and opt.scheme != "lri")
         self._O = (float(opt.f_R), float(opt.f_q), float(opt.f_p), opt.on_failure == "abort",
                    opt.propagation == "greedy", int(opt.max_derivation),
                    int(self.jit.SCHEME_CODES[opt.scheme]), float(getattr(opt, "step", 0.1)),
                    int(getattr(opt, "resolution", 0)), bool(by_task),
                    opt.precision == "compact", bool(detect),
                    float(getattr(opt, "ph_delta", 0.0)), float(getattr(opt, "ph_threshold", 1.0)),
-                   True if general_variant(opt, env.dependence is not None) else None)
+                   bool(lay.command_context_free[command]),
+                   True if general_variant(opt, env.dependence is not None,
+                                            bool(lay.command_context_free[command])) else None)
         del scheme
         rew = np.array([[action_reward(lay, a, False), action_reward(lay, a, True)]
                         for a in range(A)], dtype=np.float64).reshape(A, 2)
@@ -405,7 +446,7 @@ class CompiledEngine:
                    _copy(np.broadcast_to(lay.confidence, (S, A)), np.float64),
                    _copy(lay.q0, np.float64),
                    _copy(lay.p0, np.float64),
-                   (seq, comp_start, comp_len, cyclic, empty), used)
+                   (seq, comp_start, comp_len, cyclic, empty), used, self._tree_order(lay, command))
         dep = env.dependence
         if dep is None:
             self._dep = (False, np.zeros(A, dtype=bool), np.zeros(0, dtype=np.int64),
@@ -420,6 +461,24 @@ class CompiledEngine:
                          np.array([r[3] for r in dep.rules], dtype=np.float64).reshape(-1, S, A),
                          _copy(dep.row_of[:E + 1], np.int64))
             self.n_ref = len(dep.ref)
+
+    def _tree_order(self, lay: Layout, command: int) -> tuple[np.ndarray, ...]:
+        """How a context-free command's trees' hulls are computed (`tree_hulls.HullOrder`):
+        its components in order, their sizes, which are cyclic, and which nonterminals
+        derive the empty task (empty arrays unless it values whole tasks)."""
+        X = lay.n_nonterminals
+        i8 = np.int64
+        if not self.trees:
+            return (np.zeros(0, dtype=i8), np.zeros(0, dtype=i8), np.zeros(0, dtype=i8),
+                    np.zeros(0, dtype=bool), np.zeros(X, dtype=bool))
+        order = TreeOrder(lay, command)
+        seq = np.array([x for comp, _ in order.components for x in comp], dtype=i8)
+        comp_len = np.array([len(comp) for comp, _ in order.components], dtype=i8)
+        comp_start = np.concatenate(([0], np.cumsum(comp_len)[:-1])).astype(i8)
+        cyclic = np.array([cyc for _, cyc in order.components], dtype=bool)
+        empty = np.zeros(X, dtype=bool)
+        empty[list(order.empty)] = True
+        return seq, comp_start, comp_len, cyclic, empty
 
     # -- the listeners' arrays ---------------------------------------------------------
 
@@ -471,7 +530,7 @@ class CompiledEngine:
             sizes, n_J = (1, 1, 1), 1
         self._L = (*met_args, *rec_args)
         self.scratch = _Scratch(self.lay, self.tab, cap, HULL_POINTS, sizes, n_J, self.C,
-                                self.n_ref, self.detect)
+                                self.n_ref, self.detect, self.trees)
 
     def working_nbytes(self) -> int:
         """Bytes of the arrays the engine keeps beside the learning state (streams, scratch,
@@ -572,7 +631,7 @@ class CompiledEngine:
                     f"command {self.lay.commands[self.c]}: in episode {self.t}, replica {r}'s "
                     f"derivation used more than {self.opt.max_derivation} productions "
                     f"(max_derivation); the run stops and nothing is learned from that "
-                    f"episode")
+                    f"episode{self._limit_note(r)}")
             if (codes == jit.OVERFLOW).any():
                 r = int(status[ids[np.flatnonzero(codes == jit.OVERFLOW)[0]], 1])
                 raise OptionsError(
@@ -584,6 +643,14 @@ class CompiledEngine:
                 sc.grow(2 * sc.cap)
             if (codes == jit.HULLS).any():
                 sc.grow_hulls(2 * sc.points)
+
+    def _limit_note(self, r: int) -> str:
+        """For a context-free command: where replica r's learned probabilities in its
+        believed state took its derivations (as the other engines say)."""
+        if not self.lay.command_context_free[self.c]:
+            return ""
+        s = int(self.st.belief[r])
+        return limit_note(self.lay, self.c, s, self.snapshot().p[s, :, r])
 
     def _spread(self, ids: np.ndarray, ends: np.ndarray, args: tuple[Any, ...]) -> None:
         """Run chunks ids over the threads: thread k takes a contiguous share of them (the
@@ -619,7 +686,10 @@ class CompiledEngine:
         sc = self.scratch
         nd, nx = int(sc.n_out[c, 0]), int(sc.n_out[c, 1])
         row.derivation = sc.d_i[c, :nd].tolist()
-        row.task = [e for i in row.derivation for e in self.lay.production_terminals[i]]
+        if self.lay.command_context_free[self.c]:
+            row.task = yield_of(self.lay, row.derivation, self.lay.command_start[self.c])[0]
+        else:
+            row.task = [e for i in row.derivation for e in self.lay.production_terminals[i]]
         row.executions = list(zip(sc.x_a[c, :nx].tolist(), sc.x_o[c, :nx].tolist(),
                                   strict=True))
 
