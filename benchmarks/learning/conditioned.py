@@ -13,7 +13,7 @@ writes them as JSON. The same seed gives the same numbers.
 
     python benchmarks/learning/conditioned.py [--replicas N] [--episodes T] [--seed S]
         [--jobs J] [--machines cell,worn,...] [--only NAME,...] [--json FILE]
-        [--markdown FILE]
+        [--markdown FILE] [--merge JSON]
 
 See docs/learning.md for what the numbers mean.
 """
@@ -59,6 +59,12 @@ KEYS = (*STATIONARY, *SWITCHING, "large")
 _CTX = {"estimates": "context"}
 _ERR = {"detect": "page-hinkley", "ph_on": "error"}
 _TOP = {"scheme": "top-two", "valuation": "task", "explore": 1.0}
+#: The one configuration measured on every machine but the large language: contexts that
+#: remember as far back as the generated dependencies reach (3 choices), forced exploration
+#: (the stragglers of the refined-pose cell) and the detector on prediction errors.
+ONE = "thompson/task context depth=3 explore=2 detect=error"
+_ONE = {"scheme": "thompson", "valuation": "task", **_CTX, "context_depth": 3,
+        "explore": 2.0, **_ERR}
 
 #: The HLSA configurations on stationary machines (the detector's for its false alarms).
 STATIONARY_HLSA: dict[str, dict[str, Any]] = {
@@ -69,6 +75,7 @@ STATIONARY_HLSA: dict[str, dict[str, Any]] = {
     "thompson/task context detect=error": {"scheme": "thompson", "valuation": "task",
                                            **_CTX, **_ERR},
     "top-two/task context explore detect=error": {**_TOP, **_CTX, **_ERR},
+    ONE: _ONE,
 }
 #: Left out on the generated chains (the paper's scheme has no chance there; top-two is
 #: the slowest configuration, measured on the two cells).
@@ -83,6 +90,7 @@ SWITCH_HLSA: dict[str, dict[str, Any]] = {
     "thompson/task context detect=error": {"scheme": "thompson", "valuation": "task",
                                            **_CTX, **_ERR},
     "top-two/task context explore detect=error": {**_TOP, **_CTX, **_ERR},
+    ONE: _ONE,
 }
 #: On the large language: the issue 8 winner, with and without conditioned estimates.
 LARGE_HLSA: dict[str, dict[str, Any]] = {
@@ -165,7 +173,8 @@ def _job(key: str, size: Size, c: Contender, seed: int) -> tuple[Outcome, dict[s
     b = _bench(key, size)
     o = run(b, c, Sizes(replicas=size.replicas, window=100), seed)
     m = measure(o, b.switch)
-    m.update({"kind": c.kind, "options": c.options, "policy": c.policy})
+    m.update({"kind": c.kind, "options": c.options, "policy": c.policy,
+              "replicas": size.replicas})
     return o, m
 
 
@@ -196,11 +205,12 @@ def _to95(m: dict[str, Any]) -> float:
     return float("inf") if v is None else float(v)
 
 
-def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict[str, Any]]:
+def goals(res: dict[str, dict[str, dict[str, Any]]]) -> list[dict[str, Any]]:
     """The issue's goals, evaluated on what ran (met: True, False or None: not run)."""
     out: list[dict[str, Any]] = []
     # dependent outcomes: one configuration at 95 % within 1000 on every dependent machine
     dep = [k for k in ("cell_dependent", *CHAINS) if k in res]
+    unseen = [k for k in ("cell_dependent", *CHAINS) if k not in res]
     text = ("dependent outcomes: one configuration gets 95 % of replicas to the whole-task "
             "optimum within 1000 episodes, on the refined-pose cell and the generated patterns")
     if dep:
@@ -209,9 +219,11 @@ def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict
               and all(_to95(res[k][n]) <= 1000 for k in dep)]
         detail = "; ".join(
             f"{k}: " + ", ".join(f"{n} {table_cell(m['to95']['task'], 1000)}"
-                                 for n, m in res[k].items() if "detect" not in n)
+                                 for n, m in res[k].items() if m["kind"] == "hlsa")
             for k in dep)
-        out.append({"goal": text, "met": bool(ok),
+        if unseen:
+            detail += f"; not run: {', '.join(unseen)}"
+        out.append({"goal": text, "met": bool(ok) and not unseen,
                     "detail": f"meeting it: {', '.join(ok) or 'none'}; {detail}"})
     else:
         out.append({"goal": text, "met": None, "detail": "not run"})
@@ -220,12 +232,14 @@ def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict
             "most 1 replica in 1000 wrong after 1000")
     cell = res.get("cell")
     if cell:
-        rows = [(n, m) for n, m in cell.items() if m["kind"] == "hlsa" and "detect" not in n]
+        rows = [(n, m) for n, m in cell.items() if m["kind"] == "hlsa"]
+        # at most 1 in 1000 needs 1000 replicas to be shown
         ok = [n for n, m in rows if _to95(m) <= 400 and m["wrong_at"]["task"] is not None
-              and m["wrong_at"]["task"] * replicas <= replicas / 1000]
+              and m["replicas"] >= 1000 and m["wrong_at"]["task"] <= 1 / 1000]
         detail = ", ".join(f"{n}: {table_cell(m['to95']['task'], 1000)}, wrong after {AT}: "
                            + ("n/a" if m["wrong_at"]["task"] is None else
-                              f"{round(m['wrong_at']['task'] * replicas)}/{replicas}")
+                              f"{round(m['wrong_at']['task'] * m['replicas'])}/"
+                              f"{m['replicas']}")
                            for n, m in rows)
         out.append({"goal": text, "met": bool(ok),
                     "detail": f"meeting it: {', '.join(ok) or 'none'}; {detail}"})
@@ -245,12 +259,19 @@ def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict
             alarms = {k: res[k][n]["false_alarms"] for k in STATIONARY
                       if k in res and n in res[k] and "false_alarms" in res[k][n]}
             worst = max(alarms.values()) if alarms else None
+            # a detector's false alarms count only when measured on every stationary machine
+            unseen = [k for k in STATIONARY if k not in alarms]
             fine = after is not None and after <= 100 and (
-                "detect" not in n or (worst is not None and worst < 0.05))
+                "detect" not in n or (not unseen and worst is not None and worst < 0.05))
             if fine:
                 ok.append(n)
             parts.append(f"{n}: {table_cell(after, m['episodes'] - WORN_SWITCH)}"
-                         + ("" if worst is None else f", worst false alarms {100 * worst:.1f} %"))
+                         + ("" if worst is None else
+                            f", false alarms at most {100 * worst:.1f} % ("
+                            + ", ".join(f"{k} {100 * v:.1f} %" for k, v in alarms.items())
+                            + ")")
+                         + (f", not measured on {', '.join(unseen)}"
+                            if "detect" in n and unseen else ""))
         out.append({"goal": text, "met": bool(ok),
                     "detail": f"meeting it: {', '.join(ok) or 'none'}; " + "; ".join(parts)})
     else:
@@ -293,6 +314,30 @@ def goals(res: dict[str, dict[str, dict[str, Any]]], replicas: int) -> list[dict
     return out
 
 
+def _earlier(ap: argparse.ArgumentParser, path: Path | None,
+             seed: int) -> dict[str, dict[str, dict[str, Any]]]:
+    """The machines of an earlier run to merge (`--merge`; empty without it)."""
+    if path is None:
+        return {}
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        machines, same = data["machines"], data["seed"] == seed
+        for ms in machines.values():
+            for m in ms.values():
+                m.setdefault("replicas", data["replicas"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+        ap.error(f"--merge {path}: not a JSON of this script ({e})")
+    if not same:
+        ap.error(f"--merge {path}: measured with seed {data['seed']}, not {seed}")
+    return machines  # type: ignore[no-any-return]
+
+
+def _replicas(ms: dict[str, dict[str, Any]]) -> str:
+    """The replicas of a machine's runs, as a table's title says them."""
+    counts = sorted({int(m["replicas"]) for m in ms.values()})
+    return "/".join(map(str, counts)) + " replicas"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0])
     ap.add_argument("--replicas", type=int, default=Size.replicas,
@@ -308,6 +353,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="comma-separated configurations to run (default: every one)")
     ap.add_argument("--json", type=Path, default=DEFAULT_JSON)
     ap.add_argument("--markdown", type=Path, default=None)
+    ap.add_argument("--merge", type=Path, default=None, metavar="JSON",
+                    help="an earlier JSON of this script (same seed): its "
+                         "numbers join this run's (this run's replace them where both "
+                         "measured a configuration) and the goals are evaluated on all")
     args = ap.parse_args(argv)
     keys = [k.strip() for k in args.machines.split(",") if k.strip()]
     bad = [k for k in keys if k not in KEYS]
@@ -318,6 +367,7 @@ def main(argv: list[str] | None = None) -> int:
     if "worn" in keys and args.episodes <= WORN_SWITCH:
         ap.error(f"the worn cell changes at {WORN_SWITCH}: --episodes must be above it")
     size = Size(replicas=args.replicas, episodes=args.episodes)
+    earlier = _earlier(ap, args.merge, args.seed)
     t0 = time.perf_counter()
     # the large machine first: its runs are the longest
     only = None if args.only is None else {n.strip() for n in args.only.split(",")}
@@ -344,10 +394,15 @@ def main(argv: list[str] | None = None) -> int:
                     m["at_window"] = round(float(o.prefers[min(b.switch + 99,
                                                                o.episodes - 1), 1]), 4)
                 res[k][c.name] = m
-        print(f"\n== {k}: {b.title} ({b.source}; {args.replicas} replicas)")
+    for k, ms in earlier.items():
+        res[k] = {**ms, **res.get(k, {})}
+    for k in sorted(res, key=KEYS.index):
+        b = _bench(k, size)
+        print(f"\n== {k}: {b.title} ({b.source}; {_replicas(res[k])})")
         print(table(b, res[k]))
-        md += [f"#### {k}: {b.title}", "", table(b, res[k], markdown=True), ""]
-    gs = goals(res, args.replicas)
+        md += [f"#### {k}: {b.title} ({_replicas(res[k])})", "",
+               table(b, res[k], markdown=True), ""]
+    gs = goals(res)
     print("\n== the goals")
     for g in gs:
         verdict = {True: "MET", False: "NOT MET", None: "MEASURED"}[g["met"]]
@@ -359,6 +414,7 @@ def main(argv: list[str] | None = None) -> int:
         args.markdown.write_text("\n".join(md) + "\n", encoding="utf-8")
     args.json.parent.mkdir(parents=True, exist_ok=True)
     args.json.write_text(json.dumps({"seed": args.seed, "replicas": args.replicas,
+                                     "merged": None if args.merge is None else str(args.merge),
                                      "machines": res, "goals": gs,
                                      "seconds": round(time.perf_counter() - t0, 1)},
                                     indent=1) + "\n", encoding="utf-8")
