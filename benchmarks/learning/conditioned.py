@@ -61,10 +61,13 @@ _ERR = {"detect": "page-hinkley", "ph_on": "error"}
 _TOP = {"scheme": "top-two", "valuation": "task", "explore": 1.0}
 #: The one configuration measured on every machine but the large language: contexts that
 #: remember as far back as the generated dependencies reach (3 choices), forced exploration
-#: (the stragglers of the refined-pose cell) and the detector on prediction errors.
+#: (the stragglers of the refined-pose cell) and the detector on prediction errors; and the
+#: same with the errors scaled by the weight of the estimate that predicted them.
 ONE = "thompson/task context depth=3 explore=2 detect=error"
 _ONE = {"scheme": "thompson", "valuation": "task", **_CTX, "context_depth": 3,
         "explore": 2.0, **_ERR}
+ONE_SCALED = f"{ONE} scaled"
+_ONE_SCALED = {**_ONE, "ph_scale": "estimate"}
 
 #: The HLSA configurations on stationary machines (the detector's for its false alarms).
 STATIONARY_HLSA: dict[str, dict[str, Any]] = {
@@ -76,6 +79,7 @@ STATIONARY_HLSA: dict[str, dict[str, Any]] = {
                                            **_CTX, **_ERR},
     "top-two/task context explore detect=error": {**_TOP, **_CTX, **_ERR},
     ONE: _ONE,
+    ONE_SCALED: _ONE_SCALED,
 }
 #: Left out on the generated chains (the paper's scheme has no chance there; top-two is
 #: the slowest configuration, measured on the two cells).
@@ -91,6 +95,7 @@ SWITCH_HLSA: dict[str, dict[str, Any]] = {
                                            **_CTX, **_ERR},
     "top-two/task context explore detect=error": {**_TOP, **_CTX, **_ERR},
     ONE: _ONE,
+    ONE_SCALED: _ONE_SCALED,
 }
 #: On the large language: the issue 8 winner, with and without conditioned estimates.
 LARGE_HLSA: dict[str, dict[str, Any]] = {

@@ -15,7 +15,8 @@ def test_defaults_are_the_paper_semantics() -> None:
                            "f_q": 1.0, "f_p": 1.0, "step": 0.1, "resolution": 0,
                            "explore": 0.0, "leader": 0.5, "challenges": 10,
                            "detect": "none", "ph_delta": 0.1, "ph_threshold": 8.0,
-                           "ph_on": "outcome", "context_depth": 1, "shrinkage": 0.25,
+                           "ph_on": "outcome", "ph_scale": "none", "context_depth": 1,
+                           "shrinkage": 0.25,
                            "max_derivation": 10000, "precision": "full"}
 
 

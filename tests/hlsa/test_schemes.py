@@ -47,6 +47,12 @@ SCHEMES = {
     "detect-error-context": Options(scheme="pursuit", propagation="greedy", valuation="task",
                                     estimates="context", detect="page-hinkley", ph_on="error",
                                     ph_threshold=1.0),
+    "detect-error-scaled-context": Options(scheme="thompson", valuation="task",
+                                           estimates="context", context_depth=2,
+                                           detect="page-hinkley", ph_on="error",
+                                           ph_scale="estimate", ph_threshold=0.8),
+    "detect-error-scaled": Options(detect="page-hinkley", ph_on="error", ph_scale="estimate",
+                                   ph_threshold=0.8, f_R=0.9),
 }
 
 

@@ -92,6 +92,12 @@ class Conditioned:
         flat = (s * self.M + slots) * N + r
         return self.est.combine(R, st.R_ctx.reshape(-1)[flat], st.W_ctx.reshape(-1)[flat])
 
+    def weight(self, s: int, slots: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """The weights of the conditioned estimates of slots for replica columns r."""
+        st = self.st
+        assert st.W_ctx is not None
+        return self.est.weight(st.W_ctx.reshape(-1)[(s * self.M + slots) * self.N + r])
+
     def site_values(self, s: int, sites: np.ndarray, r: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
         """R and C of the sites' primitive tasks there ([m] sites, [m] replica columns): the

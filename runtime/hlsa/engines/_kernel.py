@@ -41,6 +41,7 @@ import numpy as np
 from ..backends.base import BatchEnvironment
 from ..errors import BackendError, DerivationLimitError, OptionsError
 from ..learning.detectors import DETECTORS
+from ..learning.detectors.page_hinkley import scale
 from ..learning.moments import limit_note
 from ..learning.options import Options
 from ..learning.state import LearningState
@@ -98,6 +99,8 @@ class Engine:
         self.detect = self.detector.active
         #: the detector watches prediction errors, not outcomes
         self.errors = self.detect and self.detector.errors()
+        #: ... scaled by the weight of the estimate that predicted each
+        self.scaled = self.errors and self.detector.scaled()
         if self.detect and st.detector is None:
             raise OptionsError("the change detector needs a learning state with its "
                                "statistics (LearningState.with_detector())")
@@ -675,10 +678,15 @@ class Engine:
         if self.errors:
             if self.cond is None or sites is None:
                 pred = self.st.R[ep.s, a, r]
+                weight = self.st.W_R[ep.s, a, r]
             else:
                 assert ep.clean is not None
-                pred = self.cond.reliability(ep.s, self.cond.slots(sites, a, ep.clean[pos]), r)
+                slots = self.cond.slots(sites, a, ep.clean[pos])
+                pred = self.cond.reliability(ep.s, slots, r)
+                weight = self.cond.weight(ep.s, slots, r)
             watched = o - pred
+            if self.scaled:
+                watched = scale(watched, weight)
         stats = det[:, ep.s, a, r]
         fired = self.detector.update(stats, watched)
         det[:, ep.s, a, r] = stats

@@ -44,6 +44,7 @@ from ..errors import DerivationLimitError, OptionsError, StoreRefusedError
 from ..learning.contexts import Contexts, Graph
 from ..learning.coverage import check_context_free
 from ..learning.detectors import DETECTORS
+from ..learning.detectors.page_hinkley import scale
 from ..learning.estimates import action_cost, primitive_estimate, production_cost, tie_lambda
 from ..learning.estimators import ESTIMATORS
 from ..learning.moments import limit_note
@@ -688,12 +689,18 @@ class Episode:
         fired: list[int] = []
         clean = True
         errors = detector.active and detector.errors()
+        scaled = errors and detector.scaled()
         for t, (_e, a, o) in enumerate(self._executions):
             watched: float | bool = o
             if errors:                          # the prediction error, before learning
-                watched = float(o) - (R[a] if cond is None else
-                                      cond.prediction(self._sites[t], a,  # type: ignore[index]
-                                                      clean))
+                if cond is None:
+                    pred, weight = R[a], W_R[a]
+                else:
+                    site = self._sites[t]  # type: ignore[index]
+                    pred, weight = cond.prediction(site, a, clean), cond.weight(site, a, clean)
+                watched = float(o) - pred
+                if scaled:
+                    watched = float(scale(np.array([watched]), np.array([weight]))[0])
             W_R[a] = opt.f_R * W_R[a] + 1.0
             R[a] += (float(o) - R[a]) / W_R[a]
             ex[a] += 1
@@ -971,6 +978,10 @@ class _Conditioned:
         """The estimate of action a at a site, clean or after a failure."""
         m = self.ctx.slot(site, a, clean)
         return self.est.combine(self.R[a], self.Rc[m], self.Wc[m])
+
+    def weight(self, site: int, a: int, clean: bool) -> float:
+        """The weight of that estimate."""
+        return float(self.est.weight(self.Wc[self.ctx.slot(site, a, clean)]))
 
     def view(self, site: int) -> dict[int, float]:
         """The estimates of the site's primitive's actions there, by action id."""

@@ -42,6 +42,11 @@ class Detector(Variant, ABC):
         estimate where it ran, before learning from it) instead of the outcomes."""
         return False
 
+    def scaled(self) -> bool:
+        """Whether the engines scale those errors by sqrt(n / (n + 1)), n the weight of the
+        estimate that predicted each (`page_hinkley.scale`)."""
+        return False
+
     @abstractmethod
     def update(self, stats: np.ndarray, outcome: np.ndarray) -> np.ndarray:
         """Add one outcome to each column of `stats` ([STATS, m], updated in place); True

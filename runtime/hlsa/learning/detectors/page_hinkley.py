@@ -14,7 +14,14 @@ the sums are taken around 0 instead of m (Page's CUSUM with a known mean, on
 the innovations of the model): with conditioned estimates the errors stay
 centred when what runs before an action changes, which the outcomes
 themselves do not, so a change of policy is no alarm; and a real change
-counts in full, not against a mean that drifts with it. Its statistics, per
+counts in full, not against a mean that drifts with it. With `ph_scale =
+"estimate"` each error is multiplied by sqrt(n / (n + 1)), n the weight of
+the estimate that predicted it (the action's W; with conditioned estimates
+the context's Wc plus `shrinkage`): an outcome's error against a mean
+estimated from n observations has variance p(1-p)(1 + 1/n), not the p(1-p)
+of a known mean, and the factor takes the part that comes from estimating
+the mean out, so that the errors of contexts with few data, which are many
+when contexts are deep, do not count more than they tell. Its statistics, per
 action: count, mean, U, min U, L, min L, and how often it fired. `update`
 works on any arrays of those values (one column per execution), so both
 engines share it.
@@ -33,7 +40,8 @@ import numpy as np
 from ..params import Choice, Number
 from .base import ALARMS, DETECTORS, Detector
 
-__all__ = ["ALARMS", "PH_DELTA", "PH_ON", "PH_THRESHOLD", "PageHinkley", "update"]
+__all__ = ["ALARMS", "PH_DELTA", "PH_ON", "PH_SCALE", "PH_THRESHOLD", "PageHinkley", "scale",
+           "update"]
 
 N_, MEAN, UP, UP_MIN, DN, DN_MIN = range(ALARMS)
 
@@ -44,6 +52,21 @@ PH_ON = Choice("ph_on", "outcome", "what the detector watches: each action's out
                "(outcome) or their prediction errors, the outcome minus the action's estimate "
                "where it ran (error: with conditioned estimates, a change of what runs before "
                "an action is no alarm)", among=("outcome", "error"), added=True)
+PH_SCALE = Choice("ph_scale", "none", "with ph_on error: the errors as they are (none) or "
+                  "each times sqrt(n/(n+1)), n the weight of the estimate that predicted it "
+                  "(estimate: an error against a mean estimated from few data counts no more "
+                  "than one against a known mean)", among=("none", "estimate"), added=True)
+
+
+def scale(errors: np.ndarray, weight: np.ndarray) -> np.ndarray:
+    """Prediction errors made by estimates of these weights, scaled to the variance of an
+    error against a known mean: errors * sqrt(n / (n + 1)).
+
+    >>> scale(np.array([0.5, 0.5]), np.array([0.0, 3.0])).tolist()
+    [0.0, 0.4330127018922193]
+    """
+    n = np.asarray(weight, dtype=np.float64)
+    return errors * np.sqrt(n / (n + 1.0))
 
 
 def update(stats: np.ndarray, outcome: np.ndarray, delta: float,
@@ -75,11 +98,14 @@ class PageHinkley(Detector):
     name = "page-hinkley"
     help = ("a two-sided Page-Hinkley test on every action's outcomes that restarts what a "
             "change invalidates")
-    parameters = (PH_DELTA, PH_THRESHOLD, PH_ON)
+    parameters = (PH_DELTA, PH_THRESHOLD, PH_ON, PH_SCALE)
     compiled = True
 
     def errors(self) -> bool:
         return bool(self.options.ph_on == "error")
+
+    def scaled(self) -> bool:
+        return self.errors() and self.options.ph_scale == "estimate"
 
     def update(self, stats: np.ndarray, outcome: np.ndarray) -> np.ndarray:
         return update(stats, outcome, self.options.ph_delta, self.options.ph_threshold,

@@ -39,6 +39,11 @@ class Estimator(Variant):
         mean Rc with its weight Wc (floats, or arrays of one shape)."""
         raise NotImplementedError(f"estimator {self.name} has no contexts")
 
+    def weight(self, Wc: Any) -> Any:
+        """The weight, in observations, of the estimate `combine` makes from a context's
+        weight Wc."""
+        raise NotImplementedError(f"estimator {self.name} has no contexts")
+
     def draw(self, rng: np.random.Generator, theta: np.ndarray, Rc: np.ndarray,
              Wc: np.ndarray) -> np.ndarray:
         """A sampling scheme's reliabilities in the contexts, given the reliabilities theta

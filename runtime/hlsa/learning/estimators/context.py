@@ -70,6 +70,10 @@ class ContextEstimates(Estimator):
         k = self.options.shrinkage
         return (Wc * Rc + k * R) / (Wc + k)
 
+    def weight(self, Wc: Any) -> Any:
+        """Wc + k: the context's own data and the action's pseudo-observations."""
+        return Wc + self.options.shrinkage
+
     def draw(self, rng: np.random.Generator, theta: np.ndarray, Rc: np.ndarray,
              Wc: np.ndarray) -> np.ndarray:
         k = self.options.shrinkage
