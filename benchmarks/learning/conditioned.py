@@ -334,6 +334,9 @@ def _earlier(ap: argparse.ArgumentParser, path: Path | None,
         ap.error(f"--merge {path}: not a JSON of this script ({e})")
     if not same:
         ap.error(f"--merge {path}: measured with seed {data['seed']}, not {seed}")
+    unknown = [k for k in machines if k not in KEYS]
+    if unknown:
+        ap.error(f"--merge {path}: unknown machine {', '.join(map(str, unknown))}")
     return machines  # type: ignore[no-any-return]
 
 
@@ -401,7 +404,8 @@ def main(argv: list[str] | None = None) -> int:
                 res[k][c.name] = m
     for k, ms in earlier.items():
         res[k] = {**ms, **res.get(k, {})}
-    for k in sorted(res, key=KEYS.index):
+    res = {k: res[k] for k in sorted(res, key=KEYS.index)}
+    for k in res:
         b = _bench(k, size)
         print(f"\n== {k}: {b.title} ({b.source}; {_replicas(res[k])})")
         print(table(b, res[k]))

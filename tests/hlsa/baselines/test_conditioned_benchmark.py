@@ -48,3 +48,23 @@ def test_bad_arguments_are_clear_errors() -> None:
     assert out.returncode == 2 and "unknown machine nowhere" in out.stderr
     out = _run("--machines", "worn", "--episodes", "300")
     assert out.returncode == 2 and "must be above it" in out.stderr
+
+
+def test_merge_joins_an_earlier_run_and_checks_its_seed(tmp_path: Path) -> None:
+    one = "thompson/task context depth=3 explore=2 detect=error scaled"
+    first = _run("--replicas", "4", "--episodes", "25", "--machines", "cell", "--only", one,
+                 "--json", str(tmp_path / "a.json"))
+    assert first.returncode == 0, first.stderr
+    out = _run("--replicas", "3", "--episodes", "25", "--machines", "chain_refine", "--only",
+               one, "--merge", str(tmp_path / "a.json"), "--json", str(tmp_path / "b.json"))
+    assert out.returncode == 0, out.stderr
+    data = json.loads((tmp_path / "b.json").read_text())
+    assert list(data["machines"]) == ["cell", "chain_refine"]
+    assert data["machines"]["cell"][one]["replicas"] == 4
+    assert data["machines"]["chain_refine"][one]["replicas"] == 3
+    assert data["machines"]["chain_refine"][one]["options"]["ph_scale"] == "estimate"
+    # the dependent goal names machines that did not run: not met
+    dep = next(g for g in data["goals"] if g["goal"].startswith("dependent outcomes"))
+    assert dep["met"] is False and "not run: cell_dependent" in dep["detail"]
+    other = _run("--seed", "1", "--machines", "cell", "--merge", str(tmp_path / "a.json"))
+    assert other.returncode == 2 and "measured with seed 0, not 1" in other.stderr
