@@ -9,11 +9,12 @@ dependency patterns (`hlsa.simulation.generate_dependent`); the worn cell
 (two actions degrade at once, unannounced, at episode 400); a generated
 machine with an unannounced switch; and the large generated language.
 Prints a table per machine and the goals with the measured numbers, and
-writes them as JSON. The same seed gives the same numbers.
+writes them as JSON; with `--figures`, the learning curves of each machine
+run (`conditioned_<machine>.png`). The same seed gives the same numbers.
 
     python benchmarks/learning/conditioned.py [--replicas N] [--episodes T] [--seed S]
         [--jobs J] [--machines cell,worn,...] [--only NAME,...] [--json FILE]
-        [--markdown FILE] [--merge JSON]
+        [--markdown FILE] [--merge JSON] [--figures DIR]
 
 See docs/learning.md for what the numbers mean.
 """
@@ -365,6 +366,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="an earlier JSON of this script (same seed): its "
                          "numbers join this run's (this run's replace them where both "
                          "measured a configuration) and the goals are evaluated on all")
+    ap.add_argument("--figures", type=Path, default=None, metavar="DIR",
+                    help="draw the learning curves of each machine run into "
+                         "DIR/conditioned_<machine>.png (default: no figures)")
     args = ap.parse_args(argv)
     keys = [k.strip() for k in args.machines.split(",") if k.strip()]
     bad = [k for k in keys if k not in KEYS]
@@ -428,7 +432,24 @@ def main(argv: list[str] | None = None) -> int:
                                      "seconds": round(time.perf_counter() - t0, 1)},
                                     indent=1) + "\n", encoding="utf-8")
     print(f"\nJSON: {args.json}")
+    if args.figures is not None:
+        _figures(args.figures, keys, size, jobs, done)
     return 0
+
+
+def _figures(folder: Path, keys: list[str], size: Size, jobs: list[tuple[str, Contender]],
+             done: dict[int, tuple[Outcome, dict[str, Any]]]) -> None:
+    """One figure per machine this run measured (not those merged from an earlier run)."""
+    from figures import draw
+
+    for k in keys:
+        mine = [done[i][0] for i, (kk, _) in enumerate(jobs) if kk == k]
+        if not mine:
+            continue
+        b = _bench(k, size)
+        path = folder / f"conditioned_{k}.png"
+        draw(path, f"{b.title} ({size.replicas} replicas)", mine, b.switch, by_name=True)
+        print(f"figure: {path}")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,9 @@ the fraction preferring the per-production optimum (both against the episode,
 on a log scale for runs of 2000 episodes or more), and the cumulative regret in
 true whole-task J over the first 1000 episodes. A scheme has one colour, solid with per-production
 valuation and dashed with whole-task valuation; the flat bandits are grey,
-the same in every column. Drawn on matplotlib's Agg canvas without version
+the same in every column. With `by_name`, every HLSA configuration has its
+own colour, solid, named in the legend (configurations that share a scheme
+and a valuation). Drawn on matplotlib's Agg canvas without version
 metadata, so the same numbers give the same PNG bytes.
 """
 
@@ -16,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from contenders import Outcome
+from contenders import Contender, Outcome
 
 DPI = 90
 #: the regret row's horizon (the metric's)
@@ -27,16 +29,20 @@ GREYS = ["0.15", "0.45", "0.65", "0.8"]
 BANDIT_STYLES = [(0, (1, 1)), (0, (4, 1, 1, 1)), (0, (6, 2)), (0, (2, 2))]
 
 
-def draw(path: Path, title: str, outcomes: list[Outcome], switch: int | None) -> None:
-    """Write the figure of one machine to `path` (PNG)."""
+def draw(path: Path, title: str, outcomes: list[Outcome], switch: int | None,
+         by_name: bool = False) -> None:
+    """Write the figure of one machine to `path` (PNG); `by_name`: a colour per configuration."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     hlsa_out = [o for o in outcomes if o.contender.kind == "hlsa"]
     bandits = [o for o in outcomes if o.contender.kind == "bandit"]
     variants = list(dict.fromkeys(o.contender.variant for o in hlsa_out)) or ["plain"]
-    schemes = list(dict.fromkeys(o.contender.scheme for o in hlsa_out))
-    colour = {s: COLOURS[i % len(COLOURS)] for i, s in enumerate(schemes)}
+    def key(c: Contender) -> str | None:
+        return c.name if by_name else c.scheme
+
+    keys = list(dict.fromkeys(key(o.contender) for o in hlsa_out))
+    colour = {k: COLOURS[i % len(COLOURS)] for i, k in enumerate(keys)}
     valuations = list(dict.fromkeys(o.contender.valuation for o in hlsa_out))
     dash = {v: ("-" if i == 0 else "--" if i == 1 else ":") for i, v in enumerate(valuations)}
     T = max(o.episodes for o in outcomes)
@@ -55,9 +61,10 @@ def draw(path: Path, title: str, outcomes: list[Outcome], switch: int | None) ->
             for o in mine:
                 c = o.contender
                 y = value(o)
-                (h,) = ax.plot(np.arange(1, y.size + 1), y, color=colour[c.scheme],
-                               linestyle=dash[c.valuation], linewidth=1.3)
-                handles.setdefault(f"{c.scheme}/{c.valuation}", h)
+                (h,) = ax.plot(np.arange(1, y.size + 1), y, color=colour[key(c)],
+                               linestyle="-" if by_name else dash[c.valuation],
+                               linewidth=1.3)
+                handles.setdefault(c.name if by_name else f"{c.scheme}/{c.valuation}", h)
             for i, o in enumerate(bandits):
                 y = value(o)
                 (h,) = ax.plot(np.arange(1, y.size + 1), y, color=GREYS[i % len(GREYS)],
@@ -82,7 +89,8 @@ def draw(path: Path, title: str, outcomes: list[Outcome], switch: int | None) ->
             ax.tick_params(labelsize=7)
     fig.suptitle(title, fontsize=10)
     fig.legend(list(handles.values()), list(handles), loc="lower center",
-               ncol=min(len(handles), 2 + 2 * len(variants)), fontsize=7, frameon=False)
+               ncol=2 if by_name else min(len(handles), 2 + 2 * len(variants)), fontsize=7,
+               frameon=False)
     fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.13, hspace=0.12,
                         wspace=0.18)
     path.parent.mkdir(parents=True, exist_ok=True)

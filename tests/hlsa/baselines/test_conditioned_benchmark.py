@@ -68,3 +68,16 @@ def test_merge_joins_an_earlier_run_and_checks_its_seed(tmp_path: Path) -> None:
     assert dep["met"] is False and "not run: cell_dependent" in dep["detail"]
     other = _run("--seed", "1", "--machines", "cell", "--merge", str(tmp_path / "a.json"))
     assert other.returncode == 2 and "measured with seed 0, not 1" in other.stderr
+
+
+def test_figures_draws_one_png_per_machine_run_with_the_same_bytes(tmp_path: Path) -> None:
+    figures: dict[str, dict[str, bytes]] = {}
+    for run in ("a", "b"):
+        out = _run("--replicas", "3", "--episodes", "25", "--machines", "cell,chain_refine",
+                   "--only", "thompson/task context,bandit thompson",
+                   "--json", str(tmp_path / f"{run}.json"), "--figures", str(tmp_path / run))
+        assert out.returncode == 0, out.stderr
+        figures[run] = {p.name: p.read_bytes() for p in (tmp_path / run).iterdir()}
+    assert sorted(figures["a"]) == ["conditioned_cell.png", "conditioned_chain_refine.png"]
+    assert all(png[:8] == b"\x89PNG\r\n\x1a\n" for png in figures["a"].values())
+    assert figures["a"] == figures["b"]
