@@ -7,7 +7,7 @@ on a log scale for runs of 2000 episodes or more), and the cumulative regret in
 true whole-task J over the first 1000 episodes. A scheme has one colour, solid with per-production
 valuation and dashed with whole-task valuation; the flat bandits are grey,
 the same in every column. With `by_name`, every HLSA configuration has its
-own colour, solid, named in the legend (configurations that share a scheme
+own colour, solid, named in the legend (for configurations that share a scheme
 and a valuation). Drawn on matplotlib's Agg canvas without version
 metadata, so the same numbers give the same PNG bytes.
 """
@@ -38,6 +38,7 @@ def draw(path: Path, title: str, outcomes: list[Outcome], switch: int | None,
     hlsa_out = [o for o in outcomes if o.contender.kind == "hlsa"]
     bandits = [o for o in outcomes if o.contender.kind == "bandit"]
     variants = list(dict.fromkeys(o.contender.variant for o in hlsa_out)) or ["plain"]
+
     def key(c: Contender) -> str | None:
         return c.name if by_name else c.scheme
 
