@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["alternatives", "build"]
+__all__ = ["alternatives", "build", "store"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -30,6 +30,23 @@ def _own(i: int, n_terms: np.ndarray, terms: np.ndarray, vR: np.ndarray, vC: np.
         Rb = Rb * vR[e]
         Cb = Cb + vC[e]
     return Rb, Cb
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def store(x: int, cR: np.ndarray, cC: np.ndarray, at: int, top: int, hR: np.ndarray,
+          hC: np.ndarray, hN: np.ndarray) -> bool:
+    """Nonterminal x's hull is the top points of cR, cC from `at` now: whether it differs
+    from the hull it had (the fixed point of a cyclic component goes on until none does)."""
+    differs = top != hN[x]
+    if not differs:
+        for h in range(top):
+            if hR[x, h] != cR[at + h] or hC[x, h] != cC[at + h]:
+                differs = True
+                break
+    for h in range(top):
+        hR[x, h], hC[x, h] = cR[at + h], cC[at + h]
+    hN[x] = top
+    return differs
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -101,17 +118,7 @@ def build(vR: np.ndarray, vC: np.ndarray, grammar: tuple, order: tuple, hR: np.n
                     top += 1
                 if top > cap:
                     return False
-                if not changed:
-                    if top != hN[x]:
-                        changed = True
-                    else:
-                        for h in range(top):
-                            if hR[x, h] != cR[base + h] or hC[x, h] != cC[base + h]:
-                                changed = True
-                                break
-                for h in range(top):
-                    hR[x, h], hC[x, h] = cR[base + h], cC[base + h]
-                hN[x] = top
+                changed = store(x, cR, cC, base, top, hR, hC, hN) or changed
             if not changed:
                 break
     return True

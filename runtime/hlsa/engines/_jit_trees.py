@@ -27,6 +27,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._jit_hulls import store
+
 __all__ = ["tree_alternatives", "tree_build", "tree_enter", "tree_fold"]
 
 
@@ -208,17 +210,7 @@ def tree_build(vR: np.ndarray, vC: np.ndarray, order: tuple, syms: tuple, nt: tu
                 top = _chain(gR, gC, m, ix)
                 if top > H:
                     return False
-                if not changed:
-                    if top != hN[x]:
-                        changed = True
-                    else:
-                        for h in range(top):
-                            if hR[x, h] != gR[m + h] or hC[x, h] != gC[m + h]:
-                                changed = True
-                                break
-                for h in range(top):
-                    hR[x, h], hC[x, h] = gR[m + h], gC[m + h]
-                hN[x] = top
+                changed = store(x, gR, gC, m, top, hR, hC, hN) or changed
             if not changed:
                 break
     return True
