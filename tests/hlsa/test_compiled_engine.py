@@ -325,7 +325,14 @@ def test_two_compiled_variants_serve_every_option(paper, lights_off) -> None:
 
     from .conftest import SPECS
 
-    compiled.warm()
+    said: list[str] = []
+    compiled.main(said.append)               # `python -m hlsa.engines`: both variants
+    assert len(said) == 4, said
+    for line, name in zip(said[::2], ("plain", "general"), strict=True):
+        assert re.fullmatch(rf"hlsa: (loading|compiling) the compiled engine's {name} "
+                            r"kernels \.\.\.", line), said
+    assert all(line.startswith("hlsa: ready in ") for line in said[1::2]), said
+    assert compiled.kernels_cached(False) and compiled.kernels_cached(True)
     refined = hlsa.Scenario.load(SPECS / "grab_strut_refined_pose.toml", paper)
     for options, sc, record in [
         (Options(), lights_off, True), (Options(), lights_off, False),

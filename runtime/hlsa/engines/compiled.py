@@ -29,7 +29,7 @@ in `NUMBA_CACHE_DIR`), in two variants: the plain one (`general_variant`
 false: no sampling, whole-task hulls, compact state, detector, dependent
 outcomes or context-free command, which numba prunes) and the general one for
 every other run.
-`python -m hlsa.engines.compiled` compiles both ahead of time.
+`python -m hlsa.engines` compiles both ahead of time (`main`).
 """
 
 from __future__ import annotations
@@ -746,7 +746,7 @@ def warm(general: bool = False) -> float:
     sc = Scenario.parse("[scenario]\nepisodes = 2\n[reliability]\na1 = 0.2\na2 = 0.5\n"
                         "a3 = 0.9\n", m)
     opt = Options(precision="compact") if general else Options()
-    engine = CompiledEngine(lay, 0, opt, LearningState.initial(lay, 2),
+    engine = CompiledEngine(lay, 0, opt, LearningState.initial(lay, 2, compact=general),
                             np.random.SeedSequence(0), BatchSimulator(sc, 2, 0))
     for t in range(2):
         engine.episode(t)
@@ -754,8 +754,14 @@ def warm(general: bool = False) -> float:
     return time.perf_counter() - t0
 
 
-if __name__ == "__main__":  # pragma: no cover - `python -m hlsa.engines.compiled`
+def main(say: Callable[[str], None] = print) -> None:
+    """Compile both variants now, or load them from numba's cache (`python -m hlsa.engines`:
+    at install or image build), saying what it does and how long each took."""
     for general, name in ((False, "plain"), (True, "general")):
         doing = "loading" if kernels_cached(general) else "compiling"
-        print(f"hlsa: {doing} the compiled engine's {name} kernels ...", flush=True)
-        print(f"hlsa: ready in {warm(general):.1f} s", flush=True)
+        say(f"hlsa: {doing} the compiled engine's {name} kernels ...")
+        say(f"hlsa: ready in {warm(general):.1f} s")
+
+
+if __name__ == "__main__":  # pragma: no cover - `python -m hlsa.engines.compiled`
+    main()
