@@ -215,7 +215,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      Wq_, p_, Wp_, oq_, op_, lama_, lamp_, vR_, vC_, th_, tb_, tR_, tC_, seen_, dS_, fired_,
      dep_, depok_, extra_, tmpR_, tmpq_, ident, stk_, stk_own_, x_k_, cf_ok_, cf_C_,
      cf_n_) = scratch
-    hR_, hC_, hN_, cR_, cC_, ix_, eR_, eC_, eN_, eE_, tcR_, tcC_, tix_, gR_, gC_ = hulls
+    hR_, hC_, hN_, cR_, cC_, eR_, eC_, eN_, eE_, tcR_, tcC_, gR_, gC_ = hulls
     (do_metrics, amax, NG, bad, opt_mask, g_of_x, g_of_e, top_bit, path_len, path_g,
      path_need, do_p, do_q, do_J, p_col, q_col, J_col, hold_start, hold_count, hold, Jv,
      nJ) = listen
@@ -229,13 +229,13 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     theta, tbest, tR, tC = th_[c], tb_[c], tR_[c], tC_[c]
     seen, dS, fired = seen_[c], dS_[c], fired_[c]
     dep, depok, extra, tmpR, tmpq = dep_[c], depok_[c], extra_[c], tmpR_[c], tmpq_[c]
-    hR, hC, hN, cR, cC, ix = hR_[c], hC_[c], hN_[c], cR_[c], cC_[c], ix_[c]
+    hR, hC, hN, cR, cC = hR_[c], hC_[c], hN_[c], cR_[c], cC_[c]
     stk, stk_own, x_k, cf_ok, cf_C, cf_n = (stk_[c], stk_own_[c], x_k_[c], cf_ok_[c], cf_C_[c],
                                             cf_n_[c])
     # a context-free command's hulls of derivation trees (_jit_trees)
     syms = (n_syms, pushed)
     t_nt = (hR, hC, hN, trees[4])
-    t_tr = (eR_[c], eC_[c], eN_[c], eE_[c], tcR_[c], tcC_[c], tix_[c], gR_[c], gC_[c])
+    t_tr = (eR_[c], eC_[c], eN_[c], eE_[c], tcR_[c], tcC_[c], gR_[c], gC_[c])
     t_order = (trees[0], trees[1], trees[2], trees[3])
     p_d, p_d2, q_d, q_d2, J_d, J_d2 = p_d_[c], p_d2_[c], q_d_[c], q_d2_[c], J_d_[c], J_d2_[c]
     stamp_J, at_d, pref = stamp_J_[c], at_d_[c], pref_[c]
@@ -275,7 +275,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             if context_free:
                 built = tree_build(tR, tC, t_order, syms, t_nt, t_tr, first_prod, n_alt)
             else:
-                built = build(tR, tC, grammar, order, hR, hC, hN, cR, cC, ix)
+                built = build(tR, tC, grammar, order, hR, hC, hN, cR, cC)
             if not built:
                 status[0] = HULLS
                 status[1] = r
@@ -508,7 +508,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             if context_free:
                 built = tree_build(vR, vC, t_order, syms, t_nt, t_tr, first_prod, n_alt)
             else:
-                built = build(vR, vC, grammar, order, hR, hC, hN, cR, cC, ix)
+                built = build(vR, vC, grammar, order, hR, hC, hN, cR, cC)
             if not built:
                 status[0] = HULLS
                 status[1] = r

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["alternatives", "build", "store"]
+__all__ = ["alternatives", "build", "chain", "store"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -33,16 +33,51 @@ def _own(i: int, n_terms: np.ndarray, terms: np.ndarray, vR: np.ndarray, vC: np.
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def store(x: int, cR: np.ndarray, cC: np.ndarray, at: int, top: int, hR: np.ndarray,
-          hC: np.ndarray, hN: np.ndarray) -> bool:
-    """Nonterminal x's hull is the top points of cR, cC from `at` now: whether it differs
-    from the hull it had (the fixed point of a cyclic component goes on until none does)."""
-    differs = top != hN[x]
-    if not differs:
-        for h in range(top):
-            if hR[x, h] != cR[at + h] or hC[x, h] != cC[at + h]:
-                differs = True
+def chain(cR: np.ndarray, cC: np.ndarray, m: int) -> int:
+    """The hull of candidates cR[:m], cC[:m] (sorted in place by cost, then by greater
+    reliability: an insertion sort, stable, of a few points), written at cR[m:], cC[m:]:
+    its size. The Pareto front (more cost must buy more reliability), then the upper
+    concave chain over C, with the reference's tests."""
+    for j in range(1, m):
+        tR, tC = cR[j], cC[j]
+        q = j - 1
+        while q >= 0 and (cC[q] > tC or (cC[q] == tC and cR[q] < tR)):
+            cR[q + 1], cC[q + 1] = cR[q], cC[q]
+            q -= 1
+        cR[q + 1], cC[q + 1] = tR, tC
+    top = 0
+    best = -np.inf
+    for j in range(m):
+        pR, pC = cR[j], cC[j]
+        if not best < pR:
+            continue
+        best = pR
+        while top >= 2:
+            aR, aC = cR[m + top - 2], cC[m + top - 2]
+            bR, bC = cR[m + top - 1], cC[m + top - 1]
+            if (bR - aR) * (pC - aC) <= (pR - aR) * (bC - aC):
+                top -= 1
+            else:
                 break
+        cR[m + top], cC[m + top] = pR, pC
+        top += 1
+    return top
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def store(x: int, cR: np.ndarray, cC: np.ndarray, at: int, top: int, hR: np.ndarray,
+          hC: np.ndarray, hN: np.ndarray, compare: bool) -> bool:
+    """Nonterminal x's hull is the top points of cR, cC from `at` now; `compare`: whether
+    it differs from the hull it had (what the fixed point of a cyclic component goes on
+    until none does; False without comparing otherwise)."""
+    differs = False
+    if compare:
+        differs = top != hN[x]
+        if not differs:
+            for h in range(top):
+                if hR[x, h] != cR[at + h] or hC[x, h] != cC[at + h]:
+                    differs = True
+                    break
     for h in range(top):
         hR[x, h], hC[x, h] = cR[at + h], cC[at + h]
     hN[x] = top
@@ -51,12 +86,11 @@ def store(x: int, cR: np.ndarray, cC: np.ndarray, at: int, top: int, hR: np.ndar
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def build(vR: np.ndarray, vC: np.ndarray, grammar: tuple, order: tuple, hR: np.ndarray,
-          hC: np.ndarray, hN: np.ndarray, cR: np.ndarray, cC: np.ndarray, ix: np.ndarray
-          ) -> bool:
+          hC: np.ndarray, hN: np.ndarray, cR: np.ndarray, cC: np.ndarray) -> bool:
     """The hulls of every reachable nonterminal for primitive values vR, vC into
     hR[x, :hN[x]], hC[x, :hN[x]]; False when one has more points than hR has columns (the
-    caller grows the scratch and runs the replica again). cR, cC, ix: candidate scratch of
-    at least (most alternatives) * (columns + 1) entries."""
+    caller grows the scratch and runs the replica again). cR, cC: candidate scratch of at
+    least 2 * (most alternatives) * (columns + 1) entries."""
     n_terms, terms, nxt, first_prod, n_alt = grammar
     seq, comp_start, comp_len, comp_cyclic, empty = order
     cap = hR.shape[1]
@@ -86,39 +120,10 @@ def build(vR: np.ndarray, vC: np.ndarray, grammar: tuple, order: tuple, hR: np.n
                     if n_terms[i] > 0 and empty[y]:
                         cR[m], cC[m] = Rb, Cb
                         m += 1
-                # by cost, then by greater reliability (insertion sort: a few points)
-                for j in range(m):
-                    ix[j] = j
-                for j in range(1, m):
-                    t = ix[j]
-                    q = j - 1
-                    while q >= 0 and (cC[ix[q]] > cC[t] or
-                                      (cC[ix[q]] == cC[t] and cR[ix[q]] < cR[t])):
-                        ix[q + 1] = ix[q]
-                        q -= 1
-                    ix[q + 1] = t
-                # the Pareto front (more cost must buy more reliability), then the upper
-                # concave chain over C; the chain is built at the end of the candidates
-                top = 0
-                best = -np.inf
-                base = m
-                for j in range(m):
-                    pR, pC = cR[ix[j]], cC[ix[j]]
-                    if not best < pR:
-                        continue
-                    best = pR
-                    while top >= 2:
-                        aR, aC = cR[base + top - 2], cC[base + top - 2]
-                        bR, bC = cR[base + top - 1], cC[base + top - 1]
-                        if (bR - aR) * (pC - aC) <= (pR - aR) * (bC - aC):
-                            top -= 1
-                        else:
-                            break
-                    cR[base + top], cC[base + top] = pR, pC
-                    top += 1
+                top = chain(cR, cC, m)
                 if top > cap:
                     return False
-                changed = store(x, cR, cC, base, top, hR, hC, hN) or changed
+                changed = store(x, cR, cC, m, top, hR, hC, hN, comp_cyclic[c]) or changed
             if not changed:
                 break
     return True

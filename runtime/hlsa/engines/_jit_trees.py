@@ -19,7 +19,7 @@ scratch holds says so (False): the caller grows it and runs the replica again.
 
 Arguments come in tuples: `syms` (`StackTables.n_syms`, `pushed`), `nt` (the
 nonterminals' hulls hR, hC, hN and `empty`), `tr` (the entries' hulls eR, eC,
-eN, eE, and the candidate scratch cR, cC, ix, gR, gC).
+eN, eE, and the candidate scratch cR, cC, gR, gC).
 """
 
 from __future__ import annotations
@@ -27,40 +27,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._jit_hulls import store
+from ._jit_hulls import chain, store
 
 __all__ = ["tree_alternatives", "tree_build", "tree_enter", "tree_fold"]
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _chain(cR: np.ndarray, cC: np.ndarray, m: int, ix: np.ndarray) -> int:
-    """The hull of candidates cR[:m], cC[:m], written at cR[m:], cC[m:]: its size."""
-    for j in range(m):
-        ix[j] = j
-    for j in range(1, m):                     # by cost, then by greater reliability
-        t = ix[j]
-        q = j - 1
-        while q >= 0 and (cC[ix[q]] > cC[t] or (cC[ix[q]] == cC[t] and cR[ix[q]] < cR[t])):
-            ix[q + 1] = ix[q]
-            q -= 1
-        ix[q + 1] = t
-    top = 0
-    best = -np.inf
-    for j in range(m):
-        pR, pC = cR[ix[j]], cC[ix[j]]
-        if not best < pR:                     # more cost must buy more reliability
-            continue
-        best = pR
-        while top >= 2:                       # the upper concave chain over C
-            aR, aC = cR[m + top - 2], cC[m + top - 2]
-            bR, bC = cR[m + top - 1], cC[m + top - 1]
-            if (bR - aR) * (pC - aC) <= (pR - aR) * (bC - aC):
-                top -= 1
-            else:
-                break
-        cR[m + top], cC[m + top] = pR, pC
-        top += 1
-    return top
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -77,7 +46,7 @@ def _combine(s: int, below: int, out: int, vR: np.ndarray, vC: np.ndarray, nt: t
              tr: tuple) -> bool:
     """Entry out: the hull of symbol s followed by entry below (-1: the empty string)."""
     hR, hC, hN, empty = nt
-    eR, eC, eN, eE, cR, cC, ix, _gR, _gC = tr
+    eR, eC, eN, eE, cR, cC, _gR, _gC = tr
     H = eR.shape[1]
     fn = 1 if s >= 0 else hN[~s]
     f_empty = False if s >= 0 else empty[~s]
@@ -109,7 +78,7 @@ def _combine(s: int, below: int, out: int, vR: np.ndarray, vC: np.ndarray, nt: t
         for b in range(tn):
             cR[m], cC[m] = eR[below, b], eC[below, b]
             m += 1
-    top = _chain(cR, cC, m, ix)
+    top = chain(cR, cC, m)
     if top > H:
         return False
     for h in range(top):
@@ -186,7 +155,7 @@ def tree_build(vR: np.ndarray, vC: np.ndarray, order: tuple, syms: tuple, nt: tu
     n_syms = syms[0]
     hR, hC, hN, _empty = nt
     eR, eC, eN = tr[0], tr[1], tr[2]
-    gR, gC, ix = tr[7], tr[8], tr[6]
+    gR, gC = tr[6], tr[7]
     H = hR.shape[1]
     for c in range(comp_start.size):
         c0, cn = comp_start[c], comp_len[c]
@@ -207,10 +176,10 @@ def tree_build(vR: np.ndarray, vC: np.ndarray, order: tuple, syms: tuple, nt: tu
                     for h in range(eN[n - 1]):
                         gR[m], gC[m] = eR[n - 1, h], eC[n - 1, h]
                         m += 1
-                top = _chain(gR, gC, m, ix)
+                top = chain(gR, gC, m)
                 if top > H:
                     return False
-                changed = store(x, gR, gC, m, top, hR, hC, hN) or changed
+                changed = store(x, gR, gC, m, top, hR, hC, hN, cyclic[c]) or changed
             if not changed:
                 break
     return True

@@ -287,8 +287,7 @@ class _Scratch:
         self.points = points
         m = 2 * self.K * (points + 1)
         self._hulls = (np.zeros((C, X, points)), np.zeros((C, X, points)),
-                       np.zeros((C, X), dtype=np.int64), np.zeros((C, m)), np.zeros((C, m)),
-                       np.zeros((C, m), dtype=np.int64))
+                       np.zeros((C, X), dtype=np.int64), np.zeros((C, m)), np.zeros((C, m)))
         self._grow_trees()
 
     def _grow_trees(self) -> None:
@@ -302,8 +301,7 @@ class _Scratch:
         g = 2 * self.K * H + 2
         self.tree = (np.zeros((C, D, H)), np.zeros((C, D, H)), np.zeros((C, D), dtype=np.int64),
                      np.zeros((C, D), dtype=bool), np.zeros((C, m)), np.zeros((C, m)),
-                     np.zeros((C, max(m, g)), dtype=np.int64), np.zeros((C, g)),
-                     np.zeros((C, g)))
+                     np.zeros((C, g)), np.zeros((C, g)))
 
     @property
     def hulls(self) -> tuple[np.ndarray, ...]:
