@@ -18,7 +18,7 @@ Block (r, s) starts at slot `(r * S + s) * slots`. Every slot has the same size
 (8 bytes for the `full` precision, 4 for `compact`), so that one buffer holds
 the block's floats and integers (a float view and an integer view of the same
 memory). `Blocks` gives the slot offsets (the kernel's tables) and moves a
-state in and out (`take`, `give`).
+state in and out (`take`, `give`, with the compiled loops of `_jit_blocks`).
 
 >>> from hlsa.model.machine import EXAMPLE, Machine
 >>> from hlsa.model.layout import Layout
@@ -40,6 +40,8 @@ from ..learning.state import LearningState
 from ..model.layout import Layout
 
 __all__ = ["Blocks"]
+
+_FLOATS = ("R", "W_R", "q", "W_q", "p", "W_p")
 
 
 class Blocks:
@@ -78,8 +80,8 @@ class Blocks:
         self.slots = at
 
     def _floats(self) -> tuple[tuple[str, np.ndarray], ...]:
-        return (("R", self.R), ("W_R", self.W_R), ("q", self.q), ("W_q", self.W_q),
-                ("p", self.p), ("W_p", self.W_p))
+        return tuple(zip(_FLOATS, (self.R, self.W_R, self.q, self.W_q, self.p, self.W_p),
+                         strict=True))
 
     def _ints(self) -> tuple[tuple[str, np.ndarray], ...]:
         return (("executions", self.executions), ("successes", self.successes),
@@ -90,23 +92,29 @@ class Blocks:
         (`[N * S * slots]`; float32 and int32 if `compact`)."""
         N, S = st.n_replicas, self.S
         fdt, idt = (np.float32, np.int32) if compact else (np.float64, np.int64)
+        from ._jit_blocks import scatter
+
         f = np.zeros((N, S, self.slots), dtype=fdt)
         i = f.view(idt)
         for name, at in self._floats():
-            f[:, :, at] = np.moveaxis(getattr(st, name), -1, 0)
+            scatter(f, np.asarray(getattr(st, name), dtype=fdt), at)
         for name, at in self._ints():
-            i[:, :, at] = np.moveaxis(getattr(st, name), -1, 0)
+            scatter(i, np.asarray(getattr(st, name), dtype=idt), at)
         i[:, :, 0] = st.episodes.T
         return f.reshape(-1), i.reshape(-1)
 
     def give(self, f: np.ndarray, i: np.ndarray, st: LearningState) -> None:
         """Write the blocks' values into the arrays of `st` (of the same replicas)."""
         N, S = st.n_replicas, self.S
+        from ._jit_blocks import gather
+
         fb, ib = f.reshape(N, S, self.slots), i.reshape(N, S, self.slots)
-        for name, at in self._floats():
-            getattr(st, name)[...] = np.moveaxis(fb[:, :, at], 0, -1)
-        for name, at in self._ints():
-            getattr(st, name)[...] = np.moveaxis(ib[:, :, at], 0, -1)
+        for name, at in self._floats() + self._ints():
+            a, b = getattr(st, name), fb if name in _FLOATS else ib
+            if a.flags.writeable and a.dtype == b.dtype:
+                gather(a, b, at)
+            else:                                # not one it can write into: numpy's copy
+                a[...] = np.moveaxis(b[:, :, at], 0, -1)
         st.episodes[...] = ib[:, :, 0].T
 
     def state(self, f: np.ndarray, i: np.ndarray, belief: np.ndarray,

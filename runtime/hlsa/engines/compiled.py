@@ -425,9 +425,11 @@ class CompiledEngine:
         for x, v in reward_bounds(lay, command, by_task).items():
             bound[x] = v
         nts = lay.learning_nonterminals(command)
-        valuing = [[x for x in nts if any(e in lay.production_terminals[i]
-                                         for i in lay.nonterminal_productions[x])]
-                   for e in range(E)]
+        valuing: list[list[int]] = [[] for _ in range(E)]   # per primitive, in nts' order
+        for x in nts:
+            for e in sorted({e for i in lay.nonterminal_productions[x]
+                             for e in lay.production_terminals[i]}):
+                valuing[e].append(x)
         val_count = np.array([len(v) for v in valuing], dtype=np.int64)
         val_start = np.concatenate(([0], np.cumsum(val_count)[:-1])).astype(np.int64)
         flat = np.array([x for v in valuing for x in v], dtype=np.int64)
