@@ -33,7 +33,10 @@ the table extrapolates). Each configuration runs in its
 own subprocess, which reports its time, its peak resident memory (ru_maxrss)
 above the interpreter with numpy and hlsa imported, the learning state's and
 the engine's working arrays' bytes per replica, and the cost of start-up and
-summary (a run's time beyond its episodes, in episodes).
+summary (a run's time beyond its episodes, in episodes). The time per episode
+is read inside the run, from the clock after each episode (the run's
+`progress`), between the end of the first (which also sets the engine up) and
+the end of the last.
 
     python benchmarks/runtime_throughput.py [--out FILE] [--replicas 50,1000,...] [--quick]
                                             [--repeat K] [--context-free-only]
@@ -357,16 +360,18 @@ def worker(kind: str, name: str, replicas: int, episodes: int, record: str,
             hlsa.simulate(machine, scenario, replicas=2, episodes=1, seed=0, options=opts,
                           record=rec, engine=engine)
             out["load_seconds"] = time.perf_counter() - t0
+        # the clock after each episode (`progress`): the episodes' time is read between the
+        # first episode's end and the last's, inside the run (the first episode, which
+        # also moves the state into the engine, and the summary are the run's overhead)
+        stamps: list[tuple[int, float]] = []
         t0 = time.perf_counter()
         run = hlsa.simulate(machine, scenario, replicas=replicas, episodes=T, seed=0,
-                            options=opts, record=rec, engine=engine)
+                            options=opts, record=rec, engine=engine,
+                            progress=lambda done, _: stamps.append((done, time.perf_counter())))
         seconds = time.perf_counter() - t0
-        # the same start-up and summary with 1 episode: what a run costs beyond its episodes
-        t1 = time.perf_counter()
-        hlsa.simulate(machine, scenario, replicas=replicas, episodes=1, seed=0, options=opts,
-                      record=rec, engine=engine)
-        one = time.perf_counter() - t1
-        per = (seconds - one) / (T - 1)
+        (k0, t_first), (k1, t_last) = stamps[0], stamps[-1]
+        per = (t_last - t_first) / (k1 - k0) if k1 > k0 else seconds / T
+        one = seconds - per * (T - 1)            # what one episode's run would take
         out["needs"] = episode_needs(lay, run.state, T)
         st = hlsa.LearningState.initial(lay, min(replicas, 1000),
                                         compact=opts.precision == "compact")
@@ -696,9 +701,7 @@ def _schemes(quick: bool, compiled: bool) -> dict[str, Any]:
                 v = run_worker("vectorized", name, n, T, record="none", engine=engine,
                                options=json.dumps(opts))
                 bound = limit_seconds(v["needs"], rates, threads if engine == "compiled" else 1)
-                # a run's episodes alone (start-up and summary apart), unless noise makes the
-                # 1-episode run look dearer than that: then the whole run's time
-                per = v["per_episode"] if v["per_episode"] > 0 else v["seconds"] / T
+                per = v["per_episode"]       # a run's episodes alone (start-up and summary apart)
                 rows.append({"machine": name, "case": case, "engine": engine,
                              "precision": precision, "replicas": n, "episodes": T,
                              "episodes_per_second": n / per,
