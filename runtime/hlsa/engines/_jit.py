@@ -35,11 +35,15 @@ Precision: the block buffer is passed as four views (float64, float32,
 int64, int32), two of them empty, and `compact` says which are used, so both
 precisions run the same compiled code.
 
-Variants: the options' last flag, `general`, is True or None. None is the
-plain variant: numba compiles it apart (another signature), and since the
-flag's type is None the branches of sampling, whole-task hulls, the compact
-state, the detector, dependent outcomes and the stack fold away, for half the machine
-code and a third less time per episode. Each replica's loop also prefetches
+Variants: the options' last flag, `general`, is True or None, and
+`run_chunks` passes it to `run_replicas` as an argument of its own. None is
+the plain variant: numba compiles it apart (another signature). Its large
+branches (sampling, whole-task hulls, the detector's statistics, the stack
+and the trees' hulls) are guarded by `general is not None`, which numba
+prunes before it types the kernel when the argument's type is None (a
+quarter of the compiling time); the small ones (the compact state, dependent
+outcomes) LLVM folds away after the flags are set to False. Half the machine
+code, and a third less time per episode. Each replica's loop also prefetches
 the next replica's block (`_jit_prefetch`): the blocks lie too far apart for
 the hardware to guess.
 """
@@ -193,7 +197,7 @@ def _mask(v: np.ndarray, i0: int, K: int, top_bit: int) -> np.uint64:
 
 @njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, sim, streams,
-                 scratch, hulls, listen, sums, tag0):
+                 scratch, hulls, listen, sums, tag0, general):
     """Run one episode for replicas lo..hi-1 with chunk c's scratch (module docstring).
 
     status[0] says how it ended (DONE, or GROW, HULLS, LIMIT, OVERFLOW for replica
@@ -204,7 +208,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      start, rho, null_J, S, B, n_syms, pushed) = tables
     sq, sR, sW, sx, ss, sWq, sp, su, sWp = slots
     (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
-     ph_delta, ph_threshold, context_free, general) = opts
+     ph_delta, ph_threshold, context_free, _general) = opts
     (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
      used, trees) = variants
     f8, f4, i8, i4 = blocks
@@ -245,6 +249,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     cap_d, cap_x = d_i.size, x_e.size
     sampling = scheme == THOMPSON
     if not general:      # None: numba compiles this variant apart, without these features
+        # (what `general is not None` guards below is pruned before typing)
         sampling, by_task, cp, detect, dependent = False, False, False, False, False
         context_free = False
     line = 16 if cp else 8                       # slots per cache line
@@ -267,7 +272,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             for k in range(dep.size):
                 dep[k] = 0
                 depok[k] = 0
-        if sampling and by_task:                 # the hulls under this episode's sample
+        # the hulls under this episode's sample
+        if general is not None and sampling and by_task:
             for u_ in range(used.size):
                 e = used[u_]
                 z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR,
@@ -286,7 +292,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         run_R, run_C, ran = 1.0, 0.0, False
         x = start
         grow = False
-        if context_free:                         # leftmost, with a stack (_jit_stack)
+        # leftmost, with a stack (_jit_stack)
+        if general is not None and context_free:
             top = begin(stk, stk_own, x)
             trees_now = sampling and by_task     # Thompson's sample valued by whole tasks
             if trees_now:
@@ -356,7 +363,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             K = n_alt[x]
             i = first_prod[x]
             if K > 1:
-                if sampling:
+                if general is not None and sampling:
                     if by_task:
                         alternatives(x, R_pre, C_pre, emp, tR, tC, grammar, empty, hR, hC, hN,
                                      rho, null_J, seen)
@@ -385,7 +392,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             nd += 1
             for j in range(n_terms[i]):
                 e = terms[i, j]
-                if sampling and by_task:
+                if general is not None and sampling and by_task:
                     R_pre = R_pre * tR[e]
                     C_pre = C_pre + tC[e]
                     emp = False
@@ -409,7 +416,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     break
                 a = a0
                 if KA > 1:
-                    if sampling:
+                    if general is not None and sampling:
                         z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk,
                                     sR, sW, first_act, n_act, cost, rho)
                         a = tbest[e]
@@ -462,7 +469,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     sWv[a] = _ld(f8, f4, cp, blk + sW[a])
                     sqv[a] = _ld(f8, f4, cp, blk + sq[a])
                     oq[a] = sqv[a]
-            if detect:
+            if general is not None and detect:
                 a = x_a[k]
                 if st_d[a] != tag:
                     st_d[a] = tag
@@ -476,7 +483,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             W = f_R * sWv[a] + 1.0
             sWv[a] = W
             sRv[a] += ((1.0 if x_o[k] else 0.0) - sRv[a]) / W
-            if detect and _page_hinkley(dS, a, 1.0 if x_o[k] else 0.0, ph_delta, ph_threshold):
+            if general is not None and detect and \
+                    _page_hinkley(dS, a, 1.0 if x_o[k] else 0.0, ph_delta, ph_threshold):
                 fired[n_fired] = a
                 n_fired += 1
         # -- b: every execution of a multi-action primitive, by the scheme ---------------
@@ -500,7 +508,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             estimator_update(scheme, sqv, a0, KA, lam_a, W, step, resolution)
         # -- c: every use of a conflicting nonterminal, in derivation order ---------------
         whole = by_task and scheme != LRI
-        if whole:                                 # the hulls of the estimates after a and b
+        # the hulls of the estimates after a and b
+        if general is not None and whole:
             for u_ in range(used.size):
                 e = used[u_]
                 _value(e, tag, st_e, st_v, vR, vC, sRv, sqv, f8, f4, cp, blk, sR, sq,
@@ -515,7 +524,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 return
         R_pre, C_pre, emp = 1.0, 0.0, True
         walk = whole and context_free            # the derivation replayed with its trees
-        if walk:
+        if general is not None and walk:
             w_top = begin(stk, stk_own, start)
             tree_enter(start, t_nt, t_tr)
         # the realised J of the whole task (lri valuing whole tasks)
@@ -525,7 +534,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             cost_all += cost[x_a[k]]
         J_task = null_J if _no_terminals(d_i, nd, n_terms) else \
             (1.0 - (1.0 if ok_all else 0.0)) + rho * cost_all
-        if context_free and scheme == LRI:       # its productions' terminals lie apart
+        # its productions' terminals lie apart
+        if general is not None and context_free and scheme == LRI:
             apart(nd, nx, x_k, x_o, x_a, cost, cf_ok, cf_C, cf_n)
         pos = 0
         for k in range(nd):
@@ -533,7 +543,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             xx = prod_nt[i]
             K = n_alt[xx]
             L = n_terms[i]
-            if walk:                  # the primitive tasks above xx into the prefix, pop xx
+            # the primitive tasks above xx into the prefix, pop xx
+            if general is not None and walk:
                 while True:
                     sym, own, w_top = pop(stk, stk_own, w_top)
                     if sym < 0:
@@ -554,7 +565,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 if scheme == LRI:
                     if by_task:
                         J, valid = J_task, True
-                    elif context_free:
+                    elif general is not None and context_free:
                         J, valid = realized(k, L, cf_ok, cf_C, cf_n, rho, null_J)
                     else:
                         J, valid = _realized(L, pos, nx, x_o, x_a, cost, rho, null_J)
@@ -564,7 +575,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                             beta_ = 0.0
                         lri_update(spv, i0, K, i - i0, beta_, step)
                 else:
-                    if walk:
+                    if general is not None and walk:
                         if not tree_alternatives(xx, w_top, R_pre, C_pre, emp, vR, vC,
                                                  first_prod, n_alt, syms, t_nt, t_tr, rho,
                                                  null_J, seen):
@@ -572,7 +583,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                             status[1] = r
                             return
                         tie(seen, K, lam_p, i0)
-                    elif whole:
+                    elif general is not None and whole:
                         alternatives(xx, R_pre, C_pre, emp, vR, vC, grammar, empty, hR, hC,
                                      hN, rho, null_J, seen)
                         tie(seen, K, lam_p, i0)
@@ -587,13 +598,14 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                             seen[kk] = _production_J(ii, n_terms, terms, vR, vC, rho, null_J)
                         tie(seen, K, lam_p, i0)
                     estimator_update(scheme, spv, i0, K, lam_p, W, step, resolution)
-            if walk:                  # push i's symbols with their trees' hulls
+            # push i's symbols with their trees' hulls
+            if general is not None and walk:
                 if not tree_fold(i, w_top, vR, vC, syms, t_nt, t_tr):
                     status[0] = HULLS
                     status[1] = r
                     return
                 w_top = expand(stk, stk_own, w_top, pushed, n_syms, i, k)
-            elif whole:
+            elif general is not None and whole:
                 for j in range(L):
                     e = terms[i, j]
                     R_pre = R_pre * vR[e]
@@ -616,7 +628,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 status[0] = OVERFLOW
                 status[1] = r
                 return
-            if detect and st_d[a] == tag:
+            if general is not None and detect and st_d[a] == tag:
                 st_d[a] = -tag
                 base = ((r * S + s) * A + a) * 7
                 for m in range(7):
@@ -987,4 +999,5 @@ def run_chunks(chunks, ends, status, tables, slots, opts, variants, blocks, det,
         c = chunks[k]
         if status[c, 0] != DONE:
             run_replicas(c, status[c, 1], ends[k], status[c], tables, slots, opts, variants,
-                         blocks, det, sim, streams, scratch, hulls, listen, sums, tag0)
+                         blocks, det, sim, streams, scratch, hulls, listen, sums, tag0,
+                         opts[-1])

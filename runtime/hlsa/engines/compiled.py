@@ -79,12 +79,13 @@ def available() -> bool:
 
 
 #: About how long numba takes to compile a variant of the kernels the first time, on an idle
-#: 2-core machine, in seconds of CPU: the plain variant (the paper's scheme and every
-#: estimator or reward scheme with production valuation, full precision, no detector, no
-#: dependent outcomes) and the general one (every option). Measured with the helpers inlined,
-#: which gives 2 to 3 times the episodes per second of calls (53 and 60 s of CPU on a loaded
-#: machine; numba's typing, not LLVM, takes most of it, so the plain variant is not much quicker).
-COMPILE_SECONDS = {"plain": 50, "general": 55}
+#: 2-core machine, in seconds: the plain variant (the paper's scheme and every estimator or
+#: reward scheme with production valuation, full precision, no detector, independent
+#: outcomes, a regular command) and the general one (every option). Measured with a fresh
+#: cache, the plain one first (32 and 128 s): numba prunes the plain variant's branches of the
+#: other features before it types the kernel (`_jit`: each is guarded by `general is not
+#: None`), and typing the kernel, with its helpers inlined, is most of the time.
+COMPILE_SECONDS = {"plain": 35, "general": 130}
 
 #: The position of the variant's flag in the kernel's signature (the options' tuple, last).
 _OPTS_ARG = 5
