@@ -48,13 +48,14 @@ def compiling(engine: str, options: Options | None = None, context_free: bool = 
     did not tell: dependent outcomes)."""
     if engine != "compiled":
         return None
-    from hlsa.engines.compiled import COMPILE_SECONDS, general_variant, kernels_cached
+    from hlsa.engines.compiled import COMPILE_SECONDS, kernels_cached, variant
 
-    general = None if options is None else general_variant(options, False, context_free)
-    seconds = COMPILE_SECONDS["plain" if general is False else "general"]
+    which = (variant(options, False, context_free) if options is not None
+             else "context-free" if context_free else None)
+    seconds = COMPILE_SECONDS[which or "general"]
     line = (f"grammarc: compiling the kernels (once, about {seconds} s; later runs "
             f"load them from numba's cache)")
-    if kernels_cached(general) is False:
+    if kernels_cached(which) is False:
         print(line, file=sys.stderr)
         return None
     return 5.0, line.replace("(once,", "for this run's array types (once,")

@@ -76,7 +76,7 @@ def test_the_compiled_engine_says_it_compiles(monkeypatch: pytest.MonkeyPatch,
 
     if not compiled.available():
         pytest.skip("numba is not installed")
-    monkeypatch.setattr(compiled, "kernels_cached", lambda general=None: False)
+    monkeypatch.setattr(compiled, "kernels_cached", lambda which=None: False)
     status = main(["run", str(SPECS / "grab_strut.hgd"), "--scenario",
                    str(SPECS / "grab_strut_lights_on.toml"), "-n", "3", "-r", "2",
                    "--engine", "compiled"])
@@ -98,10 +98,10 @@ def test_kernels_are_cached_after_a_compiled_run() -> None:
                              "a2 = 0.5\na3 = 0.9\n", m)
     hlsa.simulate(m, sc, replicas=2, engine="compiled")
     assert compiled.kernels_cached() is True
-    assert compiled.kernels_cached(general=False) is True
+    assert compiled.kernels_cached("plain") is True
     hlsa.simulate(m, sc, replicas=2, engine="compiled",
                   options=hlsa.Options(precision="compact"))
-    assert compiled.kernels_cached(general=True) is True
+    assert compiled.kernels_cached("general") is True
 
 
 def test_each_run_says_the_variant_it_compiles(monkeypatch: pytest.MonkeyPatch,
@@ -113,16 +113,19 @@ def test_each_run_says_the_variant_it_compiles(monkeypatch: pytest.MonkeyPatch,
 
     from grammarc.cli.run_vectorised import compiling
 
-    asked: list[bool | None] = []
+    asked: list[str | None] = []
 
-    def nothing_cached(general: bool | None = None) -> bool:
-        asked.append(general)
+    def nothing_cached(which: str | None = None) -> bool:
+        asked.append(which)
         return False
 
     monkeypatch.setattr(compiled, "kernels_cached", nothing_cached)
-    for options, variant in [(Options(), "plain"), (Options(scheme="thompson"), "general"),
-                             (Options(precision="compact"), "general"), (None, "general")]:
-        assert compiling("compiled", options) is None
+    cases = [(Options(), False, "plain"), (Options(scheme="thompson"), False, "general"),
+             (Options(precision="compact"), False, "general"), (None, False, "general"),
+             (Options(), True, "context-free"), (None, True, "context-free")]
+    for options, context_free, variant in cases:
+        assert compiling("compiled", options, context_free) is None
         assert f"about {compiled.COMPILE_SECONDS[variant]} s;" in capsys.readouterr().err
-    assert asked == [False, True, True, None]
-    assert compiling("numpy", Options()) is None and asked == [False, True, True, None]
+    said = ["plain", "general", "general", None, "context-free", "context-free"]
+    assert asked == said
+    assert compiling("numpy", Options()) is None and asked == said

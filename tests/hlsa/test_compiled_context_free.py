@@ -271,21 +271,23 @@ def test_statistically_indistinguishable_from_independent_learners() -> None:
     assert _worst(seq, other) < ALPHA
 
 
-def test_context_free_commands_use_the_general_compiled_kernel(paper, lights_off) -> None:
-    """A context-free command calls the kernel with the general variant's argument types
-    (`compiled.general_variant`), whatever its options: no third signature, so at most two
-    compilations per machine."""
+def test_context_free_commands_use_the_context_free_compiled_kernel(paper, lights_off) -> None:
+    """A context-free command calls the kernel with the context-free variant's argument
+    types (`compiled.variant`), whatever its options: one signature for all of them, beside
+    the regular command's plain one."""
     from hlsa.engines import _jit, compiled
 
     simulate(paper, lights_off, replicas=3, episodes=3, engine="compiled")
     m, sc = _context_free("strut_rack-dependent")
+    assert compiled.variant(Options(), context_free=True) == "context-free"
     assert compiled.general_variant(Options(), context_free=True)
     for options in (Options(), Options(scheme="thompson", precision="compact"),
                     Options(scheme="lri", valuation="task", detect="page-hinkley"),
                     Options(scheme="thompson", valuation="task")):
         simulate(m, sc, replicas=3, episodes=3, options=options, engine="compiled")
-    flags = sorted(str(sig[5].types[-1]) for sig in _jit.run_chunks.signatures)
-    assert flags == ["bool", "none"], _jit.run_chunks.signatures
+    found = {compiled._variant_of(sig[5].types) for sig in _jit.run_chunks.signatures}
+    assert {"plain", "context-free"} <= found <= set(compiled.VARIANTS), found
+    assert len(_jit.run_chunks.signatures) == len(found), _jit.run_chunks.signatures
 
 
 def test_a_compiled_sweep_of_a_context_free_machine(tmp_path: Path) -> None:

@@ -316,31 +316,34 @@ def test_without_numba_the_error_says_what_to_install() -> None:
     assert "needs numba" in out and "grammarc[compiled]" in out
 
 
-def test_two_compiled_variants_serve_every_option(paper, lights_off) -> None:
-    """Options, precisions, recording, dependent outcomes and the ahead-of-time warm-up call
-    the kernel with one of two argument types, the plain variant's or the general one's
-    (`compiled.general_variant`): numba compiles at most two per machine (a third signature
-    would cost another minute on first use)."""
+def test_three_compiled_variants_serve_every_option(paper, lights_off) -> None:
+    """The ahead-of-time warm-up compiles (or loads) each variant; then options, precisions,
+    recording and dependent outcomes call the kernel with the argument types of one of
+    them (`compiled.variant`): numba compiles no fourth signature (which would cost another
+    minute on first use)."""
     from hlsa.engines import _jit
 
     from .conftest import SPECS
 
     said: list[str] = []
-    compiled.main(said.append)               # `python -m hlsa.engines`: both variants
-    assert len(said) == 4, said
-    for line, name in zip(said[::2], ("plain", "general"), strict=True):
+    compiled.main(said.append)               # `python -m hlsa.engines`: every variant
+    assert len(said) == 2 * len(compiled.VARIANTS), said
+    for line, name in zip(said[::2], compiled.VARIANTS, strict=True):
         assert re.fullmatch(rf"hlsa: (loading|compiling) the compiled engine's {name} "
                             r"kernels \.\.\.", line), said
     assert all(line.startswith("hlsa: ready in ") for line in said[1::2]), said
-    assert compiled.kernels_cached(False) and compiled.kernels_cached(True)
+    assert all(compiled.kernels_cached(name) for name in compiled.VARIANTS)
     refined = hlsa.Scenario.load(SPECS / "grab_strut_refined_pose.toml", paper)
-    for options, sc, record in [
-        (Options(), lights_off, True), (Options(), lights_off, False),
-        (Options(scheme="thompson", valuation="task", precision="compact"), lights_off, True),
-        (Options(detect="page-hinkley", scheme="lri"), refined, False),
-        (Options(), refined, True), (Options(scheme="pursuit"), lights_off, True),
+    for options, sc, record, which in [
+        (Options(), lights_off, True, "plain"), (Options(), lights_off, False, "plain"),
+        (Options(scheme="thompson", valuation="task", precision="compact"), lights_off, True,
+         "general"),
+        (Options(detect="page-hinkley", scheme="lri"), refined, False, "general"),
+        (Options(), refined, True, "general"), (Options(scheme="pursuit"), lights_off, True,
+                                                "plain"),
     ]:
+        assert compiled.variant(options, sc.dependent) == which
         simulate(paper, sc, replicas=3, episodes=3, options=options, record=record,
                  engine="compiled")
-    flags = sorted(str(sig[5].types[-1]) for sig in _jit.run_chunks.signatures)
-    assert flags == ["bool", "none"], _jit.run_chunks.signatures
+    found = sorted(compiled._variant_of(sig[5].types) for sig in _jit.run_chunks.signatures)
+    assert found == sorted(compiled.VARIANTS), _jit.run_chunks.signatures

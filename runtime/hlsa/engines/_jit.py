@@ -35,15 +35,19 @@ Precision: the block buffer is passed as four views (float64, float32,
 int64, int32), two of them empty, and `compact` says which are used, so both
 precisions run the same compiled code.
 
-Variants: the options' last flag, `general`, is True or None, and
-`run_chunks` passes it to `run_replicas` as an argument of its own. None is
-the plain variant: numba compiles it apart (another signature). Its large
-branches (sampling, whole-task hulls, the detector's statistics, the stack
-and the trees' hulls) are guarded by `general is not None`, which numba
-prunes before it types the kernel when the argument's type is None (a
-quarter of the compiling time); the small ones (the compact state, dependent
-outcomes) LLVM folds away after the flags are set to False. Half the machine
-code, and a third less time per episode. Each replica's loop also prefetches
+Variants: the options' last two flags, `context_free` and `general`, are
+True or None, and `run_chunks` passes them to `run_replicas` as arguments of
+their own (`cf`, `general`). A variant is a signature, which numba compiles
+apart: both None is the plain variant, `general` True the general one, both
+True the context-free one. The large branches of what the plain variant lacks
+(sampling, whole-task hulls, the detector's statistics) are guarded by
+`general is not None`, those of the stack and the trees' hulls by `cf is not
+None`, which numba prunes before it types the kernel when the argument's
+type is None (the plain variant compiles in a quarter of the context-free
+one's time, the general one in half); the small ones (the compact state,
+dependent outcomes) LLVM folds away after the flags are set to False. The
+plain kernel has half the machine code, and takes a third less time per
+episode. Each replica's loop also prefetches
 the next replica's block (`_jit_prefetch`): the blocks lie too far apart for
 the hardware to guess.
 """
@@ -197,7 +201,7 @@ def _mask(v: np.ndarray, i0: int, K: int, top_bit: int) -> np.uint64:
 
 @njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, sim, streams,
-                 scratch, hulls, listen, sums, tag0, general):
+                 scratch, hulls, listen, sums, tag0, general, cf):
     """Run one episode for replicas lo..hi-1 with chunk c's scratch (module docstring).
 
     status[0] says how it ended (DONE, or GROW, HULLS, LIMIT, OVERFLOW for replica
@@ -208,7 +212,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      start, rho, null_J, S, B, n_syms, pushed) = tables
     sq, sR, sW, sx, ss, sWq, sp, su, sWp = slots
     (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
-     ph_delta, ph_threshold, context_free, _general) = opts
+     ph_delta, ph_threshold, _cf, _general) = opts
     (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
      used, trees) = variants
     f8, f4, i8, i4 = blocks
@@ -248,10 +252,10 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     A, E = sq.size, sWq.size
     cap_d, cap_x = d_i.size, x_e.size
     sampling = scheme == THOMPSON
+    context_free = cf is not None
     if not general:      # None: numba compiles this variant apart, without these features
         # (what `general is not None` guards below is pruned before typing)
         sampling, by_task, cp, detect, dependent = False, False, False, False, False
-        context_free = False
     line = 16 if cp else 8                       # slots per cache line
     for r in range(lo, hi):
         if r + 1 < hi:                           # the next replica's block, while this runs
@@ -278,7 +282,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 e = used[u_]
                 z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR,
                             sW, first_act, n_act, cost, rho)
-            if context_free:
+            if cf is not None and context_free:
                 built = tree_build(tR, tC, t_order, syms, t_nt, t_tr, first_prod, n_alt)
             else:
                 built = build(tR, tC, grammar, order, hR, hC, hN, cR, cC)
@@ -293,7 +297,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         x = start
         grow = False
         # leftmost, with a stack (_jit_stack)
-        if general is not None and context_free:
+        if cf is not None and context_free:
             top = begin(stk, stk_own, x)
             trees_now = sampling and by_task     # Thompson's sample valued by whole tasks
             if trees_now:
@@ -514,7 +518,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 e = used[u_]
                 _value(e, tag, st_e, st_v, vR, vC, sRv, sqv, f8, f4, cp, blk, sR, sq,
                        first_act, n_act, cost, rho, greedy, tmpR, tmpq, ident)
-            if context_free:
+            if cf is not None and context_free:
                 built = tree_build(vR, vC, t_order, syms, t_nt, t_tr, first_prod, n_alt)
             else:
                 built = build(vR, vC, grammar, order, hR, hC, hN, cR, cC)
@@ -524,7 +528,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 return
         R_pre, C_pre, emp = 1.0, 0.0, True
         walk = whole and context_free            # the derivation replayed with its trees
-        if general is not None and walk:
+        if cf is not None and walk:
             w_top = begin(stk, stk_own, start)
             tree_enter(start, t_nt, t_tr)
         # the realised J of the whole task (lri valuing whole tasks)
@@ -535,7 +539,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         J_task = null_J if _no_terminals(d_i, nd, n_terms) else \
             (1.0 - (1.0 if ok_all else 0.0)) + rho * cost_all
         # its productions' terminals lie apart
-        if general is not None and context_free and scheme == LRI:
+        if cf is not None and context_free and scheme == LRI:
             apart(nd, nx, x_k, x_o, x_a, cost, cf_ok, cf_C, cf_n)
         pos = 0
         for k in range(nd):
@@ -544,7 +548,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             K = n_alt[xx]
             L = n_terms[i]
             # the primitive tasks above xx into the prefix, pop xx
-            if general is not None and walk:
+            if cf is not None and walk:
                 while True:
                     sym, own, w_top = pop(stk, stk_own, w_top)
                     if sym < 0:
@@ -565,7 +569,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 if scheme == LRI:
                     if by_task:
                         J, valid = J_task, True
-                    elif general is not None and context_free:
+                    elif cf is not None and context_free:
                         J, valid = realized(k, L, cf_ok, cf_C, cf_n, rho, null_J)
                     else:
                         J, valid = _realized(L, pos, nx, x_o, x_a, cost, rho, null_J)
@@ -575,7 +579,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                             beta_ = 0.0
                         lri_update(spv, i0, K, i - i0, beta_, step)
                 else:
-                    if general is not None and walk:
+                    if cf is not None and walk:
                         if not tree_alternatives(xx, w_top, R_pre, C_pre, emp, vR, vC,
                                                  first_prod, n_alt, syms, t_nt, t_tr, rho,
                                                  null_J, seen):
@@ -599,7 +603,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                         tie(seen, K, lam_p, i0)
                     estimator_update(scheme, spv, i0, K, lam_p, W, step, resolution)
             # push i's symbols with their trees' hulls
-            if general is not None and walk:
+            if cf is not None and walk:
                 if not tree_fold(i, w_top, vR, vC, syms, t_nt, t_tr):
                     status[0] = HULLS
                     status[1] = r
@@ -1000,4 +1004,4 @@ def run_chunks(chunks, ends, status, tables, slots, opts, variants, blocks, det,
         if status[c, 0] != DONE:
             run_replicas(c, status[c, 1], ends[k], status[c], tables, slots, opts, variants,
                          blocks, det, sim, streams, scratch, hulls, listen, sums, tag0,
-                         opts[-1])
+                         opts[-1], opts[-2])

@@ -25,11 +25,11 @@ its arrays are handed back at the end (`finish`), and `snapshot` builds a
 state from the blocks.
 
 The kernels compile once per machine (numba's cache, beside the package or
-in `NUMBA_CACHE_DIR`), in two variants: the plain one (`general_variant`
-false: no sampling, whole-task hulls, compact state, detector, dependent
-outcomes or context-free command, which numba prunes) and the general one for
-every other run.
-`python -m hlsa.engines` compiles both ahead of time (`main`).
+in `NUMBA_CACHE_DIR`), in three variants (`variant`): the plain one (no
+sampling, whole-task hulls, compact state, detector, dependent outcomes or
+context-free command, whose branches numba prunes), the general one (every
+option, a regular command: no stack) and the context-free one.
+`python -m hlsa.engines` compiles them ahead of time (`main`).
 """
 
 from __future__ import annotations
@@ -67,8 +67,8 @@ if TYPE_CHECKING:
     from ._metrics import Metrics
     from ._record import Recorder
 
-__all__ = ["COMPILE_SECONDS", "REFUSALS", "CompiledEngine", "available", "check", "covers",
-           "general_variant", "kernels_cached", "warm"]
+__all__ = ["COMPILE_SECONDS", "REFUSALS", "VARIANTS", "CompiledEngine", "available", "check",
+           "covers", "general_variant", "kernels_cached", "main", "variant", "warm"]
 
 _HINT = "pip install 'grammarc[compiled]' (numba)"
 
@@ -78,49 +78,70 @@ def available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-#: About how long numba takes to compile a variant of the kernels the first time, on an idle
-#: 2-core machine, in seconds: the plain variant (the paper's scheme and every estimator or
-#: reward scheme with production valuation, full precision, no detector, independent
-#: outcomes, a regular command) and the general one (every option). Measured with a fresh
-#: cache, the plain one first (32 and 128 s): numba prunes the plain variant's branches of the
-#: other features before it types the kernel (`_jit`: each is guarded by `general is not
-#: None`), and typing the kernel, with its helpers inlined, is most of the time.
-COMPILE_SECONDS = {"plain": 35, "general": 130}
+#: The kernels' variants, each compiled apart (`variant`): the plain one (the paper's scheme
+#: and every estimator or reward scheme with production valuation, full precision, no
+#: detector, independent outcomes, a regular command), the general one (every option, a
+#: regular command) and the context-free one (every option, a context-free command).
+VARIANTS = ("plain", "general", "context-free")
 
-#: The position of the variant's flag in the kernel's signature (the options' tuple, last).
+#: About how long numba takes to compile each variant the first time, on an idle 2-core
+#: machine, in seconds. Measured with a fresh cache, one after the other (42, 66 and 143 s;
+#: the plain one 32 s in another run; the single general kernel these replace took 116 to
+#: 128 s): numba prunes the branches a variant does not need before it types the kernel
+#: (`_jit`: each is guarded by a flag of the variant whose type is None there), and typing
+#: the kernel, with its helpers inlined, is most of the time.
+COMPILE_SECONDS = {"plain": 40, "general": 65, "context-free": 140}
+
+#: The position of the variant's flags in the kernel's signature (the options' tuple, whose
+#: last two are `context_free` and `general`).
 _OPTS_ARG = 5
 
 
+def variant(opt: Options, dependent: bool = False, context_free: bool = False) -> str:
+    """The kernels' variant (`VARIANTS`) a run with these options needs (with dependent
+    outcomes, a context-free command, or not): the plain one unless it samples, values
+    whole tasks, keeps a compact state, detects changes or has dependent outcomes (the
+    general one), or derives with a stack (the context-free one). A variant compiled
+    without the features it does not need: the plain kernel is half the size of the
+    general one, and takes about a third less time per episode."""
+    if context_free:
+        return "context-free"
+    if (SCHEMES.of(opt).samples or VALUATIONS.of(opt).whole_task
+            or opt.precision == "compact" or DETECTORS.of(opt).active or dependent):
+        return "general"
+    return "plain"
+
+
 def general_variant(opt: Options, dependent: bool = False, context_free: bool = False) -> bool:
-    """Whether a run with these options (and dependent outcomes, or a context-free command,
-    or not) needs the kernels' general variant, not the plain one: sampling, whole-task
-    hulls, the compact state, the change detector, dependent outcomes or a derivation with
-    a stack. The plain variant is compiled apart without them (numba prunes their
-    branches): a kernel half the size, about a third less time per episode."""
-    return (SCHEMES.of(opt).samples or VALUATIONS.of(opt).whole_task
-            or opt.precision == "compact" or DETECTORS.of(opt).active or dependent
-            or context_free)
+    """Whether a run needs a variant other than the plain one (`variant`)."""
+    return variant(opt, dependent, context_free) != "plain"
 
 
-def kernels_cached(general: bool | None = None) -> bool | None:
-    """Whether numba's on-disk cache holds the kernels for this version of the engine: the
-    `general` variant or the plain one (`general_variant`), or any when None (the first run
-    of a variant compiles it, about `COMPILE_SECONDS`; later ones load it in about a
-    second); None when it cannot tell (no numba, or a numba whose cache it cannot read)."""
+def kernels_cached(which: str | None = None) -> bool | None:
+    """Whether numba's on-disk cache holds the kernels for this version of the engine: one
+    variant (`VARIANTS`), or any when None (the first run of a variant compiles it, about
+    `COMPILE_SECONDS`; later ones load it in about a second); None when it cannot tell (no
+    numba, or a numba whose cache it cannot read)."""
     if not available():
         return None
     try:
-        from numba import types
-
         from . import _jit
 
         index = _jit.run_chunks._cache._cache_file._load_index()
-        if general is None:
+        if which is None:
             return bool(index)
-        flag = types.boolean if general else types.none
-        return any(key[0][_OPTS_ARG].types[-1] == flag for key in index)
+        return any(_variant_of(key[0][_OPTS_ARG].types) == which for key in index)
     except Exception:  # a numba whose private cache API differs: say nothing
         return None
+
+
+def _variant_of(flags: tuple[Any, ...]) -> str:
+    """The variant of a kernel's signature, from the types of the options' tuple."""
+    from numba import types
+
+    if flags[-2] != types.none:
+        return "context-free"
+    return "plain" if flags[-1] == types.none else "general"
 
 
 def covers(opt: Options, layout: Layout | None = None, command: int | None = None
@@ -416,7 +437,7 @@ class CompiledEngine:
                    int(getattr(opt, "resolution", 0)), bool(by_task),
                    opt.precision == "compact", bool(detect),
                    float(getattr(opt, "ph_delta", 0.0)), float(getattr(opt, "ph_threshold", 1.0)),
-                   bool(lay.command_context_free[command]),
+                   True if lay.command_context_free[command] else None,
                    True if general_variant(opt, env.dependence is not None,
                                             bool(lay.command_context_free[command])) else None)
         del scheme
@@ -732,36 +753,42 @@ class CompiledEngine:
         self._blocks = None
 
 
-def warm(general: bool = False) -> float:
-    """Compile a variant of the kernels now (`general_variant`; or load it from numba's cache):
-    seconds it took (two episodes of two replicas of the package's example machine, run by
-    the engine itself)."""
+def warm(which: str = "plain") -> float:
+    """Compile a variant of the kernels now (`VARIANTS`; or load it from numba's cache):
+    seconds it took (two episodes of two replicas of the package's example machine, or one
+    of its context-free one, run by the engine itself)."""
     import time
 
-    from ..model.machine import EXAMPLE, Machine
+    from ..model.machine import EXAMPLE, EXAMPLE_CF, Machine
     from ..simulation.scenario import Scenario
 
+    if which not in VARIANTS:
+        raise OptionsError(f"no variant {which!r} of the compiled kernels: one of "
+                           f"{', '.join(VARIANTS)}")
     t0 = time.perf_counter()
-    m = Machine.model_validate(EXAMPLE)
+    m = Machine.model_validate(EXAMPLE_CF if which == "context-free" else EXAMPLE)
     lay = Layout.of(m)
     sc = Scenario.parse("[scenario]\nepisodes = 2\n[reliability]\na1 = 0.2\na2 = 0.5\n"
                         "a3 = 0.9\n", m)
-    opt = Options(precision="compact") if general else Options()
-    engine = CompiledEngine(lay, 0, opt, LearningState.initial(lay, 2, compact=general),
+    compact = which == "general"
+    opt = Options(precision="compact") if compact else Options()
+    engine = CompiledEngine(lay, 0, opt, LearningState.initial(lay, 2, compact=compact),
                             np.random.SeedSequence(0), BatchSimulator(sc, 2, 0))
-    for t in range(2):
+    # one episode of the context-free example: what it learns from its first makes its
+    # grammar supercritical (its long production looks the better)
+    for t in range(1 if which == "context-free" else 2):
         engine.episode(t)
     engine.finish()
     return time.perf_counter() - t0
 
 
 def main(say: Callable[[str], None] = print) -> None:
-    """Compile both variants now, or load them from numba's cache (`python -m hlsa.engines`:
+    """Compile every variant now, or load it from numba's cache (`python -m hlsa.engines`:
     at install or image build), saying what it does and how long each took."""
-    for general, name in ((False, "plain"), (True, "general")):
-        doing = "loading" if kernels_cached(general) else "compiling"
-        say(f"hlsa: {doing} the compiled engine's {name} kernels ...")
-        say(f"hlsa: ready in {warm(general):.1f} s")
+    for which in VARIANTS:
+        doing = "loading" if kernels_cached(which) else "compiling"
+        say(f"hlsa: {doing} the compiled engine's {which} kernels ...")
+        say(f"hlsa: ready in {warm(which):.1f} s")
 
 
 if __name__ == "__main__":  # pragma: no cover - `python -m hlsa.engines.compiled`
