@@ -36,8 +36,9 @@ def _own(i: int, n_terms: np.ndarray, terms: np.ndarray, vR: np.ndarray, vC: np.
 def chain(cR: np.ndarray, cC: np.ndarray, m: int) -> int:
     """The hull of candidates cR[:m], cC[:m] (sorted in place by cost, then by greater
     reliability: an insertion sort, stable, of a few points), written at cR[m:], cC[m:]:
-    its size. The Pareto front (more cost must buy more reliability), then the upper
-    concave chain over C, with the reference's tests."""
+    its size. The Pareto front (more cost must buy more reliability; kept at cR[:k], a
+    select and an add per point rather than a branch the processor cannot predict), then
+    the upper concave chain over C, with the reference's tests."""
     for j in range(1, m):
         tR, tC = cR[j], cC[j]
         q = j - 1
@@ -45,13 +46,17 @@ def chain(cR: np.ndarray, cC: np.ndarray, m: int) -> int:
             cR[q + 1], cC[q + 1] = cR[q], cC[q]
             q -= 1
         cR[q + 1], cC[q + 1] = tR, tC
-    top = 0
+    k = 0                         # the Pareto front, compacted in place (no branch per point)
     best = -np.inf
     for j in range(m):
         pR, pC = cR[j], cC[j]
-        if not best < pR:
-            continue
-        best = pR
+        keep = best < pR
+        best = pR if keep else best
+        cR[k], cC[k] = pR, pC
+        k += 1 if keep else 0
+    top = 0
+    for j in range(k):
+        pR, pC = cR[j], cC[j]
         while top >= 2:
             aR, aC = cR[m + top - 2], cC[m + top - 2]
             bR, bC = cR[m + top - 1], cC[m + top - 1]
