@@ -86,7 +86,7 @@ VARIANTS = ("plain", "general", "context-free")
 
 #: About how long numba takes to compile each variant the first time, on an idle 2-core
 #: machine, in seconds. Measured with a fresh cache, one after the other (42, 66 and 143 s;
-#: the plain one 32 s in another run; the single general kernel these replace took 116 to
+#: the plain one 32 s in another run; the single general kernel these replace took 90 to
 #: 128 s): numba prunes the branches a variant does not need before it types the kernel
 #: (`_jit`: each is guarded by a flag of the variant whose type is None there), and typing
 #: the kernel, with its helpers inlined, is most of the time.
