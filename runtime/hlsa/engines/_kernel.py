@@ -677,16 +677,15 @@ class Engine:
         watched: np.ndarray = o
         if self.errors:
             if self.cond is None or sites is None:
-                pred = self.st.R[ep.s, a, r]
-                weight = self.st.W_R[ep.s, a, r]
+                watched = o - self.st.R[ep.s, a, r]
+                if self.scaled:
+                    watched = scale(watched, self.st.W_R[ep.s, a, r])
             else:
                 assert ep.clean is not None
                 slots = self.cond.slots(sites, a, ep.clean[pos])
-                pred = self.cond.reliability(ep.s, slots, r)
-                weight = self.cond.weight(ep.s, slots, r)
-            watched = o - pred
-            if self.scaled:
-                watched = scale(watched, weight)
+                watched = o - self.cond.reliability(ep.s, slots, r)
+                if self.scaled:
+                    watched = scale(watched, self.cond.weight(ep.s, slots, r))
         stats = det[:, ep.s, a, r]
         fired = self.detector.update(stats, watched)
         det[:, ep.s, a, r] = stats

@@ -694,13 +694,14 @@ class Episode:
             watched: float | bool = o
             if errors:                          # the prediction error, before learning
                 if cond is None:
-                    pred, weight = R[a], W_R[a]
+                    watched = float(o) - R[a]
+                    if scaled:
+                        watched = float(scale(watched, W_R[a]))
                 else:
                     site = self._sites[t]  # type: ignore[index]
-                    pred, weight = cond.prediction(site, a, clean), cond.weight(site, a, clean)
-                watched = float(o) - pred
-                if scaled:
-                    watched = float(scale(np.array([watched]), np.array([weight]))[0])
+                    watched = float(o) - cond.prediction(site, a, clean)
+                    if scaled:
+                        watched = float(scale(watched, cond.weight(site, a, clean)))
             W_R[a] = opt.f_R * W_R[a] + 1.0
             R[a] += (float(o) - R[a]) / W_R[a]
             ex[a] += 1

@@ -58,9 +58,10 @@ PH_SCALE = Choice("ph_scale", "none", "with ph_on error: the errors as they are 
                   "than one against a known mean)", among=("none", "estimate"), added=True)
 
 
-def scale(errors: np.ndarray, weight: np.ndarray) -> np.ndarray:
-    """Prediction errors made by estimates of these weights, scaled to the variance of an
-    error against a known mean: errors * sqrt(n / (n + 1)).
+def scale(errors: np.ndarray | float, weight: np.ndarray | float) -> np.ndarray:
+    """Prediction errors made by estimates of these weights (arrays of one shape, or
+    numbers), scaled to the variance of an error against a known mean:
+    errors * sqrt(n / (n + 1)).
 
     >>> scale(np.array([0.5, 0.5]), np.array([0.0, 3.0])).tolist()
     [0.0, 0.4330127018922193]
