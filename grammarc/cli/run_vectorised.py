@@ -95,13 +95,14 @@ def learn(args: argparse.Namespace, machine: Machine, scenario: Scenario | None,
     assert scenario is not None
     command = machine.command(args.command).name
     lay = Layout.of(machine)
+    c = lay.command_index(command)
     if args.engine == "compiled":
         from hlsa.engines.compiled import covers
 
-        why = covers(options, lay, lay.command_index(command))
+        why = covers(options, lay, c)
         if why is not None:
             raise Exit(2, f"--engine compiled: {why}")
-    if args.plot and not lay.learning_nonterminals(lay.command_index(command)):
+    if args.plot and not lay.learning_nonterminals(c):
         raise Exit(2, f"--plot: command {command} has no conflicting subset, so there is "
                       f"nothing to draw")
     replicas = 50 if args.replicas is None else args.replicas
@@ -115,8 +116,7 @@ def learn(args: argparse.Namespace, machine: Machine, scenario: Scenario | None,
                     raise Exit(2, f"cannot write {args.trace}: {exc.strerror}") from None
             bar = ProgressBar(f"{command}: {replicas} replicas", stream=sys.stderr,
                               waiting=compiling(args.engine, options,
-                                                lay.command_context_free[lay.command_index(
-                                                    command)]))
+                                                bool(lay.command_context_free[c])))
             try:
                 result = simulate(machine, scenario, command=command, episodes=args.episodes,
                                   replicas=replicas, seed=args.seed, options=options,
