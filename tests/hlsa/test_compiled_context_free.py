@@ -280,7 +280,6 @@ def test_context_free_commands_use_the_context_free_compiled_kernel(paper, light
     simulate(paper, lights_off, replicas=3, episodes=3, engine="compiled")
     m, sc = _context_free("strut_rack-dependent")
     assert compiled.variant(Options(), context_free=True) == "context-free"
-    assert compiled.general_variant(Options(), context_free=True)
     for options in (Options(), Options(scheme="thompson", precision="compact"),
                     Options(scheme="lri", valuation="task", detect="page-hinkley"),
                     Options(scheme="thompson", valuation="task")):

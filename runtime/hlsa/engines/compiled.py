@@ -68,7 +68,7 @@ if TYPE_CHECKING:
     from ._record import Recorder
 
 __all__ = ["COMPILE_SECONDS", "REFUSALS", "VARIANTS", "CompiledEngine", "available", "check",
-           "covers", "general_variant", "kernels_cached", "main", "variant", "warm"]
+           "covers", "kernels_cached", "main", "variant", "warm"]
 
 _HINT = "pip install 'grammarc[compiled]' (numba)"
 
@@ -110,11 +110,6 @@ def variant(opt: Options, dependent: bool = False, context_free: bool = False) -
             or opt.precision == "compact" or DETECTORS.of(opt).active or dependent):
         return "general"
     return "plain"
-
-
-def general_variant(opt: Options, dependent: bool = False, context_free: bool = False) -> bool:
-    """Whether a run needs a variant other than the plain one (`variant`)."""
-    return variant(opt, dependent, context_free) != "plain"
 
 
 def kernels_cached(which: str | None = None) -> bool | None:
@@ -425,9 +420,9 @@ class CompiledEngine:
                    int(lay.command_start[command]), float(lay.rho), float(null_J), S, b.slots,
                    self.stack.n_syms, self.stack.pushed)
         self._T = (b.q, b.R, b.W_R, b.executions, b.successes, b.W_q, b.p, b.uses, b.W_p)
-        scheme = SCHEMES.of(opt)
         by_task = VALUATIONS.of(opt).whole_task
         detect = DETECTORS.of(opt).active
+        which = variant(opt, env.dependence is not None, bool(lay.command_context_free[command]))
         self.detect = detect
         #: a context-free command valued by whole tasks: the trees' hulls (`_jit_trees`)
         self.trees = bool(lay.command_context_free[command] and by_task and opt.scheme != "lri")
@@ -437,10 +432,9 @@ class CompiledEngine:
                    int(getattr(opt, "resolution", 0)), bool(by_task),
                    opt.precision == "compact", bool(detect),
                    float(getattr(opt, "ph_delta", 0.0)), float(getattr(opt, "ph_threshold", 1.0)),
-                   True if lay.command_context_free[command] else None,
-                   True if general_variant(opt, env.dependence is not None,
-                                            bool(lay.command_context_free[command])) else None)
-        del scheme
+                   # the variant's flags, `context_free` and `general` (`_jit`)
+                   True if which == "context-free" else None,
+                   True if which != "plain" else None)
         rew = np.array([[action_reward(lay, a, False), action_reward(lay, a, True)]
                         for a in range(A)], dtype=np.float64).reshape(A, 2)
         bound = np.ones(X)
