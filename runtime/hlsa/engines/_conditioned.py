@@ -67,13 +67,17 @@ class Conditioned:
             out = out + np.where(clean, 0, self.half)
         return out
 
+    def _flat(self, s: int, slots: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """Where slots of state s lie for replica columns r in the flat context arrays."""
+        return (s * self.M + slots) * self.N + r
+
     def learn(self, s: int, r: np.ndarray, a: np.ndarray, sites: np.ndarray, o: np.ndarray,
               clean: np.ndarray) -> None:
         """Step a in the contexts of executions (replica columns r, actions a at sites, one
         execution per replica), as the learner: `W <- f_R*W + 1`, `Rc += (o - Rc)/W`."""
         st = self.st
         assert st.R_ctx is not None and st.W_ctx is not None
-        flat = (s * self.M + self.slots(sites, a, clean)) * self.N + r
+        flat = self._flat(s, self.slots(sites, a, clean), r)
         Wf, Rf = st.W_ctx.reshape(-1), st.R_ctx.reshape(-1)
         w = Wf[flat]
         if self.opt.f_R != 1.0:
@@ -89,14 +93,14 @@ class Conditioned:
         st, N = self.st, self.N
         assert st.R_ctx is not None and st.W_ctx is not None
         R = st.R.reshape(-1)[(s * self.lay.n_actions + self.slot_action[slots]) * N + r]
-        flat = (s * self.M + slots) * N + r
+        flat = self._flat(s, slots, r)
         return self.est.combine(R, st.R_ctx.reshape(-1)[flat], st.W_ctx.reshape(-1)[flat])
 
     def weight(self, s: int, slots: np.ndarray, r: np.ndarray) -> np.ndarray:
         """The weights of the conditioned estimates of slots for replica columns r."""
         st = self.st
         assert st.W_ctx is not None
-        return self.est.weight(st.W_ctx.reshape(-1)[(s * self.M + slots) * self.N + r])
+        return self.est.weight(st.W_ctx.reshape(-1)[self._flat(s, slots, r)])
 
     def site_values(self, s: int, sites: np.ndarray, r: np.ndarray
                     ) -> tuple[np.ndarray, np.ndarray]:
