@@ -17,15 +17,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["alternatives", "build", "chain", "store"]
+__all__ = ["alternatives", "build", "chain", "front", "store", "upper"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _own(i: int, n_terms: np.ndarray, terms: np.ndarray, vR: np.ndarray, vC: np.ndarray
          ) -> tuple[float, float]:
-    """R (product in order, from 1) and C (sum, from 0) of production i's own terminals."""
+    """R (product in order, from 1) and C (sum, from 0) of production i's own terminals.
+    Every row of `terms` is read to its end: its padding (-1) reads the values' last
+    entry, one past the primitives, which holds R 1 and C 0 (the engine's scratch), so
+    the same bits come out without a loop whose length the processor cannot predict."""
     Rb, Cb = 1.0, 0.0
-    for j in range(n_terms[i]):
+    for j in range(terms.shape[1]):
         e = terms[i, j]
         Rb = Rb * vR[e]
         Cb = Cb + vC[e]
@@ -34,11 +37,17 @@ def _own(i: int, n_terms: np.ndarray, terms: np.ndarray, vR: np.ndarray, vC: np.
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def chain(cR: np.ndarray, cC: np.ndarray, m: int) -> int:
-    """The hull of candidates cR[:m], cC[:m] (sorted in place by cost, then by greater
-    reliability: an insertion sort, stable, of a few points), written at cR[m:], cC[m:]:
-    its size. The Pareto front (more cost must buy more reliability; kept at cR[:k], a
-    select and an add per point rather than a branch the processor cannot predict), then
-    the upper concave chain over C, with the reference's tests."""
+    """The hull of candidates cR[:m], cC[:m] (`front`, then `upper`), written at cR[m:],
+    cC[m:]: its size."""
+    return upper(cR, cC, front(cR, cC, m), cR, cC, m)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def front(cR: np.ndarray, cC: np.ndarray, m: int) -> int:
+    """The Pareto front of candidates cR[:m], cC[:m] at cR[:k], cC[:k]: its size k. They
+    are sorted in place by cost, then by greater reliability (an insertion sort, stable,
+    of a few points), then more cost must buy more reliability (a select and an add per
+    point rather than a branch the processor cannot predict)."""
     for j in range(1, m):
         tR, tC = cR[j], cC[j]
         q = j - 1
@@ -54,17 +63,25 @@ def chain(cR: np.ndarray, cC: np.ndarray, m: int) -> int:
         best = pR if keep else best
         cR[k], cC[k] = pR, pC
         k += 1 if keep else 0
+    return k
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def upper(cR: np.ndarray, cC: np.ndarray, k: int, oR: np.ndarray, oC: np.ndarray, o: int
+          ) -> int:
+    """The upper concave chain over C of a Pareto front cR[:k], cC[:k], with the
+    reference's tests, written at oR[o:], oC[o:] (room for k points): its size."""
     top = 0
     for j in range(k):
         pR, pC = cR[j], cC[j]
         while top >= 2:
-            aR, aC = cR[m + top - 2], cC[m + top - 2]
-            bR, bC = cR[m + top - 1], cC[m + top - 1]
+            aR, aC = oR[o + top - 2], oC[o + top - 2]
+            bR, bC = oR[o + top - 1], oC[o + top - 1]
             if (bR - aR) * (pC - aC) <= (pR - aR) * (bC - aC):
                 top -= 1
             else:
                 break
-        cR[m + top], cC[m + top] = pR, pC
+        oR[o + top], oC[o + top] = pR, pC
         top += 1
     return top
 
@@ -92,7 +109,8 @@ def store(x: int, cR: np.ndarray, cC: np.ndarray, at: int, top: int, hR: np.ndar
 @njit(cache=True, nogil=True, error_model="numpy")
 def build(vR: np.ndarray, vC: np.ndarray, grammar: tuple, order: tuple, hR: np.ndarray,
           hC: np.ndarray, hN: np.ndarray, cR: np.ndarray, cC: np.ndarray) -> bool:
-    """The hulls of every reachable nonterminal for primitive values vR, vC into
+    """The hulls of every reachable nonterminal for primitive values vR, vC (one entry
+    more than the primitives: R 1, C 0, what `_own` reads for a production's padding) into
     hR[x, :hN[x]], hC[x, :hN[x]]; False when one has more points than hR has columns (the
     caller grows the scratch and runs the replica again). cR, cC: candidate scratch of at
     least 2 * (most alternatives) * (columns + 1) entries."""
@@ -125,7 +143,11 @@ def build(vR: np.ndarray, vC: np.ndarray, grammar: tuple, order: tuple, hR: np.n
                     if n_terms[i] > 0 and empty[y]:
                         cR[m], cC[m] = Rb, Cb
                         m += 1
-                top = chain(cR, cC, m)
+                k = front(cR, cC, m)
+                if k <= cap and not comp_cyclic[c]:    # straight into x's hull
+                    hN[x] = upper(cR, cC, k, hR[x], hC[x], 0)
+                    continue
+                top = upper(cR, cC, k, cR, cC, m)
                 if top > cap:
                     return False
                 changed = store(x, cR, cC, m, top, hR, hC, hN, comp_cyclic[c]) or changed

@@ -259,9 +259,14 @@ class _Scratch:
         self.n_out = np.zeros((C, 2), dtype=i)
         self.stamps = tuple(np.zeros((C, n), dtype=i) for n in (E, X, E, E + X, E, A))
         self.values = tuple(np.zeros((C, n), dtype=f) for n in (A, A, A, E, P, X, A, P, A, P,
-                                                                E, E))
-        self.sample = (np.zeros((C, A)), np.zeros((C, E), dtype=i), np.zeros((C, E)),
-                       np.zeros((C, E)))
+                                                                E + 1, E + 1))
+        self.sample = (np.zeros((C, A)), np.zeros((C, E), dtype=i), np.zeros((C, E + 1)),
+                       np.zeros((C, E + 1)))
+        # the primitives' values and Thompson's sample of them (R, C) have one entry more,
+        # R 1 and C 0, which the hulls read for a production's padding (`_jit_hulls._own`)
+        for R_, C_ in (self.values[10:], self.sample[2:]):
+            R_[:, E] = 1.0
+            C_[:, E] = 0.0
         self.seen = np.zeros((C, K))
         self.dS = np.zeros((C, A if detect else 1, 7))
         self.dep = (np.zeros((C, n_ref), dtype=np.int8), np.zeros((C, n_ref), dtype=np.int8))
