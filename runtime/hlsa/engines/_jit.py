@@ -62,10 +62,13 @@ from ._jit_hulls import alternatives, build
 from ._jit_prefetch import prefetch
 from ._jit_rng import beta, seed_streams, uniform
 from ._jit_stack import apart, begin, expand, pop, realized
+from ._jit_stamps import align
 from ._jit_trees import tree_alternatives, tree_build, tree_enter, tree_fold
 
 __all__ = ["DONE", "GROW", "HULLS", "LIMIT", "OVERFLOW", "SCHEME_CODES", "run_chunks",
            "seed_streams"]
+
+align()        # before numba loads a cached kernel: a change to any kernel file counts
 
 #: what `run_replicas` says in status[0]: done; the derivation scratch is too small for
 #: replica status[1]; its hulls need more points; its derivation is longer than the limit;
