@@ -247,7 +247,6 @@ def test_what_it_does_not_cover_is_refused(monkeypatch, family: str, name: str,
 
 
 @pytest.mark.parametrize("options, words", [
-    (Options(detect="page-hinkley", ph_on="error"), "the detector on prediction errors"),
     (Options(estimates="context"), "estimates 'context'"),
     (Options(scheme="top-two", explore=1.0), "scheme 'top-two'"),
     (Options(scheme="thompson", explore=1.0), "forced exploration (explore 1)"),
@@ -255,8 +254,8 @@ def test_what_it_does_not_cover_is_refused(monkeypatch, family: str, name: str,
      "estimates 'context' (it runs 'action')"),
 ])
 def test_what_the_kernel_does_not_run_is_refused(options: Options, words: str) -> None:
-    """Conditioned estimates, top-two, forced exploration and the detector on prediction
-    errors run on the numpy engine only."""
+    """Conditioned estimates, top-two and forced exploration run on the numpy engine
+    only."""
     m, sc = small()
     with pytest.raises(hlsa.OptionsError, match=re.escape(words)):
         simulate(m, sc, replicas=4, options=options, engine="compiled")

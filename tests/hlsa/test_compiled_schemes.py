@@ -32,7 +32,10 @@ ARRAYS = ("R", "W_R", "q", "W_q", "p", "W_p", "executions", "successes", "uses",
 
 #: the schemes of the numpy engine's tests that the kernel runs (the others are refused:
 #: test_compiled_engine.py), the paper's defaults, and each in compact precision
-CASES = {"paper": Options(), **{k: v for k, v in SCHEMES.items() if compiled.covers(v) is None}}
+CASES = {"paper": Options(), **{k: v for k, v in SCHEMES.items() if compiled.covers(v) is None},
+         # the detector on prediction errors, as they are (SCHEMES has them scaled)
+         "detect-error": Options(detect="page-hinkley", ph_on="error", ph_threshold=0.6,
+                                 f_R=0.9)}
 CASES |= {f"{k}-compact": Options.from_dict({**v.to_dict(), "precision": "compact"})
           for k, v in list(CASES.items())}
 

@@ -215,7 +215,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      start, rho, null_J, S, B, n_syms, pushed) = tables
     sq, sR, sW, sx, ss, sWq, sp, su, sWp = slots
     (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
-     ph_delta, ph_threshold, _cf, _general) = opts
+     ph_delta, ph_threshold, ph_error, ph_scaled, _cf, _general) = opts
     (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
      used, trees) = variants
     f8, f4, i8, i4 = blocks
@@ -487,11 +487,18 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         n_fired = 0
         for k in range(nx):
             a = x_a[k]
+            o_ = 1.0 if x_o[k] else 0.0
+            watched = o_                    # what the detector sees: the outcome, or
+            if general is not None and detect and ph_error:
+                watched = o_ - sRv[a]       # its prediction error, before learning from it
+                if ph_scaled:
+                    n_ = sWv[a]
+                    watched = watched * np.sqrt(n_ / (n_ + 1.0))
             W = f_R * sWv[a] + 1.0
             sWv[a] = W
-            sRv[a] += ((1.0 if x_o[k] else 0.0) - sRv[a]) / W
+            sRv[a] += (o_ - sRv[a]) / W
             if general is not None and detect and \
-                    _page_hinkley(dS, a, 1.0 if x_o[k] else 0.0, ph_delta, ph_threshold):
+                    _page_hinkley(dS, a, watched, ph_delta, ph_threshold, ph_error):
                 fired[n_fired] = a
                 n_fired += 1
         # -- b: every execution of a multi-action primitive, by the scheme ---------------
@@ -950,12 +957,14 @@ def _value(e: int, tag: int, st_e: np.ndarray, st_v: np.ndarray, vR: np.ndarray,
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _page_hinkley(dS: np.ndarray, a: int, x: float, delta: float, threshold: float) -> bool:
+def _page_hinkley(dS: np.ndarray, a: int, x: float, delta: float, threshold: float,
+                  centred: bool) -> bool:
     """One outcome x into action a's Page-Hinkley statistics (count, mean, U, min U, L,
     min L, alarms), as `hlsa.learning.detectors.page_hinkley.update`; True when it fires
-    (the statistics restart and the alarms count it)."""
+    (the statistics restart and the alarms count it). `centred`: x is a prediction error,
+    the sums are taken around 0."""
     n = dS[a, 0] + 1.0
-    mean = dS[a, 1] + (x - dS[a, 1]) / n
+    mean = dS[a, 1] * 0.0 if centred else dS[a, 1] + (x - dS[a, 1]) / n
     up = dS[a, 2] + ((x - mean) - delta)
     dn = dS[a, 4] + ((mean - x) - delta)
     up_min = up if up < dS[a, 3] else dS[a, 3]

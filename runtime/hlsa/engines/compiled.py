@@ -173,8 +173,6 @@ REFUSALS: tuple[Callable[[Options], str | None], ...] = (
     lambda opt: _uncovered(ESTIMATORS, opt),
     _detector,
     lambda opt: f"forced exploration (explore {opt.explore:g})" if opt.explore else None,
-    lambda opt: ("the detector on prediction errors (ph_on 'error')"
-                 if opt.detect != "none" and opt.ph_on == "error" else None),
 )
 
 
@@ -437,6 +435,9 @@ class CompiledEngine:
                    int(getattr(opt, "resolution", 0)), bool(by_task),
                    opt.precision == "compact", bool(detect),
                    float(getattr(opt, "ph_delta", 0.0)), float(getattr(opt, "ph_threshold", 1.0)),
+                   # the detector on prediction errors, and those scaled by the weight
+                   bool(detect and DETECTORS.of(opt).errors()),
+                   bool(detect and DETECTORS.of(opt).scaled()),
                    # the variant's flags, `context_free` and `general` (`_jit`)
                    True if which == "context-free" else None,
                    True if which != "plain" else None)
