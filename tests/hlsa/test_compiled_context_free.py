@@ -85,10 +85,11 @@ CASES = {
     "cabinet-abort": ("cabinet", Options(on_failure="abort", f_q=0.8)),
     # lri's realised J of a production's own primitive tasks, some of them not run
     "cabinet-lri-abort": ("cabinet", Options(scheme="lri", step=0.2, on_failure="abort")),
-    "cabinet-thompson-abort-detect": ("cabinet", Options(scheme="thompson", f_R=0.9,
-                                                         on_failure="abort",
-                                                         detect="page-hinkley",
-                                                         ph_threshold=1.5)),
+    "cabinet-thompson-task-abort-detect": ("cabinet", Options(scheme="thompson", f_R=0.9,
+                                                              valuation="task",
+                                                              on_failure="abort",
+                                                              detect="page-hinkley",
+                                                              ph_threshold=1.5)),
     # whole tasks valued by the hulls of derivation trees
     "rack-paper-task": ("strut_rack", SCHEMES["paper-task"]),
     "rack-thompson-task-compact": ("strut_rack", Options(scheme="thompson", valuation="task",
@@ -105,6 +106,12 @@ CASES = {
     "cabinet-pursuit-task-compact": ("cabinet", Options(scheme="pursuit", step=0.2,
                                                         valuation="task",
                                                         precision="compact")),
+    # the detector on prediction errors
+    "cabinet-task-error": ("cabinet", Options(valuation="task", detect="page-hinkley",
+                                              ph_on="error", ph_threshold=0.8)),
+    "rack-thompson-task-error-scaled": ("strut_rack", Options(
+        scheme="thompson", valuation="task", detect="page-hinkley", ph_on="error",
+        ph_scale="estimate", ph_threshold=0.8)),
 }
 
 
@@ -302,3 +309,42 @@ def test_a_compiled_sweep_of_a_context_free_machine(tmp_path: Path) -> None:
     assert result.done == 4 and not result.failures
     for rec in result.records:
         assert rec.values == _alone(st, rec.index)
+
+
+
+#: a context-free command without a cycle (its derivation cannot come back to a
+#: nonterminal), on which forced exploration runs
+ACYCLIC = """machine fork
+primitive reach { action r1 cost 0.2 action r2 cost 0.3 }
+primitive grip { action g1 cost 0.2 action g2 cost 0.1 }
+primitive turn { action t1 cost 0.1 action t2 cost 0.3 }
+command fork context_free {
+  S -> A B [0.5] | B A [0.5]
+  A -> reach [0.6] | turn grip [0.4]
+  B -> grip [0.3] | reach turn [0.7]
+}
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("valuation", ["production", "task"])
+def test_forced_exploration_as_independent_learners(valuation: str) -> None:
+    """Thompson sampling with forced exploration on a context-free command (a forced
+    production or action skips the sample): the compiled replicas against independent
+    `Learner`s, and told apart from the same run unforced."""
+    import grammarc
+
+    from .test_equivalence import corrected_worst
+
+    m = grammarc.compile_text(ACYCLIC, "fork.hgd")
+    sc = hlsa.Scenario.parse("[scenario]\nepisodes = 60\n[reliability]\nr1 = 0.7\nr2 = 0.9\n"
+                             "g1 = 0.5\ng2 = 0.8\nt1 = 0.95\nt2 = 0.6\n", m)
+    options = Options(scheme="thompson", valuation=valuation, explore=3.0)
+    seq = _sequential(m, sc, options)
+    got = simulate(m, sc, replicas=N_STAT, episodes=T_STAT, seed=9, options=options,
+                   record=False, engine="compiled").state
+    assert corrected_worst(seq, got) >= ALPHA
+    free = simulate(m, sc, replicas=N_STAT, episodes=T_STAT, seed=9, record=False,
+                    engine="compiled",
+                    options=Options(scheme="thompson", valuation=valuation)).state
+    assert corrected_worst(seq, free) < ALPHA

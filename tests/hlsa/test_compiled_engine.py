@@ -249,13 +249,11 @@ def test_what_it_does_not_cover_is_refused(monkeypatch, family: str, name: str,
 @pytest.mark.parametrize("options, words", [
     (Options(estimates="context"), "estimates 'context'"),
     (Options(scheme="top-two", explore=1.0), "scheme 'top-two'"),
-    (Options(scheme="thompson", explore=1.0), "forced exploration (explore 1)"),
     (Options(estimates="context", scheme="lri", valuation="task"),
      "estimates 'context' (it runs 'action')"),
 ])
 def test_what_the_kernel_does_not_run_is_refused(options: Options, words: str) -> None:
-    """Conditioned estimates, top-two and forced exploration run on the numpy engine
-    only."""
+    """Conditioned estimates and top-two run on the numpy engine only."""
     m, sc = small()
     with pytest.raises(hlsa.OptionsError, match=re.escape(words)):
         simulate(m, sc, replicas=4, options=options, engine="compiled")

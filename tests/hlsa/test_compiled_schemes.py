@@ -21,7 +21,7 @@ from hlsa import Learner, Options, simulate
 from hlsa.engines import compiled
 from hlsa.simulation.generate import layered
 
-from .conftest import SPECS, replay
+from .conftest import SPECS, act, machine, prod, replay
 from .test_equivalence import ALPHA, corrected_worst
 from .test_schemes import SCHEMES
 
@@ -35,7 +35,11 @@ ARRAYS = ("R", "W_R", "q", "W_q", "p", "W_p", "executions", "successes", "uses",
 CASES = {"paper": Options(), **{k: v for k, v in SCHEMES.items() if compiled.covers(v) is None},
          # the detector on prediction errors, as they are (SCHEMES has them scaled)
          "detect-error": Options(detect="page-hinkley", ph_on="error", ph_threshold=0.6,
-                                 f_R=0.9)}
+                                 f_R=0.9),
+         # forced exploration of Thompson sampling, valuing productions and whole tasks
+         "thompson-explore": Options(scheme="thompson", explore=1.5),
+         "thompson-task-explore": Options(scheme="thompson", valuation="task", explore=2.0,
+                                          f_R=0.9)}
 CASES |= {f"{k}-compact": Options.from_dict({**v.to_dict(), "precision": "compact"})
           for k, v in list(CASES.items())}
 
@@ -106,9 +110,60 @@ def test_thompson_chooses_as_independent_learners(paper, lights_on) -> None:
     assert corrected_worst(a, c) < ALPHA
 
 
+def _spread(st: hlsa.LearningState, lay: hlsa.Layout) -> int:
+    """The largest difference between the uses of two productions of one conflicting
+    nonterminal, or the executions of two actions of one primitive, in a state of a
+    replica."""
+    out = 0
+    for groups, counts in ((lay.nonterminal_productions, st.uses),
+                           (lay.primitive_actions, st.executions)):
+        for g in groups:
+            if len(g) > 1:
+                c = counts[:, g.start:g.stop, :]
+                out = max(out, int((c.max(axis=1) - c.min(axis=1)).max()))
+    return out
+
+
+@pytest.mark.parametrize("valuation", ["production", "task"])
+def test_forced_exploration_takes_the_least_taken(paper, lights_on, valuation: str) -> None:
+    """With an exploration bound no count reaches, every choice after the first is the
+    least taken so far: the productions of each nonterminal and the actions of each
+    primitive are taken in turn (each primitive runs at most once a task on this machine),
+    which Thompson's own choices, unforced, are far from."""
+    lay = hlsa.Layout.of(paper)
+    forced = Options(scheme="thompson", valuation=valuation, explore=1e9)
+    st = simulate(paper, lights_on, replicas=40, episodes=30, seed=2, options=forced,
+                  record=False, engine="compiled").state
+    assert _spread(st, lay) <= 1
+    free = Options(scheme="thompson", valuation=valuation)
+    st = simulate(paper, lights_on, replicas=40, episodes=30, seed=2, options=free,
+                  record=False, engine="compiled").state
+    assert _spread(st, lay) > 5
+
+
+@pytest.mark.parametrize("engine", ["numpy", "compiled"])
+@pytest.mark.parametrize("options, words", [
+    (Options(scheme="thompson", max_derivation=300), "use valuation 'task'"),
+    (Options(scheme="thompson", valuation="task", explore=1e9, max_derivation=300),
+     "use explore 0"),
+])
+def test_a_sampled_cycle_says_why_it_reached_the_limit(engine: str, options: Options,
+                                                       words: str) -> None:
+    """Both batch engines say why Thompson's derivation went round a cycle to the limit
+    (as `Learner` does: test_learner.py)."""
+    m = machine({"e1": [act("a1", 0.1)], "e2": [act("a2", 0.1)]},
+                {"loop": {"S": [prod("e1", "S", p=0.5), prod("e2", p=0.5)]}})
+    sc = hlsa.Scenario.parse("[scenario]\nepisodes = 200\n[reliability]\na1 = 1.0\n"
+                             "a2 = 0.0\n", m)
+    with pytest.raises(hlsa.DerivationLimitError, match="more than 300 productions") as err:
+        simulate(m, sc, replicas=20, seed=1, options=options, record=False, engine=engine)
+    assert "command loop can come back to nonterminal S, and " in str(err.value)
+    assert words in str(err.value)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["pursuit", "lri", "thompson-task", "paper-task", "detect",
-                                  "thompson-compact"])
+                                  "thompson-compact", "thompson-task-explore"])
 def test_engines_choose_alike(paper, lights_on, case: str) -> None:
     options = CASES[case]
     N, T = 160, 60

@@ -46,6 +46,8 @@ CASES = {
     "tidy-task": ("tidy", "tidy", Options(valuation="task")),
     "subassembly": ("subassembly", "subassembly", Options()),
     "cabinet-abort": ("cabinet", "cabinet", Options(on_failure="abort", f_q=0.8)),
+    # Thompson sampling's choices, by each production's own terminals and by whole tasks
+    "rack-thompson-task": ("strut_rack", None, Options(scheme="thompson", valuation="task")),
 }
 
 
@@ -152,6 +154,25 @@ def test_both_engines_are_indistinguishable_on_the_rack_switch(rack_switch) -> N
     assert seq.uses[0].sum() > 0 and vec.uses[0].sum() > 0
     p = _worst(seq, vec)
     assert p >= ALPHA, f"corrected p = {p:.2g}"
+
+
+@pytest.mark.slow
+def test_thompson_chooses_as_independent_learners() -> None:
+    """Thompson sampling valuing whole tasks on the context-free cabinet: the numpy
+    engine's replicas against independent `Learner`s, and told apart from a run whose
+    estimates forget."""
+    from .test_equivalence import corrected_worst
+
+    m = _compiled("cabinet")
+    sc = hlsa.Scenario.load(SPECS / "cabinet.toml", m)
+    options = Options(scheme="thompson", valuation="task")
+    seq = _sequential(m, sc, options)
+    vec = simulate(m, sc, replicas=N_STAT, episodes=T_STAT, seed=9, options=options,
+                   record=False).state
+    assert corrected_worst(seq, vec) >= ALPHA
+    other = simulate(m, sc, replicas=N_STAT, episodes=T_STAT, seed=9, record=False,
+                     options=Options(scheme="thompson", valuation="task", f_R=0.5)).state
+    assert corrected_worst(seq, other) < ALPHA
 
 
 @pytest.mark.slow

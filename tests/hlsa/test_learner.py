@@ -172,6 +172,25 @@ def test_learning_can_push_a_cycle_into_the_limit() -> None:
     assert max(lengths) > 100 and learner.episodes == len(lengths)
 
 
+@pytest.mark.parametrize("options, words", [
+    (Options(scheme="thompson", max_derivation=300),
+     "scheme 'thompson' draws one sample per episode and values each production by its own "
+     "terminals"),
+    (Options(scheme="thompson", valuation="task", explore=1e9, max_derivation=300),
+     "forced exploration (explore 1e+09) counts the choices as the episode began"),
+])
+def test_a_sampled_cycle_says_why_it_reached_the_limit(options: Options, words: str) -> None:
+    # under one sample per episode, the reliable S -> e1 S wins at every return to S; with
+    # forced exploration, the least taken production is the same at every return
+    m = machine({"e1": [act("a1", 0.1)], "e2": [act("a2", 0.1)]},
+                {"loop": {"S": [prod("e1", "S", p=0.5), prod("e2", p=0.5)]}})
+    learner = Learner(m, options=options, seed=1)
+    with pytest.raises(DerivationLimitError, match="more than 300 productions") as err:
+        for _ in range(200):
+            learner.run_episode(lambda e, a: e == "e1")
+    assert "command loop can come back to nonterminal S, and " + words in str(err.value)
+
+
 def test_unit_and_empty_productions() -> None:
     m = machine({"e1": [act("a1", 0.1)]},
                 {"go": {"S": [prod("A"), prod()], "A": [prod("e1"), prod()]}})

@@ -215,7 +215,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      start, rho, null_J, S, B, n_syms, pushed) = tables
     sq, sR, sW, sx, ss, sWq, sp, su, sWp = slots
     (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
-     ph_delta, ph_threshold, ph_error, ph_scaled, _cf, _general) = opts
+     ph_delta, ph_threshold, ph_error, ph_scaled, explore, _cf, _general) = opts
     (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
      used, trees) = variants
     f8, f4, i8, i4 = blocks
@@ -259,6 +259,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     if not general:      # None: numba compiles this variant apart, without these features
         # (what `general is not None` guards below is pruned before typing)
         sampling, by_task, cp, detect, dependent = False, False, False, False, False
+        explore = 0.0
     line = 16 if cp else 8                       # slots per cache line
     for r in range(lo, hi):
         if r + 1 < hi:                           # the next replica's block, while this runs
@@ -316,10 +317,10 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     n0 = nx
                     z, nx, alive, run_R, run_C, ran, room = _execute(
                         sym, z, gg, tag, nx, cap_x, alive, run_R, run_C, ran, ts,
-                        (sampling, measuring, dependent, abort),
+                        (sampling, measuring, dependent, abort, explore),
                         (rel, measure, dep, depok, has_rule, rule_row, rule_out, rule_act,
                          rule_val, row_of),
-                        (st_t, theta, tbest, tR, tC), (f8, f4, cp, blk, sR, sW, sq),
+                        (st_t, theta, tbest, tR, tC), (f8, f4, cp, blk, sR, sW, sq, i8, i4, sx),
                         (x_e, x_a, x_o), first_act, n_act, cost, rho)
                     if not room:
                         grow = True
@@ -334,7 +335,16 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 if nd >= cap_d:
                     grow = True
                     break
-                if trees_now:
+                k_f = -1                        # forced exploration (Thompson)
+                if general is not None and sampling and explore > 0.0 and n_alt[~sym] > 1:
+                    k_f = _forced(i8, i4, cp, blk, su, first_prod[~sym], n_alt[~sym], explore)
+                if k_f >= 0:
+                    i = first_prod[~sym] + k_f
+                    if trees_now and not tree_fold(i, top, tR, tC, syms, t_nt, t_tr):
+                        status[0] = HULLS
+                        status[1] = r
+                        return
+                elif trees_now:
                     i = first_prod[~sym]
                     if n_alt[~sym] > 1:
                         if not tree_alternatives(~sym, top, R_pre, C_pre, emp, tR, tC,
@@ -369,7 +379,12 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 break
             K = n_alt[x]
             i = first_prod[x]
-            if K > 1:
+            k_f = -1                            # forced exploration (Thompson)
+            if general is not None and sampling and explore > 0.0 and K > 1:
+                k_f = _forced(i8, i4, cp, blk, su, i, K, explore)
+            if k_f >= 0:
+                i += k_f
+            elif K > 1:
                 if general is not None and sampling:
                     if by_task:
                         alternatives(x, R_pre, C_pre, emp, tR, tC, grammar, empty, hR, hC, hN,
@@ -423,7 +438,12 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     break
                 a = a0
                 if KA > 1:
-                    if general is not None and sampling:
+                    k_f = -1
+                    if general is not None and sampling and explore > 0.0:
+                        k_f = _forced(i8, i4, cp, blk, sx, a0, KA, explore)
+                    if k_f >= 0:
+                        a += k_f
+                    elif general is not None and sampling:
                         z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk,
                                     sR, sW, first_act, n_act, cost, rho)
                         a = tbest[e]
@@ -837,11 +857,11 @@ def _execute(e: int, z: np.uint64, gg: np.uint64, tag: int, nx: int, cap_x: int,
     The stream, executions, alive, the run's true R, C and whether it ran, and False
     (nothing done) when the log is full. (The arguments come in tuples: Python passes
     more than 30 as *args, which numba cannot inline.)"""
-    sampling, measuring, dependent, abort = flags
+    sampling, measuring, dependent, abort, explore = flags
     (rel, measure, dep, depok, has_rule, rule_row, rule_out, rule_act, rule_val,
      row_of) = truth
     st_t, theta, tbest, tR, tC = thompson
-    f8, f4, cp, blk, sR, sW, sq = block
+    f8, f4, cp, blk, sR, sW, sq, i8, i4, sx = block
     x_e, x_a, x_o = log
     a0, KA = first_act[e], n_act[e]
     if not alive:
@@ -862,7 +882,11 @@ def _execute(e: int, z: np.uint64, gg: np.uint64, tag: int, nx: int, cap_x: int,
         return z, nx, alive, run_R, run_C, ran, False
     a = a0
     if KA > 1:
-        if sampling:
+        k_f = _forced(i8, i4, cp, blk, sx, a0, KA, explore) if sampling and explore > 0.0 \
+            else -1
+        if k_f >= 0:
+            a += k_f
+        elif sampling:
             z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR, sW,
                         first_act, n_act, cost, rho)
             a = tbest[e]
@@ -895,6 +919,22 @@ def _execute(e: int, z: np.uint64, gg: np.uint64, tag: int, nx: int, cap_x: int,
     if abort and not o:
         alive = False
     return z, nx, alive, run_R, run_C, ran, True
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _forced(i8: np.ndarray, i4: np.ndarray, cp: bool, blk: int, slot: np.ndarray, i0: int,
+            K: int, explore: float) -> int:
+    """Forced exploration of one choice among K (`hlsa.learning.schemes.thompson.forced`):
+    the first of the least-taken (its count at slot[i0 + k] of the block, as the episode
+    began) if taken fewer than explore*sqrt(total) times, else -1."""
+    low = _ild(i8, i4, cp, blk + slot[i0])
+    at, total = 0, low
+    for k in range(1, K):
+        n = _ild(i8, i4, cp, blk + slot[i0 + k])
+        total += n
+        if n < low:
+            low, at = n, k
+    return at if low < explore * np.sqrt(float(total)) else -1
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")

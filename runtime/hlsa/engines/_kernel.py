@@ -40,6 +40,7 @@ import numpy as np
 
 from ..backends.base import BatchEnvironment
 from ..errors import BackendError, DerivationLimitError, OptionsError
+from ..learning.coverage import cycle_note
 from ..learning.detectors import DETECTORS
 from ..learning.detectors.page_hinkley import scale
 from ..learning.moments import limit_note
@@ -823,8 +824,9 @@ class Engine:
                      ) -> None:
         """DerivationLimitError for a replica (global id); for a context-free command, with
         where the probabilities learned by that replica (column) in state s took it."""
-        note = ""
-        if s is not None and column is not None and self.lay.command_context_free[self.c]:
+        note = cycle_note(self.opt, self.lay, self.c) or ""
+        if not note and s is not None and column is not None and \
+                self.lay.command_context_free[self.c]:
             note = limit_note(self.lay, self.c, s, self.st.p[s, :, column])
         raise DerivationLimitError(
             f"command {self.lay.commands[self.c]}: in episode {self.t}, replica {replica}'s "

@@ -30,7 +30,6 @@ import numpy as np
 
 from ..model.layout import Layout
 from ._episode import Episode
-from ._sampled import Sample
 
 __all__ = ["StackDerivation", "StackTables"]
 
@@ -68,9 +67,8 @@ class StackDerivation:
         g = ep.group
         n = g.n
         eng._traced_now = eng._traced(g)
-        if not eng.sampling:
-            ep.sample = Sample(eng.lay, eng.tab, eng.c, eng.st, g, eng.rng, eng.learn.scheme,
-                               eng.learn.by_task)
+        if not eng.sampling:                     # a scheme that samples (Thompson)
+            ep.sample = eng._sample(ep)
         stack = np.empty((DEPTH, n), dtype=np.int64)
         owner = np.empty((DEPTH, n), dtype=np.int64)   # the step that pushed each symbol
         top = np.ones(n, dtype=np.int64)                # symbols on each stack

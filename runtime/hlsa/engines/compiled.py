@@ -14,8 +14,8 @@ It needs numba (the `compiled` extra) and runs regular and context-free
 commands (a context-free one derived leftmost with a stack, `_jit_stack`,
 whole tasks valued by the hulls of its derivation trees, `_jit_trees`) with every
 learning scheme, valuation and change detector that says so (`compiled`:
-all but top-two; not conditioned estimates, forced exploration or the
-detector on prediction errors), both precisions
+all but top-two; not conditioned estimates), forced exploration, the detector
+on outcomes or on prediction errors, both precisions
 of the learning state, forgetting, Markov changes of state, greedy
 propagation, abort on failure, dependent outcomes, traces, snapshots and
 every recorded trajectory, against the built-in simulator of a scenario;
@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import DerivationLimitError, OptionsError
+from ..learning.coverage import cycle_note
 from ..learning.detectors import DETECTORS
 from ..learning.estimates import production_cost
 from ..learning.estimators import ESTIMATORS
@@ -172,7 +173,6 @@ REFUSALS: tuple[Callable[[Options], str | None], ...] = (
     lambda opt: _uncovered(VALUATIONS, opt),
     lambda opt: _uncovered(ESTIMATORS, opt),
     _detector,
-    lambda opt: f"forced exploration (explore {opt.explore:g})" if opt.explore else None,
 )
 
 
@@ -438,6 +438,8 @@ class CompiledEngine:
                    # the detector on prediction errors, and those scaled by the weight
                    bool(detect and DETECTORS.of(opt).errors()),
                    bool(detect and DETECTORS.of(opt).scaled()),
+                   # forced exploration of a sampling scheme
+                   float(opt.explore) if SCHEMES.of(opt).samples else 0.0,
                    # the variant's flags, `context_free` and `general` (`_jit`)
                    True if which == "context-free" else None,
                    True if which != "plain" else None)
@@ -667,8 +669,12 @@ class CompiledEngine:
                 sc.grow_hulls(2 * sc.points)
 
     def _limit_note(self, r: int) -> str:
-        """For a context-free command: where replica r's learned probabilities in its
-        believed state took its derivations (as the other engines say)."""
+        """Why a sampling scheme may go round a cycle (`cycle_note`), or for a context-free
+        command where replica r's learned probabilities in its believed state took its
+        derivations (as the other engines say)."""
+        note = cycle_note(self.opt, self.lay, self.c)
+        if note is not None:
+            return note
         if not self.lay.command_context_free[self.c]:
             return ""
         s = int(self.st.belief[r])

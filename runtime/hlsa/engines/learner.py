@@ -42,7 +42,7 @@ import numpy as np
 
 from ..errors import DerivationLimitError, OptionsError, StoreRefusedError
 from ..learning.contexts import Contexts, Graph
-from ..learning.coverage import check_context_free
+from ..learning.coverage import check_context_free, cycle_note
 from ..learning.detectors import DETECTORS
 from ..learning.detectors.page_hinkley import scale
 from ..learning.estimates import action_cost, primitive_estimate, production_cost, tie_lambda
@@ -268,8 +268,8 @@ class Learner:
 
     def _limit(self, c: int, s: int) -> None:
         lay = self.layout
-        note = ""
-        if lay.command_context_free[c]:
+        note = cycle_note(self.options, lay, c) or ""
+        if not note and lay.command_context_free[c]:
             note = limit_note(lay, c, s, self.state.p[s, :, 0])
         raise DerivationLimitError(
             f"command {lay.commands[c]}: the derivation of the task used more than "
