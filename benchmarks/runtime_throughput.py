@@ -610,7 +610,10 @@ SCHEME_CASES: dict[str, dict[str, Any]] = {
     "thompson": {"scheme": "thompson"},
     "paper-task": {"valuation": "task"},
     "thompson-task": {"scheme": "thompson", "valuation": "task"},
+    "top-two": {"scheme": "top-two"},
+    "top-two-task": {"scheme": "top-two", "valuation": "task"},
     "page-hinkley": {"detect": "page-hinkley"},
+    "ph-on-errors": {"detect": "page-hinkley", "ph_on": "error", "ph_scale": "estimate"},
 }
 #: machine -> (replicas, episodes) of the schemes section (small: every row is a process)
 SCHEME_MACHINES = {"paper": (4000, 100), "layered-900": (500, 16)}

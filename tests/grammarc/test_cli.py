@@ -192,7 +192,6 @@ def test_run_on_the_compiled_engine(capsys: pytest.CaptureFixture[str]) -> None:
      "--engine compiled: the compiled engine does not cover scheme 'lri'"),
     (["--valuation", "task"], ("VALUATIONS", "task"), "valuation 'task'"),
     (["--estimates", "context"], None, "estimates 'context' (it runs 'action')"),
-    (["--scheme", "top-two", "--explore", "1"], None, "scheme 'top-two'"),
     (["--db", "x.db", "-n", "3"], None,
      "--engine compiled runs the vectorised simulator's replicas"),
 ])

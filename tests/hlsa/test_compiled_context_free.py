@@ -348,3 +348,12 @@ def test_forced_exploration_as_independent_learners(valuation: str) -> None:
                     engine="compiled",
                     options=Options(scheme="thompson", valuation=valuation)).state
     assert corrected_worst(seq, free) < ALPHA
+
+
+def test_top_two_is_refused_on_a_context_free_command() -> None:
+    """As in the other engines: top-two compares the tasks two samples make best along a
+    regular command's chain."""
+    m, sc = _context_free("cabinet")
+    with pytest.raises(hlsa.OptionsError, match="covers regular commands only"):
+        simulate(m, sc, replicas=4, episodes=2, options=Options(scheme="top-two"),
+                 engine="compiled")

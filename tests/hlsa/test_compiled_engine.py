@@ -227,7 +227,7 @@ def test_snapshots_and_continuing_from_a_state() -> None:
 
 @pytest.mark.parametrize("family, name, options, words", [
     ("SCHEMES", "lri", Options(scheme="lri"), "scheme 'lri' (it runs 'paper' or 'pursuit' or "
-                                              "'thompson')"),
+                                              "'thompson' or 'top-two')"),
     ("VALUATIONS", "task", Options(valuation="task"), "valuation 'task'"),
     ("DETECTORS", "page-hinkley", Options(detect="page-hinkley"), "change detector"),
 ])
@@ -248,12 +248,11 @@ def test_what_it_does_not_cover_is_refused(monkeypatch, family: str, name: str,
 
 @pytest.mark.parametrize("options, words", [
     (Options(estimates="context"), "estimates 'context'"),
-    (Options(scheme="top-two", explore=1.0), "scheme 'top-two'"),
     (Options(estimates="context", scheme="lri", valuation="task"),
      "estimates 'context' (it runs 'action')"),
 ])
 def test_what_the_kernel_does_not_run_is_refused(options: Options, words: str) -> None:
-    """Conditioned estimates and top-two run on the numpy engine only."""
+    """Conditioned estimates run on the numpy engine only."""
     m, sc = small()
     with pytest.raises(hlsa.OptionsError, match=re.escape(words)):
         simulate(m, sc, replicas=4, options=options, engine="compiled")

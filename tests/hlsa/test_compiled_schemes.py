@@ -39,7 +39,9 @@ CASES = {"paper": Options(), **{k: v for k, v in SCHEMES.items() if compiled.cov
          # forced exploration of Thompson sampling, valuing productions and whole tasks
          "thompson-explore": Options(scheme="thompson", explore=1.5),
          "thompson-task-explore": Options(scheme="thompson", valuation="task", explore=2.0,
-                                          f_R=0.9)}
+                                          f_R=0.9),
+         # top-two valuing productions (SCHEMES has it valuing whole tasks, with exploration)
+         "top-two": Options(scheme="top-two", leader=0.1, challenges=3)}
 CASES |= {f"{k}-compact": Options.from_dict({**v.to_dict(), "precision": "compact"})
           for k, v in list(CASES.items())}
 
@@ -163,7 +165,8 @@ def test_a_sampled_cycle_says_why_it_reached_the_limit(engine: str, options: Opt
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", ["pursuit", "lri", "thompson-task", "paper-task", "detect",
-                                  "thompson-compact", "thompson-task-explore"])
+                                  "thompson-compact", "thompson-task-explore", "top-two",
+                                  "top-two-task"])
 def test_engines_choose_alike(paper, lights_on, case: str) -> None:
     options = CASES[case]
     N, T = 160, 60

@@ -115,7 +115,8 @@ def test_the_command_line_offers_and_runs_it(registered: None,
                    "--engine", "compiled"])
     err = capsys.readouterr().err
     assert status == 2
-    assert f"scheme '{NAME}' (it runs 'paper' or 'lri' or 'pursuit' or 'thompson')" in err
+    assert (f"scheme '{NAME}' (it runs 'paper' or 'lri' or 'pursuit' or 'thompson' or "
+            f"'top-two')") in err
 
 
 def test_a_study_can_sweep_it(registered: None, paper: hlsa.Machine) -> None:

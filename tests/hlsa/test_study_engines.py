@@ -58,9 +58,9 @@ def test_the_engine_is_checked_with_the_study(paper: hlsa.Machine,
                                               monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(StudyError, match=r"unknown engine 'local'.*executor: local, ray"):
         _study(paper, lights_on, engine="local")
-    with pytest.raises(StudyError, match=r"^scheme=top-two: the compiled engine does not "
-                                         "cover scheme 'top-two'"):
-        _study(paper, lights_on, grid={"scheme": ["paper", "top-two"]}, engine="compiled")
+    with pytest.raises(StudyError, match=r"^estimates=context: the compiled engine does not "
+                                         "cover estimates 'context'"):
+        _study(paper, lights_on, grid={"estimates": ["action", "context"]}, engine="compiled")
     monkeypatch.setattr("hlsa.studies.study.available", lambda: False)
     with pytest.raises(StudyError, match=r"pip install 'grammarc\[compiled\]'"):
         _study(paper, lights_on, engine="compiled")

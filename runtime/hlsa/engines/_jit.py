@@ -215,7 +215,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      start, rho, null_J, S, B, n_syms, pushed) = tables
     sq, sR, sW, sx, ss, sWq, sp, su, sWp = slots
     (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
-     ph_delta, ph_threshold, ph_error, ph_scaled, explore, _cf, _general) = opts
+     ph_delta, ph_threshold, ph_error, ph_scaled, explore, two, leader, challenges, _cf,
+     _general) = opts
     (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
      used, trees) = variants
     f8, f4, i8, i4 = blocks
@@ -223,9 +224,9 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      rule_act, rule_val, row_of) = sim
     rs, gam = streams
     (d_i_, x_e_, x_a_, x_o_, n_out_, st_e_, st_x_, st_v_, st_l_, st_t_, st_d_, R_, W_, q_,
-     Wq_, p_, Wp_, oq_, op_, lama_, lamp_, vR_, vC_, th_, tb_, tR_, tC_, seen_, dS_, fired_,
-     dep_, depok_, extra_, tmpR_, tmpq_, ident, stk_, stk_own_, x_k_, cf_ok_, cf_C_,
-     cf_n_) = scratch
+     Wq_, p_, Wp_, oq_, op_, lama_, lamp_, vR_, vC_, th_, tb_, tR_, tC_, tbb_, tRb_, tCb_, seen_,
+     dS_, fired_, dep_, depok_, extra_, tmpR_, tmpq_, ident, stk_, stk_own_, x_k_, cf_ok_,
+     cf_C_, cf_n_) = scratch
     hR_, hC_, hN_, cR_, cC_, eR_, eC_, eN_, eE_, tcR_, tcC_, gR_, gC_ = hulls
     (do_metrics, amax, NG, bad, opt_mask, g_of_x, g_of_e, top_bit, path_len, path_g,
      path_need, do_p, do_q, do_J, p_col, q_col, J_col, hold_start, hold_count, hold, Jv,
@@ -238,6 +239,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     sRv, sWv, sqv, sWqv, spv, sWpv = R_[c], W_[c], q_[c], Wq_[c], p_[c], Wp_[c]
     oq, op, lam_a, lam_p, vR, vC = oq_[c], op_[c], lama_[c], lamp_[c], vR_[c], vC_[c]
     theta, tbest, tR, tC = th_[c], tb_[c], tR_[c], tC_[c]
+    tbest_l, tR_l, tC_l = tbb_[c], tRb_[c], tCb_[c]          # top-two: the leader's sample
     seen, dS, fired = seen_[c], dS_[c], fired_[c]
     dep, depok, extra, tmpR, tmpq = dep_[c], depok_[c], extra_[c], tmpR_[c], tmpq_[c]
     hR, hC, hN, cR, cC = hR_[c], hC_[c], hN_[c], cR_[c], cC_[c]
@@ -259,7 +261,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     if not general:      # None: numba compiles this variant apart, without these features
         # (what `general is not None` guards below is pruned before typing)
         sampling, by_task, cp, detect, dependent = False, False, False, False, False
-        explore = 0.0
+        explore, two = 0.0, False
     line = 16 if cp else 8                       # slots per cache line
     for r in range(lo, hi):
         if r + 1 < hi:                           # the next replica's block, while this runs
@@ -280,20 +282,60 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             for k in range(dep.size):
                 dep[k] = 0
                 depok[k] = 0
-        # the hulls under this episode's sample
-        if general is not None and sampling and by_task:
+        # the hulls under this episode's sample (top-two: the leader's, or a challenger's)
+        if general is not None and sampling and (by_task or two):
             for u_ in range(used.size):
                 e = used[u_]
                 z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR,
                             sW, first_act, n_act, cost, rho)
-            if cf is not None and context_free:
-                built = tree_build(tR, tC, t_order, syms, t_nt, t_tr, first_prod, n_alt)
-            else:
-                built = build(tR, tC, grammar, order, hR, hC, hN, cR, cC)
-            if not built:
-                status[0] = HULLS
-                status[1] = r
-                return
+            built = False
+            if two:
+                z, u = uniform(z, gg)
+                if u >= leader:          # a challenger: the first sample whose best task differs
+                    if by_task and not build(tR, tC, grammar, order, hR, hC, hN, cR, cC):
+                        status[0] = HULLS
+                        status[1] = r
+                        return
+                    plan = (start, limit, by_task, explore, grammar, (first_act, n_act),
+                            (tbest, tR, tC), (i8, i4, cp, blk, su, sx), (empty, hR, hC, hN),
+                            rho, null_J, seen)
+                    code, n_d, n_a = _plan(True, d_i, x_a, 0, 0, plan)
+                    if code == 2:
+                        status[0] = GROW
+                        status[1] = r
+                        return
+                    for u_ in range(used.size):
+                        e = used[u_]
+                        tbest_l[e], tR_l[e], tC_l[e] = tbest[e], tR[e], tC[e]
+                    other = False
+                    for _ in range(challenges):
+                        for u_ in range(used.size):
+                            st_t[used[u_]] = 0
+                        for u_ in range(used.size):
+                            z = _sample(z, gg, used[u_], tag, st_t, theta, tbest, tR, tC, f8,
+                                        f4, cp, blk, sR, sW, first_act, n_act, cost, rho)
+                        if by_task and not build(tR, tC, grammar, order, hR, hC, hN, cR, cC):
+                            status[0] = HULLS
+                            status[1] = r
+                            return
+                        if _plan(False, d_i, x_a, n_d, n_a, plan)[0] == 1:
+                            other = True
+                            break
+                    if other:
+                        built = by_task          # the challenger's hulls are built
+                    else:                        # none differs: the leader's sample
+                        for u_ in range(used.size):
+                            e = used[u_]
+                            tbest[e], tR[e], tC[e] = tbest_l[e], tR_l[e], tC_l[e]
+            if by_task and not built:
+                if cf is not None and context_free:
+                    built = tree_build(tR, tC, t_order, syms, t_nt, t_tr, first_prod, n_alt)
+                else:
+                    built = build(tR, tC, grammar, order, hR, hC, hN, cR, cC)
+                if not built:
+                    status[0] = HULLS
+                    status[1] = r
+                    return
         R_pre, C_pre, emp = 1.0, 0.0, True
         nd, nx = 0, 0
         alive = True
@@ -919,6 +961,74 @@ def _execute(e: int, z: np.uint64, gg: np.uint64, tag: int, nx: int, cap_x: int,
     if abort and not o:
         alive = False
     return z, nx, alive, run_R, run_C, ran, True
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, plan: tuple
+          ) -> tuple[int, int, int]:
+    """The task a sample makes best (top-two; `Learner`'s `_plan`): from the start symbol,
+    each conflicting choice forced (exploration) or of least J under the sample (its own
+    terminals, or the best whole task through it with the sample's hulls), each terminal's
+    action forced or of least sampled J, up to the derivation limit. `record`: its
+    productions into d_i, its actions into x_a, (0, their counts), or (2, ...) when they
+    do not fit; else compared with the n_d and n_a recorded there: (0, ...) the same task,
+    (1, ...) another."""
+    (start, limit, by_task, explore, grammar, acts, thompson, counts, hulls, rho, null_J,
+     seen) = plan
+    n_terms, terms, nxt, first_prod, n_alt = grammar
+    first_act, n_act = acts
+    tbest, tR, tC = thompson
+    i8, i4, cp, blk, su, sx = counts
+    empty, hR, hC, hN = hulls
+    x, steps, kd, ka = start, 0, 0, 0
+    R_pre, C_pre, emp = 1.0, 0.0, True
+    while x >= 0 and steps < limit:
+        steps += 1
+        K = n_alt[x]
+        i = first_prod[x]
+        if K > 1:
+            k = _forced(i8, i4, cp, blk, su, i, K, explore) if explore > 0.0 else -1
+            if k < 0:
+                if by_task:
+                    alternatives(x, R_pre, C_pre, emp, tR, tC, grammar, empty, hR, hC, hN,
+                                 rho, null_J, seen)
+                else:
+                    for kk in range(K):
+                        seen[kk] = _production_J(i + kk, n_terms, terms, tR, tC, rho, null_J)
+                k = 0
+                for kk in range(1, K):
+                    if seen[kk] < seen[k]:
+                        k = kk
+            i += k
+        if record:
+            if kd >= d_i.size:
+                return 2, kd, ka
+            d_i[kd] = i
+        elif kd >= n_d or d_i[kd] != i:
+            return 1, kd, ka
+        kd += 1
+        for j in range(n_terms[i]):
+            e = terms[i, j]
+            a0, KA = first_act[e], n_act[e]
+            a = a0
+            if KA > 1:
+                k = _forced(i8, i4, cp, blk, sx, a0, KA, explore) if explore > 0.0 else -1
+                a = a0 + k if k >= 0 else tbest[e]
+            if record:
+                if ka >= x_a.size:
+                    return 2, kd, ka
+                x_a[ka] = a
+            elif ka >= n_a or x_a[ka] != a:
+                return 1, kd, ka
+            ka += 1
+            if by_task:
+                R_pre = R_pre * tR[e]
+                C_pre = C_pre + tC[e]
+                emp = False
+        x = nxt[i]
+    if not record and (kd != n_d or ka != n_a):
+        return 1, kd, ka
+    return 0, kd, ka
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")

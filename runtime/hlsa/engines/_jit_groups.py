@@ -8,7 +8,8 @@ with its renormalisation: the sum added in order, then each value divided by
 it. They take arrays and numbers only and call nothing, so that they compile
 inline where the kernel uses them.
 
-Scheme codes (`SCHEME_CODES`): 0 paper, 1 pursuit, 2 lri, 3 thompson.
+Scheme codes (`SCHEME_CODES`): 0 paper, 1 pursuit, 2 lri, 3 thompson and top-two (which
+learns as Thompson does; the kernel draws its challengers).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from numba import njit
 __all__ = ["SCHEME_CODES", "estimator_update", "lri_update", "renormalise", "tie"]
 
 #: The kernel's code of each scheme it runs.
-SCHEME_CODES = {"paper": 0, "pursuit": 1, "lri": 2, "thompson": 3}
+SCHEME_CODES = {"paper": 0, "pursuit": 1, "lri": 2, "thompson": 3, "top-two": 3}
 PAPER, PURSUIT, LRI, THOMPSON = 0, 1, 2, 3
 
 

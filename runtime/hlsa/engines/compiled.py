@@ -14,7 +14,7 @@ It needs numba (the `compiled` extra) and runs regular and context-free
 commands (a context-free one derived leftmost with a stack, `_jit_stack`,
 whole tasks valued by the hulls of its derivation trees, `_jit_trees`) with every
 learning scheme, valuation and change detector that says so (`compiled`:
-all but top-two; not conditioned estimates), forced exploration, the detector
+all of the package's; not conditioned estimates), forced exploration, the detector
 on outcomes or on prediction errors, both precisions
 of the learning state, forgetting, Markov changes of state, greedy
 propagation, abort on failure, dependent outcomes, traces, snapshots and
@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import DerivationLimitError, OptionsError
-from ..learning.coverage import cycle_note
+from ..learning.coverage import check_context_free, cycle_note
 from ..learning.detectors import DETECTORS
 from ..learning.estimates import production_cost
 from ..learning.estimators import ESTIMATORS
@@ -258,11 +258,13 @@ class _Scratch:
         self.stamps = tuple(np.zeros((C, n), dtype=i) for n in (E, X, E, E + X, E, A))
         self.values = tuple(np.zeros((C, n), dtype=f) for n in (A, A, A, E, P, X, A, P, A, P,
                                                                 E + 1, E + 1))
-        self.sample = (np.zeros((C, A)), np.zeros((C, E), dtype=i), np.zeros((C, E + 1)),
-                       np.zeros((C, E + 1)))
+        # theta, each primitive's best action, R and C, then the last three again (top-two:
+        # the leader's, kept while challengers are drawn)
+        self.sample = (np.zeros((C, A)), *(np.zeros((C, E), dtype=i), np.zeros((C, E + 1)),
+                                           np.zeros((C, E + 1))) * 2)
         # the primitives' values and Thompson's sample of them (R, C) have one entry more,
         # R 1 and C 0, which the hulls read for a production's padding (`_jit_hulls._own`)
-        for R_, C_ in (self.values[10:], self.sample[2:]):
+        for R_, C_ in (self.values[10:], self.sample[2:4], self.sample[5:]):
             R_[:, E] = 1.0
             C_[:, E] = 0.0
         self.seen = np.zeros((C, K))
@@ -371,6 +373,7 @@ class CompiledEngine:
     def __init__(self, lay: Layout, command: int, opt: Options, st: LearningState,
                  seq: np.random.SeedSequence, env: BatchSimulator) -> None:
         check(opt, env, lay, command)
+        check_context_free(opt, lay)
         if st.compact != (opt.precision == "compact"):
             raise OptionsError(f"the learning state's precision is {st.precision}, the "
                                f"options' {opt.precision}")
@@ -440,6 +443,9 @@ class CompiledEngine:
                    bool(detect and DETECTORS.of(opt).scaled()),
                    # forced exploration of a sampling scheme
                    float(opt.explore) if SCHEMES.of(opt).samples else 0.0,
+                   # top-two: whether it draws challengers, the leader's probability, how many
+                   bool(SCHEMES.of(opt).challenges), float(getattr(opt, "leader", 0.5)),
+                   int(getattr(opt, "challenges", 0)),
                    # the variant's flags, `context_free` and `general` (`_jit`)
                    True if which == "context-free" else None,
                    True if which != "plain" else None)

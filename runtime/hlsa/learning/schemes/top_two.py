@@ -42,8 +42,7 @@ class TopTwo(Thompson):
     help = ("top-two Thompson sampling: the sampled best task, or with probability 1 - leader "
             "the best task of another sample")
     parameters = (EXPLORE, LEADER, CHALLENGES)
-    #: the kernel does not draw the challengers
-    compiled = False
+    compiled = True
 
     def describe(self) -> str:
         o = self.options
