@@ -289,7 +289,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR,
                             sW, first_act, n_act, cost, rho)
             built = False
-            if two:
+            if cf is None and two:       # (top-two runs regular commands only: pruned there)
                 z, u = uniform(z, gg)
                 if u >= leader:          # a challenger: the first sample whose best task differs
                     if by_task and not build(tR, tC, grammar, order, hR, hC, hN, cR, cC):

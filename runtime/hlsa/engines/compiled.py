@@ -86,12 +86,13 @@ def available() -> bool:
 VARIANTS = ("plain", "general", "context-free")
 
 #: About how long numba takes to compile each variant the first time, on an idle 2-core
-#: machine, in seconds. Measured with a fresh cache, one after the other (42, 66 and 143 s;
-#: the plain one 32 s in another run; the single general kernel these replace took 90 to
-#: 128 s): numba prunes the branches a variant does not need before it types the kernel
+#: machine, in seconds. Measured with a fresh cache, one after the other (32, 70 and 160 s
+#: with top-two, forced exploration and the detector on prediction errors compiled in; 42,
+#: 66 and 143 s without them; the single general kernel these replace took 90 to 128 s):
+#: numba prunes the branches a variant does not need before it types the kernel
 #: (`_jit`: each is guarded by a flag of the variant whose type is None there), and typing
 #: the kernel, with its helpers inlined, is most of the time.
-COMPILE_SECONDS = {"plain": 40, "general": 65, "context-free": 140}
+COMPILE_SECONDS = {"plain": 40, "general": 70, "context-free": 160}
 
 #: The position of the variant's flags in the kernel's signature (the options' tuple, whose
 #: last two are `context_free` and `general`).
