@@ -224,7 +224,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      rule_act, rule_val, row_of) = sim
     rs, gam = streams
     (d_i_, x_e_, x_a_, x_o_, n_out_, st_e_, st_x_, st_v_, st_l_, st_t_, st_d_, R_, W_, q_,
-     Wq_, p_, Wp_, oq_, op_, lama_, lamp_, vR_, vC_, th_, tb_, tR_, tC_, tbb_, tRb_, tCb_, seen_,
+     Wq_, p_, Wp_, oq_, op_, lama_, lamp_, vR_, vC_, th_, tb_, tR_, tC_, seen_,
      dS_, fired_, dep_, depok_, extra_, tmpR_, tmpq_, ident, stk_, stk_own_, x_k_, cf_ok_,
      cf_C_, cf_n_) = scratch
     hR_, hC_, hN_, cR_, cC_, eR_, eC_, eN_, eE_, tcR_, tcC_, gR_, gC_ = hulls
@@ -239,7 +239,6 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
     sRv, sWv, sqv, sWqv, spv, sWpv = R_[c], W_[c], q_[c], Wq_[c], p_[c], Wp_[c]
     oq, op, lam_a, lam_p, vR, vC = oq_[c], op_[c], lama_[c], lamp_[c], vR_[c], vC_[c]
     theta, tbest, tR, tC = th_[c], tb_[c], tR_[c], tC_[c]
-    tbest_l, tR_l, tC_l = tbb_[c], tRb_[c], tCb_[c]          # top-two: the leader's sample
     seen, dS, fired = seen_[c], dS_[c], fired_[c]
     dep, depok, extra, tmpR, tmpq = dep_[c], depok_[c], extra_[c], tmpR_[c], tmpq_[c]
     hR, hC, hN, cR, cC = hR_[c], hC_[c], hN_[c], cR_[c], cC_[c]
@@ -304,10 +303,10 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                         status[0] = GROW
                         status[1] = r
                         return
-                    for u_ in range(used.size):
-                        e = used[u_]
-                        tbest_l[e], tR_l[e], tC_l[e] = tbest[e], tR[e], tC[e]
-                    other = False
+                    # the last sample drawn is kept: a challenger's, or, when none
+                    # differs, one whose best task is the leader's, which makes every
+                    # choice of the episode as the leader's would (the samples themselves
+                    # teach nothing: Thompson's updates follow the estimates)
                     for _ in range(challenges):
                         for u_ in range(used.size):
                             st_t[used[u_]] = 0
@@ -319,14 +318,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                             status[1] = r
                             return
                         if _plan(False, d_i, x_a, n_d, n_a, plan)[0] == 1:
-                            other = True
                             break
-                    if other:
-                        built = by_task          # the challenger's hulls are built
-                    else:                        # none differs: the leader's sample
-                        for u_ in range(used.size):
-                            e = used[u_]
-                            tbest[e], tR[e], tC[e] = tbest_l[e], tR_l[e], tC_l[e]
+                    built = by_task              # the kept sample's hulls are built
             if by_task and not built:
                 if cf is not None and context_free:
                     built = tree_build(tR, tC, t_order, syms, t_nt, t_tr, first_prod, n_alt)

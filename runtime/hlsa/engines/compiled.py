@@ -259,13 +259,12 @@ class _Scratch:
         self.stamps = tuple(np.zeros((C, n), dtype=i) for n in (E, X, E, E + X, E, A))
         self.values = tuple(np.zeros((C, n), dtype=f) for n in (A, A, A, E, P, X, A, P, A, P,
                                                                 E + 1, E + 1))
-        # theta, each primitive's best action, R and C, then the last three again (top-two:
-        # the leader's, kept while challengers are drawn)
-        self.sample = (np.zeros((C, A)), *(np.zeros((C, E), dtype=i), np.zeros((C, E + 1)),
-                                           np.zeros((C, E + 1))) * 2)
+        # theta, each primitive's best action, R and C
+        self.sample = (np.zeros((C, A)), np.zeros((C, E), dtype=i), np.zeros((C, E + 1)),
+                       np.zeros((C, E + 1)))
         # the primitives' values and Thompson's sample of them (R, C) have one entry more,
         # R 1 and C 0, which the hulls read for a production's padding (`_jit_hulls._own`)
-        for R_, C_ in (self.values[10:], self.sample[2:4], self.sample[5:]):
+        for R_, C_ in (self.values[10:], self.sample[2:]):
             R_[:, E] = 1.0
             C_[:, E] = 0.0
         self.seen = np.zeros((C, K))
