@@ -614,6 +614,8 @@ SCHEME_CASES: dict[str, dict[str, Any]] = {
     "top-two-task": {"scheme": "top-two", "valuation": "task"},
     "page-hinkley": {"detect": "page-hinkley"},
     "ph-on-errors": {"detect": "page-hinkley", "ph_on": "error", "ph_scale": "estimate"},
+    "context": {"estimates": "context"},
+    "thompson-task-context": {"scheme": "thompson", "valuation": "task", "estimates": "context"},
 }
 #: machine -> (replicas, episodes) of the schemes section (small: every row is a process)
 SCHEME_MACHINES = {"paper": (4000, 100), "layered-900": (500, 16)}
@@ -625,7 +627,8 @@ def episode_needs(lay: Any, st: Any, episodes: int) -> dict[str, float]:
     executions, the random numbers it draws (one per execution's outcome, one per choice
     among several actions or productions), and the bytes of the learning state it reads
     (the groups of the primitives executed and of the nonterminals used, in the compiled
-    engine's block layout: 1 + 5K and 1 + 2K slots)."""
+    engine's block layout: 1 + 5K and 1 + 2K slots; with conditioned estimates, a context
+    slot per execution too)."""
     import numpy as np
 
     N = st.n_replicas
@@ -640,6 +643,8 @@ def episode_needs(lay: Any, st: Any, episodes: int) -> dict[str, float]:
     block = (1 + 5 * lay.n_actions + lay.n_primitives + lay.n_nonterminals +
              2 * lay.n_productions) * size
     touched = min(slots * size, block)
+    if st.R_ctx is not None:     # conditioned estimates: at least one slot per execution
+        touched += execs.sum() * per * 2 * st.R_ctx.dtype.itemsize
     return {"executions": float(execs.sum() * per), "draws": float(draws * per),
             "bytes": float(2 * touched)}       # read, and written back
 
@@ -712,7 +717,7 @@ def _schemes(quick: bool, compiled: bool) -> dict[str, Any]:
                              "state_bytes_per_replica": v["state_bytes_per_replica"],
                              "needs": v["needs"], "limit_episodes_per_second": 1 / bound,
                              "times_the_limit": per / n / bound})
-    head = (f"{'machine':>12} {'case':>14} {'engine':>8} {'state':>7} | {'eps/s':>10} "
+    head = (f"{'machine':>12} {'case':>21} {'engine':>8} {'state':>7} | {'eps/s':>10} "
             f"{'/paper':>6} {'exec/s':>11} | {'B/ep':>6} {'draws':>6} {'limit eps/s':>12} "
             f"{'x limit':>7}")
     print()
@@ -725,7 +730,7 @@ def _schemes(quick: bool, compiled: bool) -> dict[str, Any]:
     for r in rows:
         base = next(b for b in rows if b["machine"] == r["machine"] and b["case"] == "paper"
                     and b["engine"] == r["engine"] and b["precision"] == r["precision"])
-        print(f"{r['machine']:>12} {r['case']:>14} {r['engine']:>8} {r['precision']:>7} | "
+        print(f"{r['machine']:>12} {r['case']:>21} {r['engine']:>8} {r['precision']:>7} | "
               f"{r['episodes_per_second']:>10,.0f} "
               f"{r['episodes_per_second'] / base['episodes_per_second']:>6.2f} "
               f"{r['executions_per_second']:>11,.0f} | {r['needs']['bytes']:>6,.0f} "

@@ -191,15 +191,17 @@ def test_run_on_the_compiled_engine(capsys: pytest.CaptureFixture[str]) -> None:
     (["--scheme", "lri"], ("SCHEMES", "lri"),
      "--engine compiled: the compiled engine does not cover scheme 'lri'"),
     (["--valuation", "task"], ("VALUATIONS", "task"), "valuation 'task'"),
-    (["--estimates", "context"], None, "estimates 'context' (it runs 'action')"),
+    (["--estimates", "context"], ("ESTIMATORS", "context"),
+     "estimates 'context' (it runs 'action')"),
     (["--db", "x.db", "-n", "3"], None,
      "--engine compiled runs the vectorised simulator's replicas"),
 ])
 def test_run_compiled_engine_refuses_what_it_does_not_cover(
         extra: list[str], off: tuple[str, str] | None, words: str, tmp_path: Path,
         capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch) -> None:
-    """The compiled engine runs every scheme and valuation of the package; one whose
-    `compiled` flag is off (a scheme registered from outside, say) is refused up front."""
+    """The compiled engine runs every scheme, valuation and estimator of the package; one
+    whose `compiled` flag is off (a scheme registered from outside, say) is refused up
+    front."""
     import hlsa.learning
 
     if off is not None:

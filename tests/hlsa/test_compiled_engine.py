@@ -230,11 +230,13 @@ def test_snapshots_and_continuing_from_a_state() -> None:
                                               "'thompson' or 'top-two')"),
     ("VALUATIONS", "task", Options(valuation="task"), "valuation 'task'"),
     ("DETECTORS", "page-hinkley", Options(detect="page-hinkley"), "change detector"),
+    ("ESTIMATORS", "context", Options(estimates="context"),
+     "estimates 'context' (it runs 'action')"),
 ])
 def test_what_it_does_not_cover_is_refused(monkeypatch, family: str, name: str,
                                            options: Options, words: str) -> None:
-    """Every scheme, valuation and detector runs compiled; one that says it does not is
-    refused, by `covers`, with what to do."""
+    """Every scheme, valuation, estimator and detector runs compiled; one that says it does
+    not is refused, by `covers`, with what to do."""
     import hlsa.learning as learning
 
     m, sc = small()
@@ -244,20 +246,6 @@ def test_what_it_does_not_cover_is_refused(monkeypatch, family: str, name: str,
         simulate(m, sc, replicas=4, options=options, engine="compiled")
     why = compiled.covers(options)
     assert why is not None and words in why and why.endswith("run with engine 'numpy'")
-
-
-@pytest.mark.parametrize("options, words", [
-    (Options(estimates="context"), "estimates 'context'"),
-    (Options(estimates="context", scheme="lri", valuation="task"),
-     "estimates 'context' (it runs 'action')"),
-])
-def test_what_the_kernel_does_not_run_is_refused(options: Options, words: str) -> None:
-    """Conditioned estimates run on the numpy engine only."""
-    m, sc = small()
-    with pytest.raises(hlsa.OptionsError, match=re.escape(words)):
-        simulate(m, sc, replicas=4, options=options, engine="compiled")
-    why = compiled.covers(options)
-    assert why is not None and words in why
 
 
 def test_refusals_are_one_table(monkeypatch) -> None:

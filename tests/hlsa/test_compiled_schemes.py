@@ -41,7 +41,16 @@ CASES = {"paper": Options(), **{k: v for k, v in SCHEMES.items() if compiled.cov
          "thompson-task-explore": Options(scheme="thompson", valuation="task", explore=2.0,
                                           f_R=0.9),
          # top-two valuing productions (SCHEMES has it valuing whole tasks, with exploration)
-         "top-two": Options(scheme="top-two", leader=0.1, challenges=3)}
+         "top-two": Options(scheme="top-two", leader=0.1, challenges=3),
+         # conditioned estimates sampled, valuing productions (SCHEMES: whole tasks), and
+         # with forced exploration at depth 0
+         "thompson-context": Options(scheme="thompson", estimates="context", f_q=0.8),
+         "thompson-task-context-explore": Options(scheme="thompson", valuation="task",
+                                                  estimates="context", context_depth=0,
+                                                  explore=1.0, shrinkage=2.0),
+         # top-two's challengers drawn from the sites' samples, valuing whole tasks
+         "top-two-task-context": Options(scheme="top-two", valuation="task",
+                                         estimates="context", leader=0.2, challenges=4)}
 CASES |= {f"{k}-compact": Options.from_dict({**v.to_dict(), "precision": "compact"})
           for k, v in list(CASES.items())}
 
@@ -66,6 +75,9 @@ def _replay(m: hlsa.Machine, sc: hlsa.Scenario, options: Options, N: int,
             assert a.dtype == b.dtype and np.array_equal(a, b), (k, r)
         if options.detect != "none":
             assert np.array_equal(got.detector, want.detector), ("detector", r)
+        if options.estimates != "action":
+            for k in ("R_ctx", "W_ctx"):
+                assert np.array_equal(getattr(got, k), getattr(want, k)), (k, r)
     return rows
 
 
@@ -81,7 +93,8 @@ def test_replay_on_a_generated_machine(case: str) -> None:
     _replay(m, sc, CASES[case], N=10)
 
 
-@pytest.mark.parametrize("case", ["paper", "lri-task-abort", "thompson-task", "detect-compact"])
+@pytest.mark.parametrize("case", ["paper", "lri-task-abort", "thompson-task", "detect-compact",
+                                  "context", "thompson-task-context", "top-two-context"])
 def test_replay_with_dependent_outcomes(paper, case: str) -> None:
     refined = hlsa.Scenario.load(SPECS / "grab_strut_refined_pose.toml", paper)
     _replay(paper, refined, CASES[case], N=8)
@@ -109,6 +122,27 @@ def test_thompson_chooses_as_independent_learners(paper, lights_on) -> None:
     assert corrected_worst(a, b) >= ALPHA
     c = simulate(paper, lights_on, replicas=N, episodes=T, seed=4, record=False,
                  engine="compiled", options=Options(scheme="thompson", f_R=0.5)).state
+    assert corrected_worst(a, c) < ALPHA
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["thompson-context", "top-two-task-context"])
+def test_sampled_contexts_choose_as_independent_learners(paper, case: str) -> None:
+    """Where outcomes depend on what came before (the refined pose), the sites' samples
+    (a context's Beta given its action's draw, top-two's challengers among them) make the
+    replicas choose as independent learners do; the same scheme sampling the actions'
+    own estimates is told apart (and a kernel choosing by the actions' draws at the sites
+    was, p < 1e-4, when this test was written)."""
+    refined = hlsa.Scenario.load(SPECS / "grab_strut_refined_pose.toml", paper)
+    options = CASES[case]
+    N, T = 120, 50
+    a = _independent(paper, refined, options, N, T)
+    b = simulate(paper, refined, replicas=N, episodes=T, seed=4, options=options,
+                 record=False, engine="compiled").state
+    assert corrected_worst(a, b) >= ALPHA
+    plain = Options.from_dict({**options.to_dict(), "estimates": "action"})
+    c = simulate(paper, refined, replicas=N, episodes=T, seed=4, options=plain,
+                 record=False, engine="compiled").state
     assert corrected_worst(a, c) < ALPHA
 
 
@@ -204,6 +238,25 @@ def test_beta_sampler_against_numpy(a: float, b: float) -> None:
     assert _ks(got, want) < KS_LIMIT, (a, b)
     assert got.mean() == pytest.approx(a / (a + b), abs=4 * np.sqrt(
         a * b / ((a + b) ** 2 * (a + b + 1)) / 20_000))
+
+
+@pytest.mark.parametrize("a, b", [(0.3, 0.7), (0.05, 2.0), (2.5, 0.4), (1e-3, 4.0),
+                                  (0.25, 0.25), (5.0, 3.0)])
+def test_beta_of_any_parameters_against_numpy(a: float, b: float) -> None:
+    """Conditioned estimates sample a context's reliability from Beta(k*t + Wc*Rc, ...),
+    whose parameters are often below 1 (a context with little data)."""
+    got = _draws(4, 20_000, a, b)
+    want = np.random.default_rng(7).beta(a, b, 20_000)
+    assert ((got >= 0) & (got <= 1)).all()
+    assert _ks(got, want) < KS_LIMIT, (a, b)
+    assert got.mean() == pytest.approx(a / (a + b), abs=4 * np.sqrt(
+        a * b / ((a + b) ** 2 * (a + b + 1)) / 20_000))
+
+
+def test_beta_of_tiny_parameters_is_a_number() -> None:
+    """A context with no data, of an action sampled near 0: Beta(k*1e-9, k*(1 - 1e-9))."""
+    got = _draws(4, 2_000, 0.25e-9, 0.25)
+    assert np.isfinite(got).all() and (got < 1e-6).mean() > 0.99
 
 
 @pytest.mark.parametrize("kind, want", [

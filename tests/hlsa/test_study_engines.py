@@ -58,9 +58,13 @@ def test_the_engine_is_checked_with_the_study(paper: hlsa.Machine,
                                               monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(StudyError, match=r"unknown engine 'local'.*executor: local, ray"):
         _study(paper, lights_on, engine="local")
-    with pytest.raises(StudyError, match=r"^estimates=context: the compiled engine does not "
-                                         "cover estimates 'context'"):
-        _study(paper, lights_on, grid={"estimates": ["action", "context"]}, engine="compiled")
+    grid = {"estimates": ["action", "context"]}
+    _study(paper, lights_on, grid=grid, engine="compiled")      # both estimators run compiled
+    with monkeypatch.context() as patch:     # one that does not is refused with its point
+        patch.setattr(hlsa.learning.ESTIMATORS["context"], "compiled", False)
+        with pytest.raises(StudyError, match=r"^estimates=context: the compiled engine does "
+                                             "not cover estimates 'context'"):
+            _study(paper, lights_on, grid=grid, engine="compiled")
     monkeypatch.setattr("hlsa.studies.study.available", lambda: False)
     with pytest.raises(StudyError, match=r"pip install 'grammarc\[compiled\]'"):
         _study(paper, lights_on, engine="compiled")

@@ -57,10 +57,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._jit_contexts import combine, get, learn, put, restart, view
 from ._jit_groups import LRI, SCHEME_CODES, THOMPSON, estimator_update, lri_update, tie
 from ._jit_hulls import alternatives, build
 from ._jit_prefetch import prefetch
-from ._jit_rng import beta, seed_streams, uniform
+from ._jit_rng import beta, beta_any, seed_streams, uniform
 from ._jit_stack import apart, begin, expand, pop, realized
 from ._jit_stamps import align
 from ._jit_trees import tree_alternatives, tree_build, tree_enter, tree_fold
@@ -75,6 +76,9 @@ align()        # before numba loads a cached kernel: a change to any kernel file
 #: a compact counter would overflow
 DONE, GROW, HULLS, LIMIT, OVERFLOW = 0, 1, 2, 3, 4
 _I32 = 2147483647
+#: sampled reliabilities are kept this far inside (0, 1) before a context's draw
+#: (`hlsa.learning.estimators.context`)
+_EDGE = 1e-9
 
 # -- the blocks, in either precision ----------------------------------------------------
 
@@ -204,7 +208,7 @@ def _mask(v: np.ndarray, i0: int, K: int, top_bit: int) -> np.uint64:
 
 @njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, sim, streams,
-                 scratch, hulls, listen, sums, tag0, general, cf):
+                 scratch, hulls, listen, sums, contexts, tag0, general, cf):
     """Run one episode for replicas lo..hi-1 with chunk c's scratch (module docstring).
 
     status[0] says how it ended (DONE, or GROW, HULLS, LIMIT, OVERFLOW for replica
@@ -215,8 +219,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      start, rho, null_J, S, B, n_syms, pushed) = tables
     sq, sR, sW, sx, ss, sWq, sp, su, sWp = slots
     (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
-     ph_delta, ph_threshold, ph_error, ph_scaled, explore, two, leader, challenges, _cf,
-     _general) = opts
+     ph_delta, ph_threshold, ph_error, ph_scaled, explore, two, leader, challenges,
+     conditioned, _cf, _general) = opts
     (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
      used, trees) = variants
     f8, f4, i8, i4 = blocks
@@ -232,6 +236,19 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      path_need, do_p, do_q, do_J, p_col, q_col, J_col, hold_start, hold_count, hold, Jv,
      nJ) = listen
     p_d_, p_d2_, q_d_, q_d2_, J_d_, J_d2_, stamp_J_, at_d_, pref_ = sums
+    # conditioned estimates (_jit_contexts): the context graph, the slots, their scratch
+    ((c_next, c_site, c_start, c_first, c_prim, c_half, c_M, c_k, c_slot_start, c_slot_count,
+      c_slots, c_sites, c_grammar, c_order), c_state,
+     (c_node_, c_xsite_, c_R_, c_W_, c_st_, c_lam_, c_stl_, c_vR_, c_vC_, c_stv_, c_sts_,
+      c_tbest_, c_tR_, c_tC_, p_st_, p_vR_, p_vC_, w_node_, w_k_, t_st_, t_first_, ts_st_,
+      t_site_)) = contexts
+    c_node, c_xsite, c_R, c_W, c_st = c_node_[c], c_xsite_[c], c_R_[c], c_W_[c], c_st_[c]
+    c_lam, c_stl, c_vR, c_vC, c_stv = c_lam_[c], c_stl_[c], c_vR_[c], c_vC_[c], c_stv_[c]
+    # Thompson's sample of the sites; the targets of its p and q (`_targets`)
+    c_sts, c_tbest, c_tR, c_tC = c_sts_[c], c_tbest_[c], c_tR_[c], c_tC_[c]
+    p_st, p_vR, p_vC, w_node, w_k = p_st_[c], p_vR_[c], p_vC_[c], w_node_[c], w_k_[c]
+    t_st, t_first, ts_st, t_site = t_st_[c], t_first_[c], ts_st_[c], t_site_[c]
+    c_empty = c_order[4]
     # chunk c's rows of the scratch
     d_i, x_e, x_a, x_o, n_out = d_i_[c], x_e_[c], x_a_[c], x_o_[c], n_out_[c]
     st_e, st_x, st_v, st_l = st_e_[c], st_x_[c], st_v_[c], st_l_[c]
@@ -261,6 +278,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         # (what `general is not None` guards below is pruned before typing)
         sampling, by_task, cp, detect, dependent = False, False, False, False, False
         explore, two = 0.0, False
+    if cf is not None:   # a context-free command has no contexts (the options refuse them)
+        conditioned = False
     line = 16 if cp else 8                       # slots per cache line
     for r in range(lo, hi):
         if r + 1 < hi:                           # the next replica's block, while this runs
@@ -276,28 +295,43 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         gg = gam[r]
         blk = (r * S + s) * B
         tag = tag0 + r
+        cb = (r * S + s) * 2 * c_M               # the replica's context slots
+        node = c_start
+        c_smp = ((c_prim, c_first, c_k, c_sts, c_tbest, c_tR, c_tC, c_state, cb, c_M),
+                 (st_t, theta, tbest, tR, tC), (f8, f4, cp, blk, sR, sW),
+                 (first_act, n_act, cost))
         # -- the derivation and the executions: they read the block only ----------------
         if dependent:
             for k in range(dep.size):
                 dep[k] = 0
                 depok[k] = 0
-        # the hulls under this episode's sample (top-two: the leader's, or a challenger's)
+        # the hulls under this episode's sample (top-two: the leader's, or a challenger's;
+        # with conditioned estimates, every site's sample and hulls over the context graph)
         if general is not None and sampling and (by_task or two):
-            for u_ in range(used.size):
-                e = used[u_]
-                z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR,
-                            sW, first_act, n_act, cost, rho)
+            ctx_on = False
+            if cf is None and conditioned:
+                ctx_on = True
+                for u_ in range(c_sites.size):
+                    z = _csample(c_sites[u_], z, gg, tag, c_smp, rho)
+            else:
+                for u_ in range(used.size):
+                    z = _sample(z, gg, used[u_], tag, st_t, theta, tbest, tR, tC, f8, f4, cp,
+                                blk, sR, sW, first_act, n_act, cost, rho)
             built = False
             if cf is None and two:       # (top-two runs regular commands only: pruned there)
                 z, u = uniform(z, gg)
                 if u >= leader:          # a challenger: the first sample whose best task differs
-                    if by_task and not build(tR, tC, grammar, order, hR, hC, hN, cR, cC):
+                    if by_task and not _build_sample(ctx_on, tR, tC, grammar, order, c_tR,
+                                                     c_tC, c_grammar, c_order, hR, hC, hN, cR,
+                                                     cC):
                         status[0] = HULLS
                         status[1] = r
                         return
                     plan = (start, limit, by_task, explore, grammar, (first_act, n_act),
                             (tbest, tR, tC), (i8, i4, cp, blk, su, sx), (empty, hR, hC, hN),
-                            rho, null_J, seen)
+                            rho, null_J, seen,
+                            (ctx_on, c_start, c_next, c_site, c_tbest, c_tR, c_tC, c_grammar,
+                             c_empty))
                     code, n_d, n_a = _plan(True, d_i, x_a, 0, 0, plan)
                     if code == 2:
                         status[0] = GROW
@@ -310,10 +344,19 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     for _ in range(challenges):
                         for u_ in range(used.size):
                             st_t[used[u_]] = 0
-                        for u_ in range(used.size):
-                            z = _sample(z, gg, used[u_], tag, st_t, theta, tbest, tR, tC, f8,
-                                        f4, cp, blk, sR, sW, first_act, n_act, cost, rho)
-                        if by_task and not build(tR, tC, grammar, order, hR, hC, hN, cR, cC):
+                        if ctx_on:
+                            for u_ in range(c_sites.size):
+                                c_sts[c_sites[u_]] = 0
+                            for u_ in range(c_sites.size):
+                                z = _csample(c_sites[u_], z, gg, tag, c_smp, rho)
+                        else:
+                            for u_ in range(used.size):
+                                z = _sample(z, gg, used[u_], tag, st_t, theta, tbest, tR, tC,
+                                            f8, f4, cp, blk, sR, sW, first_act, n_act, cost,
+                                            rho)
+                        if by_task and not _build_sample(ctx_on, tR, tC, grammar, order, c_tR,
+                                                         c_tC, c_grammar, c_order, hR, hC, hN,
+                                                         cR, cC):
                             status[0] = HULLS
                             status[1] = r
                             return
@@ -324,7 +367,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 if cf is not None and context_free:
                     built = tree_build(tR, tC, t_order, syms, t_nt, t_tr, first_prod, n_alt)
                 else:
-                    built = build(tR, tC, grammar, order, hR, hC, hN, cR, cC)
+                    built = _build_sample(ctx_on, tR, tC, grammar, order, c_tR, c_tC,
+                                          c_grammar, c_order, hR, hC, hN, cR, cC)
                 if not built:
                     status[0] = HULLS
                     status[1] = r
@@ -421,7 +465,14 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 i += k_f
             elif K > 1:
                 if general is not None and sampling:
-                    if by_task:
+                    if cf is None and conditioned and by_task:
+                        alternatives(node, R_pre, C_pre, emp, c_tR, c_tC, c_grammar, c_empty,
+                                     hR, hC, hN, rho, null_J, seen)
+                    elif cf is None and conditioned:
+                        for k in range(K):
+                            z, seen[k] = _csampled_J(node, k, n_terms[i + k], z, gg, tag,
+                                                     c_site, c_smp, rho, null_J)
+                    elif by_task:
                         alternatives(x, R_pre, C_pre, emp, tR, tC, grammar, empty, hR, hC, hN,
                                      rho, null_J, seen)
                     else:
@@ -446,12 +497,21 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                         cum = cum + _ld(f8, f4, cp, blk + sp[i + k])
                     i += k
             d_i[nd] = i
+            if general is not None and cf is None and conditioned:
+                c_node[nd] = node
             nd += 1
             for j in range(n_terms[i]):
                 e = terms[i, j]
+                site = -1                    # where it runs (conditioned estimates)
+                if general is not None and cf is None and conditioned:
+                    site = c_site[node, i - first_prod[x], j]
                 if general is not None and sampling and by_task:
-                    R_pre = R_pre * tR[e]
-                    C_pre = C_pre + tC[e]
+                    if cf is None and conditioned:
+                        R_pre = R_pre * c_tR[site]
+                        C_pre = C_pre + c_tC[site]
+                    else:
+                        R_pre = R_pre * tR[e]
+                        C_pre = C_pre + tC[e]
                     emp = False
                 a0, KA = first_act[e], n_act[e]
                 if not alive:
@@ -478,6 +538,9 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                         k_f = _forced(i8, i4, cp, blk, sx, a0, KA, explore)
                     if k_f >= 0:
                         a += k_f
+                    elif general is not None and sampling and cf is None and conditioned:
+                        z = _csample(site, z, gg, tag, c_smp, rho)
+                        a = c_tbest[site]
                     elif general is not None and sampling:
                         z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk,
                                     sR, sW, first_act, n_act, cost, rho)
@@ -500,6 +563,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 if dependent and row_of[e] >= 0:
                     dep[row_of[e]] = 1 if o else 2
                 x_e[nx], x_a[nx], x_o[nx] = e, a, o
+                if general is not None and cf is None and conditioned:
+                    c_xsite[nx] = site
                 nx += 1
                 if measuring:
                     run_R *= _truth(a, ts, measure, dependent, depok, has_rule, rule_row,
@@ -512,6 +577,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     alive = False
             if grow:
                 break
+            if general is not None and cf is None and conditioned:
+                node = c_next[node, i - first_prod[x]]
             x = nxt[i]
         if grow:
             status[0] = GROW
@@ -540,22 +607,50 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                         dS[a, m] = det[base + m]
         # -- a: every execution's reliability update, in execution order ----------------
         n_fired = 0
+        clean = True                        # every action before this one succeeded
         for k in range(nx):
             a = x_a[k]
             o_ = 1.0 if x_o[k] else 0.0
+            m = 0                           # its context's slot (conditioned estimates)
+            if general is not None and cf is None and conditioned:
+                site = c_xsite[k]
+                m = c_first[site] + (a - first_act[x_e[k]]) + (0 if clean else c_half)
+                get(m, tag, c_st, c_R, c_W, c_state, cb, c_M)
+                clean = clean and x_o[k]
             watched = o_                    # what the detector sees: the outcome, or
             if general is not None and detect and ph_error:
-                watched = o_ - sRv[a]       # its prediction error, before learning from it
-                if ph_scaled:
+                # its prediction error, before learning from it (by the estimate that
+                # predicted it, and that estimate's weight)
+                if general is not None and cf is None and conditioned:
+                    watched = o_ - combine(sRv[a], c_R[m], c_W[m], c_k)
+                    n_ = c_W[m] + c_k
+                else:
+                    watched = o_ - sRv[a]
                     n_ = sWv[a]
+                if ph_scaled:
                     watched = watched * np.sqrt(n_ / (n_ + 1.0))
             W = f_R * sWv[a] + 1.0
             sWv[a] = W
             sRv[a] += (o_ - sRv[a]) / W
+            if general is not None and cf is None and conditioned:
+                learn(m, o_, f_R, c_R, c_W)
             if general is not None and detect and \
                     _page_hinkley(dS, a, watched, ph_delta, ph_threshold, ph_error):
                 fired[n_fired] = a
                 n_fired += 1
+        # with conditioned estimates, a sampling scheme's p and q learn towards what the
+        # estimates favour where the task they make best runs each subset and primitive
+        c_val = ((c_prim, c_first, c_k, c_stv, c_vR, c_vC), (c_st, c_R, c_W, c_state, cb, c_M),
+                 (st_e, sRv, sqv), (f8, f4, cp, blk, sR, sq), (first_act, n_act, cost))
+        if general is not None and cf is None and conditioned and sampling:
+            code = _targets(tag, by_task, limit, start, grammar, c_grammar, c_order, c_site,
+                            c_next, c_start, c_sites, c_val, (p_st, p_vR, p_vC),
+                            (w_node, w_k, t_st, t_first, ts_st, t_site), (hR, hC, hN, cR, cC),
+                            rho, null_J, seen, tmpR)
+            if code != DONE:
+                status[0] = code
+                status[1] = r
+                return
         # -- b: every execution of a multi-action primitive, by the scheme ---------------
         for k in range(nx):
             e = x_e[k]
@@ -569,7 +664,22 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 a = x_a[k]
                 lri_update(sqv, a0, KA, a - a0, rew[a, 1 if x_o[k] else 0], step)
                 continue
-            if st_l[e] != tag:
+            if general is not None and cf is None and conditioned:
+                # towards the action of least J at the site where it ran (its conditioned
+                # estimates there, clean), computed once per site
+                site = c_xsite[k]
+                if sampling and ts_st[e] == tag:     # where the best task runs e
+                    site = t_site[e]
+                l0 = c_first[site]
+                if c_stl[site] != tag:
+                    c_stl[site] = tag
+                    view(l0, a0, KA, sRv, c_k, tag, c_st, c_R, c_W, c_state, cb, c_M, tmpR)
+                    for kk in range(KA):
+                        seen[kk] = (1.0 - tmpR[a0 + kk]) + rho * cost[a0 + kk]
+                    tie(seen, KA, c_lam, l0)
+                for kk in range(KA):
+                    lam_a[a0 + kk] = c_lam[l0 + kk]
+            elif st_l[e] != tag:
                 st_l[e] = tag
                 for kk in range(KA):
                     seen[kk] = (1.0 - sRv[a0 + kk]) + rho * cost[a0 + kk]
@@ -578,7 +688,17 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         # -- c: every use of a conflicting nonterminal, in derivation order ---------------
         whole = by_task and scheme != LRI
         # the hulls of the estimates after a and b
-        if general is not None and whole:
+        # (with conditioned estimates: over the context graph, its sites valued there; a
+        # sampling scheme's by their actions of least J)
+        c_greedy = greedy or sampling
+        if general is not None and cf is None and whole and conditioned:
+            for u_ in range(c_sites.size):
+                _site_value(c_sites[u_], tag, c_val, rho, c_greedy, tmpR, tmpq, ident)
+            if not build(c_vR, c_vC, c_grammar, c_order, hR, hC, hN, cR, cC):
+                status[0] = HULLS
+                status[1] = r
+                return
+        elif general is not None and whole:
             for u_ in range(used.size):
                 e = used[u_]
                 _value(e, tag, st_e, st_v, vR, vC, sRv, sqv, f8, f4, cp, blk, sR, sq,
@@ -652,6 +772,23 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                             status[1] = r
                             return
                         tie(seen, K, lam_p, i0)
+                    elif general is not None and cf is None and conditioned:
+                        # where the derivation used xx (a sampling scheme: where the task the
+                        # estimates make best does, after its terminals before)
+                        at, Rq, Cq, eq = c_node[k], R_pre, C_pre, emp
+                        if sampling and t_st[xx] == tag:
+                            at = w_node[t_first[xx]]
+                            Rq, Cq, eq = _walked(t_first[xx], w_node, w_k, c_site, c_grammar,
+                                                 c_vR, c_vC)
+                        if whole:
+                            alternatives(at, Rq, Cq, eq, c_vR, c_vC, c_grammar, c_empty, hR, hC,
+                                         hN, rho, null_J, seen)
+                        else:   # each production by its own terminals where they would run
+                            for kk in range(K):
+                                seen[kk] = _sites_J(at, kk, n_terms[i0 + kk], tag, c_site,
+                                                    c_val, rho, c_greedy, null_J, tmpR, tmpq,
+                                                    ident)
+                        tie(seen, K, lam_p, i0)
                     elif general is not None and whole:
                         alternatives(xx, R_pre, C_pre, emp, vR, vC, grammar, empty, hR, hC,
                                      hN, rho, null_J, seen)
@@ -674,6 +811,12 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     status[1] = r
                     return
                 w_top = expand(stk, stk_own, w_top, pushed, n_syms, i, k)
+            elif general is not None and cf is None and conditioned and whole:
+                for j in range(L):
+                    site = c_site[c_node[k], i - first_prod[xx], j]
+                    R_pre = R_pre * c_vR[site]
+                    C_pre = C_pre + c_vC[site]
+                    emp = False
             elif general is not None and whole:
                 for j in range(L):
                     e = terms[i, j]
@@ -702,6 +845,13 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 base = ((r * S + s) * A + a) * 7
                 for m in range(7):
                     det[base + m] = dS[a, m]
+        if general is not None and cf is None and conditioned:
+            clean = True
+            for k in range(nx):
+                a = x_a[k]
+                m = c_first[c_xsite[k]] + (a - first_act[x_e[k]]) + (0 if clean else c_half)
+                put(m, tag, c_st, c_R, c_W, c_state, cb, c_M)
+                clean = clean and x_o[k]
         for k in range(nd):
             i = d_i[k]
             xx = prod_nt[i]
@@ -723,6 +873,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         for k in range(n_fired):
             a = fired[k]
             e = act_prim[a]
+            if general is not None and cf is None and conditioned:
+                restart(a, c_slot_start, c_slot_count, c_slots, c_state, cb, c_M)
             _st(f8, f4, cp, blk + sR[a], prior[s, a])
             _st(f8, f4, cp, blk + sW[a], confidence[s, a])
             for b in range(first_act[e], first_act[e] + n_act[e]):
@@ -967,24 +1119,34 @@ def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, pl
     do not fit; else compared with the n_d and n_a recorded there: (0, ...) the same task,
     (1, ...) another."""
     (start, limit, by_task, explore, grammar, acts, thompson, counts, hulls, rho, null_J,
-     seen) = plan
+     seen, contexts) = plan
     n_terms, terms, nxt, first_prod, n_alt = grammar
     first_act, n_act = acts
     tbest, tR, tC = thompson
     i8, i4, cp, blk, su, sx = counts
     empty, hR, hC, hN = hulls
+    # conditioned estimates: the sample is the sites' (`_csample`), over the context graph
+    on, node, c_next, c_site, c_tbest, c_tR, c_tC, c_grammar, c_empty = contexts
     x, steps, kd, ka = start, 0, 0, 0
     R_pre, C_pre, emp = 1.0, 0.0, True
     while x >= 0 and steps < limit:
         steps += 1
         K = n_alt[x]
         i = first_prod[x]
+        k = 0
         if K > 1:
             k = _forced(i8, i4, cp, blk, su, i, K, explore) if explore > 0.0 else -1
             if k < 0:
-                if by_task:
+                if by_task and on:
+                    alternatives(node, R_pre, C_pre, emp, c_tR, c_tC, c_grammar, c_empty, hR,
+                                 hC, hN, rho, null_J, seen)
+                elif by_task:
                     alternatives(x, R_pre, C_pre, emp, tR, tC, grammar, empty, hR, hC, hN,
                                  rho, null_J, seen)
+                elif on:
+                    for kk in range(K):
+                        seen[kk] = _sites_sampled_J(node, kk, n_terms[i + kk], c_site, c_tR,
+                                                    c_tC, rho, null_J)
                 else:
                     for kk in range(K):
                         seen[kk] = _production_J(i + kk, n_terms, terms, tR, tC, rho, null_J)
@@ -1002,11 +1164,12 @@ def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, pl
         kd += 1
         for j in range(n_terms[i]):
             e = terms[i, j]
+            site = c_site[node, k, j] if on else -1
             a0, KA = first_act[e], n_act[e]
             a = a0
             if KA > 1:
-                k = _forced(i8, i4, cp, blk, sx, a0, KA, explore) if explore > 0.0 else -1
-                a = a0 + k if k >= 0 else tbest[e]
+                kf = _forced(i8, i4, cp, blk, sx, a0, KA, explore) if explore > 0.0 else -1
+                a = a0 + kf if kf >= 0 else (c_tbest[site] if on else tbest[e])
             if record:
                 if ka >= x_a.size:
                     return 2, kd, ka
@@ -1015,9 +1178,11 @@ def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, pl
                 return 1, kd, ka
             ka += 1
             if by_task:
-                R_pre = R_pre * tR[e]
-                C_pre = C_pre + tC[e]
+                R_pre = R_pre * (c_tR[site] if on else tR[e])
+                C_pre = C_pre + (c_tC[site] if on else tC[e])
                 emp = False
+        if on:
+            node = c_next[node, k]
         x = nxt[i]
     if not record and (kd != n_d or ka != n_a):
         return 1, kd, ka
@@ -1100,6 +1265,247 @@ def _value(e: int, tag: int, st_e: np.ndarray, st_v: np.ndarray, vR: np.ndarray,
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _site_value(site: int, tag: int, val: tuple, rho: float, greedy: bool, tmpR: np.ndarray,
+                tmpq: np.ndarray, ident: np.ndarray) -> None:
+    """c_vR[site], c_vC[site]: the site's primitive task valued there after steps a and b
+    (conditioned estimates, clean; q-weighted, or of the least J when greedy), once per
+    episode (`Learner`'s `_Conditioned.values`)."""
+    (c_prim, c_first, c_k, c_stv, c_vR, c_vC), slots, learned, block, acts = val
+    c_st, c_R, c_W, c_state, cb, c_M = slots
+    st_e, sRv, sqv = learned
+    f8, f4, cp, blk, sR, sq = block
+    first_act, n_act, cost = acts
+    if c_stv[site] == tag:
+        return
+    c_stv[site] = tag
+    e = c_prim[site]
+    a0, K = first_act[e], n_act[e]
+    own = st_e[e] == tag                 # learned in this episode: in the scratch
+    for a in range(a0, a0 + K):
+        tmpR[a] = sRv[a] if own else _ld(f8, f4, cp, blk + sR[a])
+        tmpq[a] = sqv[a] if own else _ld(f8, f4, cp, blk + sq[a])
+    view(c_first[site], a0, K, tmpR, c_k, tag, c_st, c_R, c_W, c_state, cb, c_M, tmpR)
+    c_vR[site], c_vC[site] = _estimate(tmpR, tmpq, 0, ident, ident, e, first_act, n_act, cost,
+                                       rho, greedy)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _sites_J(node: int, k: int, L: int, tag: int, c_site: np.ndarray, val: tuple, rho: float,
+             greedy: bool, null_J: float, tmpR: np.ndarray, tmpq: np.ndarray,
+             ident: np.ndarray) -> float:
+    """J of production k of a context node valued by its L terminals at their sites
+    (`Learner`'s `_sites_cost`)."""
+    if L == 0:
+        return null_J
+    c_vR, c_vC = val[0][4], val[0][5]
+    site = c_site[node, k, 0]
+    _site_value(site, tag, val, rho, greedy, tmpR, tmpq, ident)
+    Rp, Cp = c_vR[site], c_vC[site]
+    for j in range(1, L):
+        site = c_site[node, k, j]
+        _site_value(site, tag, val, rho, greedy, tmpR, tmpq, ident)
+        Rp = Rp * c_vR[site]
+        Cp = Cp + c_vC[site]
+    return (1.0 - Rp) + rho * Cp
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _csample(site: int, z: np.uint64, gg: np.uint64, tag: int, smp: tuple, rho: float
+             ) -> np.uint64:
+    """Thompson's sample at a site with conditioned estimates (once per episode): each
+    action's theta (`_sample`, once per primitive), then its clean context's reliability
+    from Beta(k*t + Wc*Rc, k*(1 - t) + Wc*(1 - Rc)), t = theta kept inside (0, 1)
+    (`ContextEstimates.draw`); the action of least sampled J there (the first on a tie),
+    whose reliability and cost are the site's values under the sample."""
+    (c_prim, c_first, c_k, c_sts, c_tbest, c_tR, c_tC, c_state, cb, c_M), thompson, block, \
+        acts = smp
+    st_t, theta, tbest, tR, tC = thompson
+    f8, f4, cp, blk, sR, sW = block
+    first_act, n_act, cost = acts
+    if c_sts[site] == tag:
+        return z
+    c_sts[site] = tag
+    e = c_prim[site]
+    z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR, sW, first_act,
+                n_act, cost, rho)
+    a0, K = first_act[e], n_act[e]
+    l0 = c_first[site]
+    best, low, bR = a0, 0.0, 0.0
+    for a in range(a0, a0 + K):
+        m = l0 + (a - a0)
+        Rc, Wc = c_state[cb + m], c_state[cb + c_M + m]    # the episode has not learned yet
+        t = min(max(theta[a], _EDGE), 1.0 - _EDGE)
+        z, ts = beta_any(z, gg, c_k * t + Wc * Rc, c_k * (1.0 - t) + Wc * (1.0 - Rc))
+        Ja = (1.0 - ts) + rho * cost[a]
+        if a == a0 or Ja < low:
+            best, low, bR = a, Ja, ts
+    c_tbest[site] = best
+    c_tR[site], c_tC[site] = bR, cost[best]
+    return z
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _csampled_J(node: int, k: int, L: int, z: np.uint64, gg: np.uint64, tag: int,
+                c_site: np.ndarray, smp: tuple, rho: float, null_J: float
+                ) -> tuple[np.uint64, float]:
+    """J of production k of a context node by its own terminals' sampled site values."""
+    if L == 0:
+        return z, null_J
+    c_tR, c_tC = smp[0][5], smp[0][6]
+    Rp, Cp = 1.0, 0.0
+    for j in range(L):
+        site = c_site[node, k, j]
+        z = _csample(site, z, gg, tag, smp, rho)
+        Rp = Rp * c_tR[site]
+        Cp = Cp + c_tC[site]
+    return z, (1.0 - Rp) + rho * Cp
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _sites_sampled_J(node: int, k: int, L: int, c_site: np.ndarray, c_tR: np.ndarray,
+                     c_tC: np.ndarray, rho: float, null_J: float) -> float:
+    """J of production k of a context node by its own terminals' sampled site values (every
+    site sampled already)."""
+    if L == 0:
+        return null_J
+    Rp, Cp = 1.0, 0.0
+    for j in range(L):
+        site = c_site[node, k, j]
+        Rp = Rp * c_tR[site]
+        Cp = Cp + c_tC[site]
+    return (1.0 - Rp) + rho * Cp
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _build_sample(on: bool, tR: np.ndarray, tC: np.ndarray, grammar: tuple, order: tuple,
+                  c_tR: np.ndarray, c_tC: np.ndarray, c_grammar: tuple, c_order: tuple,
+                  hR: np.ndarray, hC: np.ndarray, hN: np.ndarray, cR: np.ndarray,
+                  cC: np.ndarray) -> bool:
+    """The hulls under the episode's sample: of the primitives over the nonterminals, or
+    (conditioned estimates, `on`) of the sites over the context graph."""
+    if on:
+        return build(c_tR, c_tC, c_grammar, c_order, hR, hC, hN, cR, cC)
+    return build(tR, tC, grammar, order, hR, hC, hN, cR, cC)
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _plan_site(site: int, tag: int, val: tuple, plan: tuple, rho: float, tmpR: np.ndarray
+               ) -> None:
+    """A site's values for the targets (`_targets`): its action of least J under the
+    conditioned estimates after step a (the first on a tie), that estimate and its cost."""
+    (c_prim, c_first, c_k, _stv, _vR, _vC), slots, learned, block, acts = val
+    c_st, c_R, c_W, c_state, cb, c_M = slots
+    st_e, sRv, _sqv = learned
+    f8, f4, cp, blk, sR, _sq = block
+    first_act, n_act, cost = acts
+    p_st, p_vR, p_vC = plan
+    if p_st[site] == tag:
+        return
+    p_st[site] = tag
+    e = c_prim[site]
+    a0, K = first_act[e], n_act[e]
+    own = st_e[e] == tag
+    for a in range(a0, a0 + K):
+        tmpR[a] = sRv[a] if own else _ld(f8, f4, cp, blk + sR[a])
+    view(c_first[site], a0, K, tmpR, c_k, tag, c_st, c_R, c_W, c_state, cb, c_M, tmpR)
+    best = a0
+    low = (1.0 - tmpR[a0]) + rho * cost[a0]
+    for a in range(a0 + 1, a0 + K):
+        Ja = (1.0 - tmpR[a]) + rho * cost[a]
+        if Ja < low:
+            best, low = a, Ja
+    p_vR[site], p_vC[site] = tmpR[best], cost[best]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _targets(tag: int, by_task: bool, limit: int, start: int, grammar: tuple, c_grammar: tuple,
+             c_order: tuple, c_site: np.ndarray, c_next: np.ndarray, c_start: int,
+             c_sites: np.ndarray, val: tuple, plan: tuple, walk: tuple, hulls: tuple,
+             rho: float, null_J: float, seen: np.ndarray, tmpR: np.ndarray) -> int:
+    """Where the task the estimates make best runs each subset and primitive, for a
+    sampling scheme's steps b and c with conditioned estimates (`Learner`'s `_Targets`):
+    each site valued by its action of least J under the estimates after step a, the walk
+    from the start symbol choosing at each node the production of least J (its own
+    terminals, or the best whole task through it with these values' hulls; the first on a
+    tie), up to the derivation limit: each step's node and production (w_node, w_k), the
+    step each nonterminal is first met (t_first, stamped by t_st) and the site each
+    primitive first runs at (t_site, stamped by ts_st). DONE, or HULLS or GROW when the
+    scratch is too small."""
+    n_terms, terms, nxt, first_prod, n_alt = grammar
+    _, p_vR, p_vC = plan
+    w_node, w_k, t_st, t_first, ts_st, t_site = walk
+    hR, hC, hN, cR, cC = hulls
+    if by_task:
+        for u in range(c_sites.size):
+            _plan_site(c_sites[u], tag, val, plan, rho, tmpR)
+        if not build(p_vR, p_vC, c_grammar, c_order, hR, hC, hN, cR, cC):
+            return HULLS
+    x, node, n_w = start, c_start, 0
+    R_pre, C_pre, emp = 1.0, 0.0, True
+    while x >= 0 and n_w < limit:
+        if n_w >= w_node.size:
+            return GROW
+        if t_st[x] != tag:
+            t_st[x] = tag
+            t_first[x] = n_w
+        K = n_alt[x]
+        k = 0
+        if K > 1:
+            if by_task:
+                alternatives(node, R_pre, C_pre, emp, p_vR, p_vC, c_grammar, c_order[4], hR,
+                             hC, hN, rho, null_J, seen)
+            else:
+                for kk in range(K):
+                    L = n_terms[first_prod[x] + kk]
+                    if L == 0:
+                        seen[kk] = null_J
+                        continue
+                    Rp, Cp = 1.0, 0.0
+                    for j in range(L):
+                        site = c_site[node, kk, j]
+                        _plan_site(site, tag, val, plan, rho, tmpR)
+                        Rp = Rp * p_vR[site]
+                        Cp = Cp + p_vC[site]
+                    seen[kk] = (1.0 - Rp) + rho * Cp
+            for kk in range(1, K):
+                if seen[kk] < seen[k]:
+                    k = kk
+        w_node[n_w], w_k[n_w] = node, k
+        n_w += 1
+        i = first_prod[x] + k
+        for j in range(n_terms[i]):
+            site = c_site[node, k, j]
+            e = terms[i, j]
+            if ts_st[e] != tag:
+                ts_st[e] = tag
+                t_site[e] = site
+            if by_task:
+                R_pre = R_pre * p_vR[site]
+                C_pre = C_pre + p_vC[site]
+                emp = False
+        node = c_next[node, k]
+        x = nxt[i]
+    return DONE
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _walked(n: int, w_node: np.ndarray, w_k: np.ndarray, c_site: np.ndarray, c_grammar: tuple,
+            vR: np.ndarray, vC: np.ndarray) -> tuple[float, float, bool]:
+    """R (product, in order), C (sum) of the terminals of the first n steps of the
+    targets' walk, valued by vR, vC (their sites), and whether there are none."""
+    g_n_terms, g_first = c_grammar[0], c_grammar[3]
+    R, C, empty = 1.0, 0.0, True
+    for u in range(n):
+        node, k = w_node[u], w_k[u]
+        for j in range(g_n_terms[g_first[node] + k]):
+            site = c_site[node, k, j]
+            R = R * vR[site]
+            C = C + vC[site]
+            empty = False
+    return R, C, empty
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _page_hinkley(dS: np.ndarray, a: int, x: float, delta: float, threshold: float,
                   centred: bool) -> bool:
     """One outcome x into action a's Page-Hinkley statistics (count, mean, U, min U, L,
@@ -1151,12 +1557,12 @@ def _remask(amax: np.ndarray, at: int, bad: np.ndarray, rs_: int, opt_mask: np.n
 
 @njit(cache=True, nogil=True, _nrt=False)
 def run_chunks(chunks, ends, status, tables, slots, opts, variants, blocks, det, sim, streams,
-               scratch, hulls, listen, sums, tag0):
+               scratch, hulls, listen, sums, contexts, tag0):
     """`run_replicas` for each chunk chunks[k] (replicas status[c, 1]..ends[k] - 1, unless
     status[c, 0] is DONE), one after the other, each with its own scratch."""
     for k in range(chunks.size):
         c = chunks[k]
         if status[c, 0] != DONE:
             run_replicas(c, status[c, 1], ends[k], status[c], tables, slots, opts, variants,
-                         blocks, det, sim, streams, scratch, hulls, listen, sums, tag0,
-                         opts[-1], opts[-2])
+                         blocks, det, sim, streams, scratch, hulls, listen, sums, contexts,
+                         tag0, opts[-1], opts[-2])

@@ -23,7 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["ZIGGURAT", "beta", "gamma", "next_u64", "normal", "seed_streams", "uniform"]
+__all__ = ["ZIGGURAT", "beta", "beta_any", "gamma", "log_gamma", "next_u64", "normal",
+           "seed_streams", "uniform"]
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -161,10 +162,35 @@ def beta(z: np.uint64, g: np.uint64, a: float, b: float) -> tuple[np.uint64, flo
     return z, x / (x + y)
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def log_gamma(z: np.uint64, g: np.uint64, a: float) -> tuple[np.uint64, float]:
+    """The next state and the log of a Gamma(a, 1) variate, any a > 0: below 1, Marsaglia
+    and Tsang's boost, Gamma(a + 1) * U^(1/a), added in logs (a tiny a would underflow)."""
+    if a >= 1.0:
+        z, x = gamma(z, g, a)
+        return z, math.log(x)
+    z, x = gamma(z, g, a + 1.0)
+    z, u = uniform(z, g)
+    return z, math.log(x) + math.log(1.0 - u) / a
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def beta_any(z: np.uint64, g: np.uint64, a: float, b: float) -> tuple[np.uint64, float]:
+    """The next state and a Beta(a, b) variate, any a, b > 0 (`beta` when both are >= 1;
+    else from the logs of the two gamma variates, scaled by the larger)."""
+    if a >= 1.0 and b >= 1.0:
+        return beta(z, g, a, b)
+    z, lx = log_gamma(z, g, a)
+    z, ly = log_gamma(z, g, b)
+    top = max(lx, ly)
+    x, y = math.exp(lx - top), math.exp(ly - top)
+    return z, x / (x + y)
+
+
 @njit(cache=True, nogil=True)
 def draws(kind: int, n: int, a: float, b: float, z: np.uint64, g: np.uint64) -> np.ndarray:
-    """n draws of one stream (kind 0: uniform, 1: normal, 2: Gamma(a), 3: Beta(a, b)), for
-    checking the samplers against numpy's."""
+    """n draws of one stream (kind 0: uniform, 1: normal, 2: Gamma(a), 3: Beta(a, b), 4:
+    Beta(a, b) of any parameters), for checking the samplers against numpy's."""
     out = np.empty(n)
     for i in range(n):
         if kind == 0:
@@ -173,6 +199,8 @@ def draws(kind: int, n: int, a: float, b: float, z: np.uint64, g: np.uint64) -> 
             z, out[i] = normal(z, g)
         elif kind == 2:
             z, out[i] = gamma(z, g, a)
-        else:
+        elif kind == 3:
             z, out[i] = beta(z, g, a, b)
+        else:
+            z, out[i] = beta_any(z, g, a, b)
     return out

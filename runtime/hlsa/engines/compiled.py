@@ -13,8 +13,9 @@ this engine, but not the numpy engine's run of the same seed.
 It needs numba (the `compiled` extra) and runs regular and context-free
 commands (a context-free one derived leftmost with a stack, `_jit_stack`,
 whole tasks valued by the hulls of its derivation trees, `_jit_trees`) with every
-learning scheme, valuation and change detector that says so (`compiled`:
-all of the package's; not conditioned estimates), forced exploration, the detector
+learning scheme, valuation, reliability estimator and change detector that says so
+(`compiled`: all of the package's; conditioned estimates on regular commands, as in
+every engine: `_jit_contexts`), forced exploration, the detector
 on outcomes or on prediction errors, both precisions
 of the learning state, forgetting, Markov changes of state, greedy
 propagation, abort on failure, dependent outcomes, traces, snapshots and
@@ -57,6 +58,7 @@ from ..learning.valuations import VALUATIONS
 from ..model.derivation import yield_of
 from ..model.layout import Layout
 from ..simulation.simulator import BatchSimulator
+from ._context_tables import ContextTables
 from ._group import Group
 from ._hulls import HullOrder
 from ._kernel import TraceRow, listener_nbytes
@@ -109,7 +111,8 @@ def variant(opt: Options, dependent: bool = False, context_free: bool = False) -
     if context_free:
         return "context-free"
     if (SCHEMES.of(opt).samples or VALUATIONS.of(opt).whole_task
-            or opt.precision == "compact" or DETECTORS.of(opt).active or dependent):
+            or opt.precision == "compact" or DETECTORS.of(opt).active or dependent
+            or ESTIMATORS.of(opt).conditioned):
         return "general"
     return "plain"
 
@@ -165,6 +168,7 @@ def _uncovered(family: Registry[Any], opt: Options) -> str | None:
 
 def _detector(opt: Options) -> str | None:
     return None if DETECTORS[opt.detect].compiled else f"the change detector {opt.detect!r}"
+
 
 
 #: What the compiled engine refuses: each entry gives why for the options, or None. An
@@ -247,7 +251,7 @@ class _Scratch:
 
     def __init__(self, lay: Layout, tab: Tables, cap: int, hull_points: int,
                  n_sums: tuple[int, int, int], n_J: int, chunks: int, n_ref: int,
-                 detect: bool, trees: bool = False) -> None:
+                 detect: bool, trees: bool, contexts: ContextTables) -> None:
         C, E, X, A, P = (chunks, lay.n_primitives, lay.n_nonterminals, lay.n_actions,
                          lay.n_productions)
         self.C, self.L = C, tab.max_terms
@@ -277,7 +281,10 @@ class _Scratch:
         self.sums = (*(np.zeros((C, S, max(n, 1))) for n in n_sums for _ in range(2)),
                      np.zeros((C, max(n_J, 1)), dtype=i), np.zeros((C, S), dtype=i),
                      np.zeros((C, 2), dtype=i))
-        self.X = X
+        #: the hulls' rows: per nonterminal, or per node of a context graph
+        self.X = max(X, contexts.n_nodes)
+        self._XE = (X, E)
+        self.contexts = contexts
         #: whether the episodes value a context-free command's whole tasks (the trees'
         #: hulls beside its stack: `_jit_trees`)
         self.trees = trees
@@ -301,6 +308,8 @@ class _Scratch:
         self.x_k = np.zeros((C, cap * self.L), dtype=np.int64)
         self.cf = (np.zeros((C, cap), dtype=bool), np.zeros((C, cap)),
                    np.zeros((C, cap), dtype=np.int64))
+        #: conditioned estimates' (`ContextTables.scratch`)
+        self.ctx = self.contexts.scratch(C, cap, self.L, *self._XE)
         self._grow_trees()
 
     def grow_hulls(self, points: int) -> None:
@@ -337,7 +346,7 @@ class _Scratch:
                 self.extra, *self.tmp, self.ident, self.stk, self.stk_own, self.x_k, *self.cf)
 
     def nbytes(self) -> int:
-        return sum(a.nbytes for a in self.args() + self.hulls + self.sums)
+        return sum(a.nbytes for a in self.args() + self.hulls + self.sums + self.ctx)
 
 
 class _Estimates:
@@ -406,6 +415,19 @@ class CompiledEngine:
         #: starts from clean stamps)
         self._tag0 = N
         self.layout_blocks = Blocks(lay)
+        #: conditioned estimates: the context graph's tables, and the state's slots in the
+        #: kernel's layout from the first episode (`_jit_contexts`)
+        contexts = ESTIMATORS.of(opt).contexts(lay)
+        if contexts is not None and (st.R_ctx is None or st.R_ctx.shape[1] != contexts.n_slots):
+            raise OptionsError("conditioned estimates need a learning state with their "
+                               "arrays (LearningState.with_contexts(slots))")
+        self.contexts = ContextTables(lay, command, contexts,
+                                      float(getattr(opt, "shrinkage", 0.0)))
+        self._ctx = np.zeros(1)
+        if contexts is not None:     # each chunk's scratch of slots within 256 MB
+            self.C = max(1, min(self.C, 2**28 // (24 * self.contexts.M)))
+            self.status = np.zeros((self.C, 2), dtype=np.int64)
+            self.bounds = (np.arange(self.C + 1, dtype=np.int64) * N) // self.C
         #: the blocks (float and integer views of one buffer, each precision's), taken from
         #: the state at the first episode
         self._blocks: tuple[np.ndarray, ...] | None = None
@@ -446,6 +468,8 @@ class CompiledEngine:
                    # top-two: whether it draws challengers, the leader's probability, how many
                    bool(SCHEMES.of(opt).challenges), float(getattr(opt, "leader", 0.5)),
                    int(getattr(opt, "challenges", 0)),
+                   # conditioned estimates
+                   self.contexts.ctx is not None,
                    # the variant's flags, `context_free` and `general` (`_jit`)
                    True if which == "context-free" else None,
                    True if which != "plain" else None)
@@ -560,7 +584,7 @@ class CompiledEngine:
             sizes, n_J = (1, 1, 1), 1
         self._L = (*met_args, *rec_args)
         self.scratch = _Scratch(self.lay, self.tab, cap, HULL_POINTS, sizes, n_J, self.C,
-                                self.n_ref, self.detect, self.trees)
+                                self.n_ref, self.detect, self.trees, self.contexts)
 
     def working_nbytes(self) -> int:
         """Bytes of the arrays the engine keeps beside the learning state (streams, scratch,
@@ -584,8 +608,9 @@ class CompiledEngine:
         if self.detect:
             assert st.detector is not None
             self._det = np.ascontiguousarray(np.moveaxis(st.detector, (0, 3), (3, 0))).reshape(-1)
+        self._ctx = self.contexts.take(st)
         for name in ("R", "W_R", "q", "W_q", "p", "W_p", "executions", "successes", "uses",
-                     "episodes", "detector"):
+                     "episodes", "detector", "R_ctx", "W_ctx"):
             a = getattr(st, name)
             if a is not None:
                 self._shapes[name] = (a.shape, a.dtype)
@@ -651,7 +676,8 @@ class CompiledEngine:
         while True:
             sc = self.scratch
             args = (status, self._G, self._T, self._O, self._D, self._blocks, self._det, sim,
-                    (self.rs, self.gam), sc.args(), sc.hulls, self._L, sc.sums, self._tag0)
+                    (self.rs, self.gam), sc.args(), sc.hulls, self._L, sc.sums,
+                    (self.contexts.tables, self._ctx, sc.ctx), self._tag0)
             self._tag0 += self.N
             self._spread(ids, ends, args)
             codes = status[ids, 0]
@@ -749,7 +775,9 @@ class CompiledEngine:
         if self._blocks is None:
             return self.st.copy()
         f, i = self._flat
-        return self.layout_blocks.state(f, i, self.st.belief.copy(), self._detector())
+        out = self.layout_blocks.state(f, i, self.st.belief.copy(), self._detector())
+        self.contexts.give(self._ctx, out)
+        return out
 
     def finish(self) -> None:
         """Give the learning state its arrays back, with what the run learned."""
@@ -762,6 +790,7 @@ class CompiledEngine:
         self.layout_blocks.give(f, i, st)
         if self.detect:
             st.detector = self._detector()
+        self.contexts.give(self._ctx, st)
         self._blocks = None
 
 

@@ -62,6 +62,7 @@ class ContextEstimates(Estimator):
             "towards the action's own estimate")
     parameters = (CONTEXT_DEPTH, SHRINKAGE)
     conditioned = True
+    compiled = True
 
     def contexts(self, lay: Layout) -> Contexts:
         return Contexts.of(lay, self.options.context_depth)
