@@ -122,10 +122,11 @@ def test_each_run_says_the_variant_it_compiles(monkeypatch: pytest.MonkeyPatch,
     monkeypatch.setattr(compiled, "kernels_cached", nothing_cached)
     cases = [(Options(), False, "plain"), (Options(scheme="thompson"), False, "general"),
              (Options(precision="compact"), False, "general"), (None, False, "general"),
-             (Options(), True, "context-free"), (None, True, "context-free")]
+             (Options(), True, "context-free"), (None, True, "context-free"),
+             (Options(estimates="context"), False, "conditioned")]
     for options, context_free, variant in cases:
         assert compiling("compiled", options, context_free) is None
         assert f"about {compiled.COMPILE_SECONDS[variant]} s;" in capsys.readouterr().err
-    said = ["plain", "general", "general", None, "context-free", "context-free"]
+    said = ["plain", "general", "general", None, "context-free", "context-free", "conditioned"]
     assert asked == said
     assert compiling("numpy", Options()) is None and asked == said

@@ -300,11 +300,11 @@ def test_without_numba_the_error_says_what_to_install() -> None:
     assert "needs numba" in out and "grammarc[compiled]" in out
 
 
-def test_three_compiled_variants_serve_every_option(paper, lights_off) -> None:
+def test_the_compiled_variants_serve_every_option(paper, lights_off) -> None:
     """The ahead-of-time warm-up compiles (or loads) each variant; then options, precisions,
-    recording and dependent outcomes call the kernel with the argument types of one of
-    them (`compiled.variant`): numba compiles no fourth signature (which would cost another
-    minute on first use)."""
+    estimators, recording and dependent outcomes call the kernel with the argument types of
+    one of them (`compiled.variant`): numba compiles no other signature (which would cost
+    another minute on first use)."""
     from hlsa.engines import _jit
 
     from .conftest import SPECS
@@ -325,6 +325,9 @@ def test_three_compiled_variants_serve_every_option(paper, lights_off) -> None:
         (Options(detect="page-hinkley", scheme="lri"), refined, False, "general"),
         (Options(), refined, True, "general"), (Options(scheme="pursuit"), lights_off, True,
                                                 "plain"),
+        (Options(estimates="context"), lights_off, True, "conditioned"),
+        (Options(estimates="context", scheme="top-two", valuation="task", precision="compact",
+                 detect="page-hinkley"), refined, False, "conditioned"),
     ]:
         assert compiled.variant(options, sc.dependent) == which
         simulate(paper, sc, replicas=3, episodes=3, options=options, record=record,

@@ -35,17 +35,21 @@ Precision: the block buffer is passed as four views (float64, float32,
 int64, int32), two of them empty, and `compact` says which are used, so both
 precisions run the same compiled code.
 
-Variants: the options' last two flags, `context_free` and `general`, are
-True or None, and `run_chunks` passes them to `run_replicas` as arguments of
-their own (`cf`, `general`). A variant is a signature, which numba compiles
-apart: both None is the plain variant, `general` True the general one, both
-True the context-free one. The large branches of what the plain variant lacks
-(sampling, whole-task hulls, the detector's statistics) are guarded by
-`general is not None`, those of the stack and the trees' hulls by `cf is not
-None`, which numba prunes before it types the kernel when the argument's
-type is None (the plain variant compiles in a quarter of the context-free
-one's time, the general one in half); the small ones (the compact state,
-dependent outcomes) LLVM folds away after the flags are set to False. The
+Variants: the options' last three flags, `conditioned`, `context_free` and
+`general`, are True or None, and `run_chunks` passes them to `run_replicas`
+as arguments of their own (`cond`, `cf`, `general`). A variant is a
+signature, which numba compiles apart: all None is the plain variant,
+`general` True the general one, `general` and `cf` True the context-free
+one, `general` and `cond` True the conditioned one (conditioned estimates,
+`_jit_contexts`: a regular command). The large branches of what the plain
+variant lacks (sampling, whole-task hulls, the detector's statistics) are
+guarded by `general is not None`, those of the stack and the trees' hulls by
+`cf is not None`, those of the contexts by `cond is not None`, which numba
+prunes before it types the kernel when the argument's type is None (only
+then: a test `cf is None` is typed in every variant); the plain variant
+compiles in a quarter of the context-free one's time, the general one in
+half. The small ones (the compact state, dependent outcomes) LLVM folds away
+after the flags are set to False. The
 plain kernel has half the machine code, and takes a third less time per
 episode. Each replica's loop also prefetches
 the next replica's block (`_jit_prefetch`): the blocks lie too far apart for
@@ -208,7 +212,7 @@ def _mask(v: np.ndarray, i0: int, K: int, top_bit: int) -> np.uint64:
 
 @njit(cache=True, nogil=True, error_model="numpy", _nrt=False)
 def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, sim, streams,
-                 scratch, hulls, listen, sums, contexts, tag0, general, cf):
+                 scratch, hulls, listen, sums, contexts, tag0, general, cf, cond):
     """Run one episode for replicas lo..hi-1 with chunk c's scratch (module docstring).
 
     status[0] says how it ended (DONE, or GROW, HULLS, LIMIT, OVERFLOW for replica
@@ -219,8 +223,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
      start, rho, null_J, S, B, n_syms, pushed) = tables
     sq, sR, sW, sx, ss, sWq, sp, su, sWp = slots
     (f_R, f_q, f_p, abort, greedy, limit, scheme, step, resolution, by_task, cp, detect,
-     ph_delta, ph_threshold, ph_error, ph_scaled, explore, two, leader, challenges,
-     conditioned, _cf, _general) = opts
+     ph_delta, ph_threshold, ph_error, ph_scaled, explore, two, leader, challenges, _cond,
+     _cf, _general) = opts
     (rew, bound, val_start, val_count, valuing, prior, confidence, q0, p0, order,
      used, trees) = variants
     f8, f4, i8, i4 = blocks
@@ -278,8 +282,6 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         # (what `general is not None` guards below is pruned before typing)
         sampling, by_task, cp, detect, dependent = False, False, False, False, False
         explore, two = 0.0, False
-    if cf is not None:   # a context-free command has no contexts (the options refuse them)
-        conditioned = False
     line = 16 if cp else 8                       # slots per cache line
     for r in range(lo, hi):
         if r + 1 < hi:                           # the next replica's block, while this runs
@@ -308,9 +310,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         # the hulls under this episode's sample (top-two: the leader's, or a challenger's;
         # with conditioned estimates, every site's sample and hulls over the context graph)
         if general is not None and sampling and (by_task or two):
-            ctx_on = False
-            if cf is None and conditioned:
-                ctx_on = True
+            if cond is not None:
                 for u_ in range(c_sites.size):
                     z = _csample(c_sites[u_], z, gg, tag, c_smp, rho)
             else:
@@ -318,10 +318,10 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     z = _sample(z, gg, used[u_], tag, st_t, theta, tbest, tR, tC, f8, f4, cp,
                                 blk, sR, sW, first_act, n_act, cost, rho)
             built = False
-            if cf is None and two:       # (top-two runs regular commands only: pruned there)
+            if cf is None and two:       # (top-two runs regular commands only)
                 z, u = uniform(z, gg)
                 if u >= leader:          # a challenger: the first sample whose best task differs
-                    if by_task and not _build_sample(ctx_on, tR, tC, grammar, order, c_tR,
+                    if by_task and not _build_sample(cond, tR, tC, grammar, order, c_tR,
                                                      c_tC, c_grammar, c_order, hR, hC, hN, cR,
                                                      cC):
                         status[0] = HULLS
@@ -330,9 +330,8 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     plan = (start, limit, by_task, explore, grammar, (first_act, n_act),
                             (tbest, tR, tC), (i8, i4, cp, blk, su, sx), (empty, hR, hC, hN),
                             rho, null_J, seen,
-                            (ctx_on, c_start, c_next, c_site, c_tbest, c_tR, c_tC, c_grammar,
-                             c_empty))
-                    code, n_d, n_a = _plan(True, d_i, x_a, 0, 0, plan)
+                            (c_start, c_next, c_site, c_tbest, c_tR, c_tC, c_grammar, c_empty))
+                    code, n_d, n_a = _plan(True, d_i, x_a, 0, 0, plan, cond)
                     if code == 2:
                         status[0] = GROW
                         status[1] = r
@@ -344,7 +343,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     for _ in range(challenges):
                         for u_ in range(used.size):
                             st_t[used[u_]] = 0
-                        if ctx_on:
+                        if cond is not None:
                             for u_ in range(c_sites.size):
                                 c_sts[c_sites[u_]] = 0
                             for u_ in range(c_sites.size):
@@ -354,20 +353,20 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                                 z = _sample(z, gg, used[u_], tag, st_t, theta, tbest, tR, tC,
                                             f8, f4, cp, blk, sR, sW, first_act, n_act, cost,
                                             rho)
-                        if by_task and not _build_sample(ctx_on, tR, tC, grammar, order, c_tR,
+                        if by_task and not _build_sample(cond, tR, tC, grammar, order, c_tR,
                                                          c_tC, c_grammar, c_order, hR, hC, hN,
                                                          cR, cC):
                             status[0] = HULLS
                             status[1] = r
                             return
-                        if _plan(False, d_i, x_a, n_d, n_a, plan)[0] == 1:
+                        if _plan(False, d_i, x_a, n_d, n_a, plan, cond)[0] == 1:
                             break
                     built = by_task              # the kept sample's hulls are built
             if by_task and not built:
                 if cf is not None and context_free:
                     built = tree_build(tR, tC, t_order, syms, t_nt, t_tr, first_prod, n_alt)
                 else:
-                    built = _build_sample(ctx_on, tR, tC, grammar, order, c_tR, c_tC,
+                    built = _build_sample(cond, tR, tC, grammar, order, c_tR, c_tC,
                                           c_grammar, c_order, hR, hC, hN, cR, cC)
                 if not built:
                     status[0] = HULLS
@@ -465,10 +464,10 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 i += k_f
             elif K > 1:
                 if general is not None and sampling:
-                    if cf is None and conditioned and by_task:
+                    if cond is not None and by_task:
                         alternatives(node, R_pre, C_pre, emp, c_tR, c_tC, c_grammar, c_empty,
                                      hR, hC, hN, rho, null_J, seen)
-                    elif cf is None and conditioned:
+                    elif cond is not None:
                         for k in range(K):
                             z, seen[k] = _csampled_J(node, k, n_terms[i + k], z, gg, tag,
                                                      c_site, c_smp, rho, null_J)
@@ -497,16 +496,16 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                         cum = cum + _ld(f8, f4, cp, blk + sp[i + k])
                     i += k
             d_i[nd] = i
-            if general is not None and cf is None and conditioned:
+            if cond is not None:
                 c_node[nd] = node
             nd += 1
             for j in range(n_terms[i]):
                 e = terms[i, j]
                 site = -1                    # where it runs (conditioned estimates)
-                if general is not None and cf is None and conditioned:
+                if cond is not None:
                     site = c_site[node, i - first_prod[x], j]
                 if general is not None and sampling and by_task:
-                    if cf is None and conditioned:
+                    if cond is not None:
                         R_pre = R_pre * c_tR[site]
                         C_pre = C_pre + c_tC[site]
                     else:
@@ -538,7 +537,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                         k_f = _forced(i8, i4, cp, blk, sx, a0, KA, explore)
                     if k_f >= 0:
                         a += k_f
-                    elif general is not None and sampling and cf is None and conditioned:
+                    elif cond is not None and sampling:
                         z = _csample(site, z, gg, tag, c_smp, rho)
                         a = c_tbest[site]
                     elif general is not None and sampling:
@@ -563,7 +562,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 if dependent and row_of[e] >= 0:
                     dep[row_of[e]] = 1 if o else 2
                 x_e[nx], x_a[nx], x_o[nx] = e, a, o
-                if general is not None and cf is None and conditioned:
+                if cond is not None:
                     c_xsite[nx] = site
                 nx += 1
                 if measuring:
@@ -577,7 +576,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     alive = False
             if grow:
                 break
-            if general is not None and cf is None and conditioned:
+            if cond is not None:
                 node = c_next[node, i - first_prod[x]]
             x = nxt[i]
         if grow:
@@ -612,7 +611,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             a = x_a[k]
             o_ = 1.0 if x_o[k] else 0.0
             m = 0                           # its context's slot (conditioned estimates)
-            if general is not None and cf is None and conditioned:
+            if cond is not None:
                 site = c_xsite[k]
                 m = c_first[site] + (a - first_act[x_e[k]]) + (0 if clean else c_half)
                 get(m, tag, c_st, c_R, c_W, c_state, cb, c_M)
@@ -621,7 +620,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             if general is not None and detect and ph_error:
                 # its prediction error, before learning from it (by the estimate that
                 # predicted it, and that estimate's weight)
-                if general is not None and cf is None and conditioned:
+                if cond is not None:
                     watched = o_ - combine(sRv[a], c_R[m], c_W[m], c_k)
                     n_ = c_W[m] + c_k
                 else:
@@ -632,7 +631,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
             W = f_R * sWv[a] + 1.0
             sWv[a] = W
             sRv[a] += (o_ - sRv[a]) / W
-            if general is not None and cf is None and conditioned:
+            if cond is not None:
                 learn(m, o_, f_R, c_R, c_W)
             if general is not None and detect and \
                     _page_hinkley(dS, a, watched, ph_delta, ph_threshold, ph_error):
@@ -642,7 +641,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         # estimates favour where the task they make best runs each subset and primitive
         c_val = ((c_prim, c_first, c_k, c_stv, c_vR, c_vC), (c_st, c_R, c_W, c_state, cb, c_M),
                  (st_e, sRv, sqv), (f8, f4, cp, blk, sR, sq), (first_act, n_act, cost))
-        if general is not None and cf is None and conditioned and sampling:
+        if cond is not None and sampling:
             code = _targets(tag, by_task, limit, start, grammar, c_grammar, c_order, c_site,
                             c_next, c_start, c_sites, c_val, (p_st, p_vR, p_vC),
                             (w_node, w_k, t_st, t_first, ts_st, t_site), (hR, hC, hN, cR, cC),
@@ -664,7 +663,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 a = x_a[k]
                 lri_update(sqv, a0, KA, a - a0, rew[a, 1 if x_o[k] else 0], step)
                 continue
-            if general is not None and cf is None and conditioned:
+            if cond is not None:
                 # towards the action of least J at the site where it ran (its conditioned
                 # estimates there, clean), computed once per site
                 site = c_xsite[k]
@@ -691,7 +690,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         # (with conditioned estimates: over the context graph, its sites valued there; a
         # sampling scheme's by their actions of least J)
         c_greedy = greedy or sampling
-        if general is not None and cf is None and whole and conditioned:
+        if cond is not None and whole:
             for u_ in range(c_sites.size):
                 _site_value(c_sites[u_], tag, c_val, rho, c_greedy, tmpR, tmpq, ident)
             if not build(c_vR, c_vC, c_grammar, c_order, hR, hC, hN, cR, cC):
@@ -772,7 +771,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                             status[1] = r
                             return
                         tie(seen, K, lam_p, i0)
-                    elif general is not None and cf is None and conditioned:
+                    elif cond is not None:
                         # where the derivation used xx (a sampling scheme: where the task the
                         # estimates make best does, after its terminals before)
                         at, Rq, Cq, eq = c_node[k], R_pre, C_pre, emp
@@ -811,7 +810,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     status[1] = r
                     return
                 w_top = expand(stk, stk_own, w_top, pushed, n_syms, i, k)
-            elif general is not None and cf is None and conditioned and whole:
+            elif cond is not None and whole:
                 for j in range(L):
                     site = c_site[c_node[k], i - first_prod[xx], j]
                     R_pre = R_pre * c_vR[site]
@@ -845,7 +844,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                 base = ((r * S + s) * A + a) * 7
                 for m in range(7):
                     det[base + m] = dS[a, m]
-        if general is not None and cf is None and conditioned:
+        if cond is not None:
             clean = True
             for k in range(nx):
                 a = x_a[k]
@@ -873,7 +872,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         for k in range(n_fired):
             a = fired[k]
             e = act_prim[a]
-            if general is not None and cf is None and conditioned:
+            if cond is not None:
                 restart(a, c_slot_start, c_slot_count, c_slots, c_state, cb, c_M)
             _st(f8, f4, cp, blk + sR[a], prior[s, a])
             _st(f8, f4, cp, blk + sW[a], confidence[s, a])
@@ -1109,8 +1108,8 @@ def _execute(e: int, z: np.uint64, gg: np.uint64, tag: int, nx: int, cap_x: int,
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, plan: tuple
-          ) -> tuple[int, int, int]:
+def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, plan: tuple,
+          cond: bool | None) -> tuple[int, int, int]:
     """The task a sample makes best (top-two; `Learner`'s `_plan`): from the start symbol,
     each conflicting choice forced (exploration) or of least J under the sample (its own
     terminals, or the best whole task through it with the sample's hulls), each terminal's
@@ -1125,8 +1124,9 @@ def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, pl
     tbest, tR, tC = thompson
     i8, i4, cp, blk, su, sx = counts
     empty, hR, hC, hN = hulls
-    # conditioned estimates: the sample is the sites' (`_csample`), over the context graph
-    on, node, c_next, c_site, c_tbest, c_tR, c_tC, c_grammar, c_empty = contexts
+    # conditioned estimates (`cond` True, the kernel's variant flag: compiled apart): the
+    # sample is the sites' (`_csample`), over the context graph
+    node, c_next, c_site, c_tbest, c_tR, c_tC, c_grammar, c_empty = contexts
     x, steps, kd, ka = start, 0, 0, 0
     R_pre, C_pre, emp = 1.0, 0.0, True
     while x >= 0 and steps < limit:
@@ -1137,13 +1137,13 @@ def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, pl
         if K > 1:
             k = _forced(i8, i4, cp, blk, su, i, K, explore) if explore > 0.0 else -1
             if k < 0:
-                if by_task and on:
+                if cond is not None and by_task:
                     alternatives(node, R_pre, C_pre, emp, c_tR, c_tC, c_grammar, c_empty, hR,
                                  hC, hN, rho, null_J, seen)
                 elif by_task:
                     alternatives(x, R_pre, C_pre, emp, tR, tC, grammar, empty, hR, hC, hN,
                                  rho, null_J, seen)
-                elif on:
+                elif cond is not None:
                     for kk in range(K):
                         seen[kk] = _sites_sampled_J(node, kk, n_terms[i + kk], c_site, c_tR,
                                                     c_tC, rho, null_J)
@@ -1164,12 +1164,12 @@ def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, pl
         kd += 1
         for j in range(n_terms[i]):
             e = terms[i, j]
-            site = c_site[node, k, j] if on else -1
+            site = c_site[node, k, j] if cond is not None else -1
             a0, KA = first_act[e], n_act[e]
             a = a0
             if KA > 1:
                 kf = _forced(i8, i4, cp, blk, sx, a0, KA, explore) if explore > 0.0 else -1
-                a = a0 + kf if kf >= 0 else (c_tbest[site] if on else tbest[e])
+                a = a0 + kf if kf >= 0 else (c_tbest[site] if cond is not None else tbest[e])
             if record:
                 if ka >= x_a.size:
                     return 2, kd, ka
@@ -1178,10 +1178,10 @@ def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, pl
                 return 1, kd, ka
             ka += 1
             if by_task:
-                R_pre = R_pre * (c_tR[site] if on else tR[e])
-                C_pre = C_pre + (c_tC[site] if on else tC[e])
+                R_pre = R_pre * (c_tR[site] if cond is not None else tR[e])
+                C_pre = C_pre + (c_tC[site] if cond is not None else tC[e])
                 emp = False
-        if on:
+        if cond is not None:
             node = c_next[node, k]
         x = nxt[i]
     if not record and (kd != n_d or ka != n_a):
@@ -1376,14 +1376,15 @@ def _sites_sampled_J(node: int, k: int, L: int, c_site: np.ndarray, c_tR: np.nda
     return (1.0 - Rp) + rho * Cp
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _build_sample(on: bool, tR: np.ndarray, tC: np.ndarray, grammar: tuple, order: tuple,
+@njit(cache=True, nogil=True, error_model="numpy")
+def _build_sample(cond: bool | None, tR: np.ndarray, tC: np.ndarray, grammar: tuple, order: tuple,
                   c_tR: np.ndarray, c_tC: np.ndarray, c_grammar: tuple, c_order: tuple,
                   hR: np.ndarray, hC: np.ndarray, hN: np.ndarray, cR: np.ndarray,
                   cC: np.ndarray) -> bool:
     """The hulls under the episode's sample: of the primitives over the nonterminals, or
-    (conditioned estimates, `on`) of the sites over the context graph."""
-    if on:
+    (conditioned estimates: `cond` True, the kernel's variant flag) of the sites over the
+    context graph."""
+    if cond is not None:
         return build(c_tR, c_tC, c_grammar, c_order, hR, hC, hN, cR, cC)
     return build(tR, tC, grammar, order, hR, hC, hN, cR, cC)
 
@@ -1565,4 +1566,4 @@ def run_chunks(chunks, ends, status, tables, slots, opts, variants, blocks, det,
         if status[c, 0] != DONE:
             run_replicas(c, status[c, 1], ends[k], status[c], tables, slots, opts, variants,
                          blocks, det, sim, streams, scratch, hulls, listen, sums, contexts,
-                         tag0, opts[-1], opts[-2])
+                         tag0, opts[-1], opts[-2], opts[-3])

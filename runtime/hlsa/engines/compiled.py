@@ -26,10 +26,11 @@ its arrays are handed back at the end (`finish`), and `snapshot` builds a
 state from the blocks.
 
 The kernels compile once per machine (numba's cache, beside the package or
-in `NUMBA_CACHE_DIR`), in three variants (`variant`): the plain one (no
+in `NUMBA_CACHE_DIR`), in four variants (`variant`): the plain one (no
 sampling, whole-task hulls, compact state, detector, dependent outcomes or
 context-free command, whose branches numba prunes), the general one (every
-option, a regular command: no stack) and the context-free one.
+option, a regular command: no stack), the context-free one and the conditioned one
+(conditioned estimates, on a regular command).
 `python -m hlsa.engines` compiles them ahead of time (`main`).
 """
 
@@ -84,20 +85,23 @@ def available() -> bool:
 #: The kernels' variants, each compiled apart (`variant`): the plain one (the paper's scheme
 #: and every estimator or reward scheme with production valuation, full precision, no
 #: detector, independent outcomes, a regular command), the general one (every option, a
-#: regular command) and the context-free one (every option, a context-free command).
-VARIANTS = ("plain", "general", "context-free")
+#: regular command, per-action estimates), the context-free one (every option, a
+#: context-free command) and the conditioned one (every option, a regular command,
+#: conditioned estimates).
+VARIANTS = ("plain", "general", "context-free", "conditioned")
 
 #: About how long numba takes to compile each variant the first time, on an idle 2-core
-#: machine, in seconds. Measured with a fresh cache, one after the other (32, 70 and 160 s
-#: with top-two, forced exploration and the detector on prediction errors compiled in; 42,
-#: 66 and 143 s without them; the single general kernel these replace took 90 to 128 s):
-#: numba prunes the branches a variant does not need before it types the kernel
-#: (`_jit`: each is guarded by a flag of the variant whose type is None there), and typing
-#: the kernel, with its helpers inlined, is most of the time.
-COMPILE_SECONDS = {"plain": 40, "general": 70, "context-free": 160}
+#: machine, in seconds. Measured with a fresh cache, one after the other (40, 69, 154 and
+#: 115 s; conditioned estimates in the general variant made it 137 s, and the context-free
+#: one 238 s, so they are a variant of their own; 42, 66 and 143 s before top-two, forced
+#: exploration and the detector on prediction errors; the single general kernel these
+#: replace took 90 to 128 s): numba prunes the branches a variant does not need before it
+#: types the kernel (`_jit`: each is guarded by a flag of the variant whose type is None
+#: there), and typing the kernel, with its helpers inlined, is most of the time.
+COMPILE_SECONDS = {"plain": 40, "general": 70, "context-free": 160, "conditioned": 120}
 
 #: The position of the variant's flags in the kernel's signature (the options' tuple, whose
-#: last two are `context_free` and `general`).
+#: last three are `conditioned`, `context_free` and `general`).
 _OPTS_ARG = 5
 
 
@@ -105,14 +109,16 @@ def variant(opt: Options, dependent: bool = False, context_free: bool = False) -
     """The kernels' variant (`VARIANTS`) a run with these options needs (with dependent
     outcomes, a context-free command, or not): the plain one unless it samples, values
     whole tasks, keeps a compact state, detects changes or has dependent outcomes (the
-    general one), or derives with a stack (the context-free one). A variant compiled
+    general one), derives with a stack (the context-free one) or conditions its estimates
+    on contexts (the conditioned one). A variant compiled
     without the features it does not need: the plain kernel is half the size of the
     general one, and takes about a third less time per episode."""
     if context_free:
         return "context-free"
+    if ESTIMATORS.of(opt).conditioned:
+        return "conditioned"
     if (SCHEMES.of(opt).samples or VALUATIONS.of(opt).whole_task
-            or opt.precision == "compact" or DETECTORS.of(opt).active or dependent
-            or ESTIMATORS.of(opt).conditioned):
+            or opt.precision == "compact" or DETECTORS.of(opt).active or dependent):
         return "general"
     return "plain"
 
@@ -141,6 +147,8 @@ def _variant_of(flags: tuple[Any, ...]) -> str:
 
     if flags[-2] != types.none:
         return "context-free"
+    if flags[-3] != types.none:
+        return "conditioned"
     return "plain" if flags[-1] == types.none else "general"
 
 
@@ -468,9 +476,8 @@ class CompiledEngine:
                    # top-two: whether it draws challengers, the leader's probability, how many
                    bool(SCHEMES.of(opt).challenges), float(getattr(opt, "leader", 0.5)),
                    int(getattr(opt, "challenges", 0)),
-                   # conditioned estimates
-                   self.contexts.ctx is not None,
-                   # the variant's flags, `context_free` and `general` (`_jit`)
+                   # the variant's flags, `conditioned`, `context_free` and `general` (`_jit`)
+                   True if which == "conditioned" else None,
                    True if which == "context-free" else None,
                    True if which != "plain" else None)
         rew = np.array([[action_reward(lay, a, False), action_reward(lay, a, True)]
@@ -812,9 +819,14 @@ def warm(which: str = "plain") -> float:
     sc = Scenario.parse("[scenario]\nepisodes = 2\n[reliability]\na1 = 0.2\na2 = 0.5\n"
                         "a3 = 0.9\n", m)
     compact = which == "general"
-    opt = Options(precision="compact") if compact else Options()
-    engine = CompiledEngine(lay, 0, opt, LearningState.initial(lay, 2, compact=compact),
-                            np.random.SeedSequence(0), BatchSimulator(sc, 2, 0))
+    opt = (Options(precision="compact") if compact else
+           Options(estimates="context") if which == "conditioned" else Options())
+    st = LearningState.initial(lay, 2, compact=compact)
+    contexts = ESTIMATORS.of(opt).contexts(lay)
+    if contexts is not None:
+        st = st.with_contexts(contexts.n_slots)
+    engine = CompiledEngine(lay, 0, opt, st, np.random.SeedSequence(0),
+                            BatchSimulator(sc, 2, 0))
     # one episode of the context-free example: what it learns from its first makes its
     # grammar supercritical (its long production looks the better)
     for t in range(1 if which == "context-free" else 2):
