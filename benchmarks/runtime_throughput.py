@@ -378,6 +378,9 @@ def worker(kind: str, name: str, replicas: int, episodes: int, record: str,
         sim = hlsa.BatchSimulator(scenario, st.n_replicas, 0)
         if opts.detect != "none":
             st = st.with_detector()
+        contexts = hlsa.learning.ESTIMATORS.of(opts).contexts(lay)
+        if contexts is not None:
+            st = st.with_contexts(contexts.n_slots)
         eng: Any = (Engine(lay, 0, opts, st, np.random.default_rng(0), sim) if engine == "numpy"
                     else CompiledEngine(lay, 0, opts, st, np.random.SeedSequence(0), sim))
         n = st.n_replicas

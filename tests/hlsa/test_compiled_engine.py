@@ -212,15 +212,21 @@ def test_one_replica_with_everything_recorded(paper, lights_off) -> None:
     assert run.state.episodes.sum() == 30
 
 
-def test_snapshots_and_continuing_from_a_state() -> None:
+@pytest.mark.parametrize("options", [Options(), Options(scheme="thompson", estimates="context")])
+def test_snapshots_and_continuing_from_a_state(options: Options) -> None:
+    """Snapshots are the states shorter runs end with (the context slots too), and a run
+    continues from a state."""
     m, sc = small(0.1, episodes=50)
     long = simulate(m, sc, replicas=32, seed=1, episodes=50, snapshots=[20, 50],
-                    engine="compiled")
+                    engine="compiled", options=options)
     assert long.snapshots[50].equals(long.state)
-    short = simulate(m, sc, replicas=32, seed=1, episodes=20, record=False, engine="compiled")
+    short = simulate(m, sc, replicas=32, seed=1, episodes=20, record=False, engine="compiled",
+                     options=options)
     assert long.snapshots[20].equals(short.state)
+    if options.estimates == "context":
+        assert short.state.W_ctx is not None and short.state.W_ctx.sum() > 0
     more = simulate(m, sc, replicas=32, seed=9, episodes=10, state=short.state,
-                    engine="compiled", record=False)
+                    engine="compiled", record=False, options=options)
     assert (more.state.episodes.sum(axis=0) == 30).all()
     assert short.state.episodes.sum() == 32 * 20        # the state given is not touched
 

@@ -178,7 +178,6 @@ def _detector(opt: Options) -> str | None:
     return None if DETECTORS[opt.detect].compiled else f"the change detector {opt.detect!r}"
 
 
-
 #: What the compiled engine refuses: each entry gives why for the options, or None. An
 #: option the kernel does not run gets its entry here (and nowhere else).
 REFUSALS: tuple[Callable[[Options], str | None], ...] = (
