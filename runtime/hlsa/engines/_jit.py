@@ -61,11 +61,34 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._jit_contexts import combine, get, learn, put, restart, view
+from ._jit_contexts import (
+    TARGET_DONE,
+    TARGET_GROW,
+    combine,
+    get,
+    learn,
+    put,
+    restart,
+    sample_J,
+    sample_site,
+    sampled_J,
+    site_value,
+    sites_J,
+    targets,
+    view,
+    walked,
+)
 from ._jit_groups import LRI, SCHEME_CODES, THOMPSON, estimator_update, lri_update, tie
 from ._jit_hulls import alternatives, build
 from ._jit_prefetch import prefetch
-from ._jit_rng import beta, beta_any, seed_streams, uniform
+from ._jit_rng import seed_streams, uniform
+from ._jit_slots import block_estimate as _block_estimate
+from ._jit_slots import estimate as _estimate
+from ._jit_slots import iadd as _iadd
+from ._jit_slots import ild as _ild
+from ._jit_slots import ld as _ld
+from ._jit_slots import sample as _sample
+from ._jit_slots import st as _st
 from ._jit_stack import apart, begin, expand, pop, realized
 from ._jit_stamps import align
 from ._jit_trees import tree_alternatives, tree_build, tree_enter, tree_fold
@@ -79,99 +102,8 @@ align()        # before numba loads a cached kernel: a change to any kernel file
 #: replica status[1]; its hulls need more points; its derivation is longer than the limit;
 #: a compact counter would overflow
 DONE, GROW, HULLS, LIMIT, OVERFLOW = 0, 1, 2, 3, 4
-_I32 = 2147483647
-#: sampled reliabilities are kept this far inside (0, 1) before a context's draw
-#: (`hlsa.learning.estimators.context`)
-_EDGE = 1e-9
 
-# -- the blocks, in either precision ----------------------------------------------------
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _ld(f8: np.ndarray, f4: np.ndarray, cp: bool, i: int) -> float:
-    if cp:
-        return np.float64(f4[i])
-    return f8[i]
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _st(f8: np.ndarray, f4: np.ndarray, cp: bool, i: int, v: float) -> None:
-    if cp:
-        f4[i] = v
-    else:
-        f8[i] = v
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _ild(i8: np.ndarray, i4: np.ndarray, cp: bool, i: int) -> int:
-    if cp:
-        return np.int64(i4[i])
-    return i8[i]
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _iadd(i8: np.ndarray, i4: np.ndarray, cp: bool, i: int, d: int) -> bool:
-    """Add d to an integer slot; False (nothing written) when a compact one would overflow."""
-    if cp:
-        v = np.int64(i4[i]) + d
-        if v > _I32:
-            return False
-        i4[i] = v
-    else:
-        i8[i] += d
-    return True
-
-
-# -- estimates ----------------------------------------------------------------------------
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _estimate(R: np.ndarray, q: np.ndarray, base: int, Rs: np.ndarray, qs: np.ndarray, e: int,
-              first_act: np.ndarray, n_act: np.ndarray, cost: np.ndarray, rho: float,
-              greedy: bool) -> tuple[float, float]:
-    """R and C of primitive e from R[base + Rs[a]], q[base + qs[a]] (q-weighted, or of its
-    least-J actions when greedy, exact ties sharing), added in the reference's order."""
-    a0, K = first_act[e], n_act[e]
-    if K == 1:
-        return R[base + Rs[a0]], cost[a0]
-    if not greedy:
-        Re = q[base + qs[a0]] * R[base + Rs[a0]]
-        Ce = q[base + qs[a0]] * cost[a0]
-        for a in range(a0 + 1, a0 + K):
-            Re = Re + q[base + qs[a]] * R[base + Rs[a]]
-            Ce = Ce + q[base + qs[a]] * cost[a]
-        return Re, Ce
-    low = (1.0 - R[base + Rs[a0]]) + rho * cost[a0]
-    for a in range(a0 + 1, a0 + K):
-        Ja = (1.0 - R[base + Rs[a]]) + rho * cost[a]
-        if Ja < low:
-            low = Ja
-    hits = 0
-    for a in range(a0, a0 + K):
-        if (1.0 - R[base + Rs[a]]) + rho * cost[a] == low:
-            hits += 1
-    share = 1.0 if hits == 1 else 1.0 / hits
-    w = share if (1.0 - R[base + Rs[a0]]) + rho * cost[a0] == low else 0.0
-    Re = w * R[base + Rs[a0]]
-    Ce = w * cost[a0]
-    for a in range(a0 + 1, a0 + K):
-        w = share if (1.0 - R[base + Rs[a]]) + rho * cost[a] == low else 0.0
-        Re = Re + w * R[base + Rs[a]]
-        Ce = Ce + w * cost[a]
-    return Re, Ce
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _block_estimate(f8: np.ndarray, f4: np.ndarray, cp: bool, blk: int, e: int,
-                    sR: np.ndarray, sq: np.ndarray, first_act: np.ndarray, n_act: np.ndarray,
-                    cost: np.ndarray, rho: float, greedy: bool, tmpR: np.ndarray,
-                    tmpq: np.ndarray, ident: np.ndarray) -> tuple[float, float]:
-    """R and C of primitive e from the block (its values read into tmpR, tmpq first)."""
-    a0, K = first_act[e], n_act[e]
-    for a in range(a0, a0 + K):
-        tmpR[a] = _ld(f8, f4, cp, blk + sR[a])
-        tmpq[a] = _ld(f8, f4, cp, blk + sq[a])
-    return _estimate(tmpR, tmpq, 0, ident, ident, e, first_act, n_act, cost, rho, greedy)
+# -- estimates (reading the block: `_jit_slots`) -----------------------------------------
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
@@ -312,7 +244,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         if general is not None and sampling and (by_task or two):
             if cond is not None:
                 for u_ in range(c_sites.size):
-                    z = _csample(c_sites[u_], z, gg, tag, c_smp, rho)
+                    z = sample_site(c_sites[u_], z, gg, tag, c_smp, rho)
             else:
                 for u_ in range(used.size):
                     z = _sample(z, gg, used[u_], tag, st_t, theta, tbest, tR, tC, f8, f4, cp,
@@ -347,7 +279,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                             for u_ in range(c_sites.size):
                                 c_sts[c_sites[u_]] = 0
                             for u_ in range(c_sites.size):
-                                z = _csample(c_sites[u_], z, gg, tag, c_smp, rho)
+                                z = sample_site(c_sites[u_], z, gg, tag, c_smp, rho)
                         else:
                             for u_ in range(used.size):
                                 z = _sample(z, gg, used[u_], tag, st_t, theta, tbest, tR, tC,
@@ -469,7 +401,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                                      hR, hC, hN, rho, null_J, seen)
                     elif cond is not None:
                         for k in range(K):
-                            z, seen[k] = _csampled_J(node, k, n_terms[i + k], z, gg, tag,
+                            z, seen[k] = sampled_J(node, k, n_terms[i + k], z, gg, tag,
                                                      c_site, c_smp, rho, null_J)
                     elif by_task:
                         alternatives(x, R_pre, C_pre, emp, tR, tC, grammar, empty, hR, hC, hN,
@@ -538,7 +470,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     if k_f >= 0:
                         a += k_f
                     elif cond is not None and sampling:
-                        z = _csample(site, z, gg, tag, c_smp, rho)
+                        z = sample_site(site, z, gg, tag, c_smp, rho)
                         a = c_tbest[site]
                     elif general is not None and sampling:
                         z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk,
@@ -642,12 +574,12 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         c_val = ((c_prim, c_first, c_k, c_stv, c_vR, c_vC), (c_st, c_R, c_W, c_state, cb, c_M),
                  (st_e, sRv, sqv), (f8, f4, cp, blk, sR, sq), (first_act, n_act, cost))
         if cond is not None and sampling:
-            code = _targets(tag, by_task, limit, start, grammar, c_grammar, c_order, c_site,
+            code = targets(tag, by_task, limit, start, grammar, c_grammar, c_order, c_site,
                             c_next, c_start, c_sites, c_val, (p_st, p_vR, p_vC),
                             (w_node, w_k, t_st, t_first, ts_st, t_site), (hR, hC, hN, cR, cC),
                             rho, null_J, seen, tmpR)
-            if code != DONE:
-                status[0] = code
+            if code != TARGET_DONE:
+                status[0] = GROW if code == TARGET_GROW else HULLS
                 status[1] = r
                 return
         # -- b: every execution of a multi-action primitive, by the scheme ---------------
@@ -692,7 +624,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
         c_greedy = greedy or sampling
         if cond is not None and whole:
             for u_ in range(c_sites.size):
-                _site_value(c_sites[u_], tag, c_val, rho, c_greedy, tmpR, tmpq, ident)
+                site_value(c_sites[u_], tag, c_val, rho, c_greedy, tmpR, tmpq, ident)
             if not build(c_vR, c_vC, c_grammar, c_order, hR, hC, hN, cR, cC):
                 status[0] = HULLS
                 status[1] = r
@@ -777,14 +709,14 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                         at, Rq, Cq, eq = c_node[k], R_pre, C_pre, emp
                         if sampling and t_st[xx] == tag:
                             at = w_node[t_first[xx]]
-                            Rq, Cq, eq = _walked(t_first[xx], w_node, w_k, c_site, c_grammar,
+                            Rq, Cq, eq = walked(t_first[xx], w_node, w_k, c_site, c_grammar,
                                                  c_vR, c_vC)
                         if whole:
                             alternatives(at, Rq, Cq, eq, c_vR, c_vC, c_grammar, c_empty, hR, hC,
                                          hN, rho, null_J, seen)
                         else:   # each production by its own terminals where they would run
                             for kk in range(K):
-                                seen[kk] = _sites_J(at, kk, n_terms[i0 + kk], tag, c_site,
+                                seen[kk] = sites_J(at, kk, n_terms[i0 + kk], tag, c_site,
                                                     c_val, rho, c_greedy, null_J, tmpR, tmpq,
                                                     ident)
                         tie(seen, K, lam_p, i0)
@@ -1145,7 +1077,7 @@ def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, pl
                                  rho, null_J, seen)
                 elif cond is not None:
                     for kk in range(K):
-                        seen[kk] = _sites_sampled_J(node, kk, n_terms[i + kk], c_site, c_tR,
+                        seen[kk] = sample_J(node, kk, n_terms[i + kk], c_site, c_tR,
                                                     c_tC, rho, null_J)
                 else:
                     for kk in range(K):
@@ -1219,33 +1151,6 @@ def _truth(a: int, ts: int, rel: np.ndarray, dependent: bool, status: np.ndarray
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _sample(z: np.uint64, g: np.uint64, e: int, tag: int, st_t: np.ndarray, theta: np.ndarray,
-            tbest: np.ndarray, tR: np.ndarray, tC: np.ndarray, f8: np.ndarray, f4: np.ndarray,
-            cp: bool, blk: int, sR: np.ndarray, sW: np.ndarray, first_act: np.ndarray,
-            n_act: np.ndarray, cost: np.ndarray, rho: float) -> np.uint64:
-    """Thompson's sample of primitive e's actions in this episode (once): theta from
-    Beta(1 + R*W, 1 + (1 - R)*W) of each action; its action of least sampled J (the first
-    on a tie), whose theta and cost are e's values under the sample."""
-    if st_t[e] == tag:
-        return z
-    st_t[e] = tag
-    a0, K = first_act[e], n_act[e]
-    best = a0
-    low = 0.0
-    for a in range(a0, a0 + K):
-        R = _ld(f8, f4, cp, blk + sR[a])
-        W = _ld(f8, f4, cp, blk + sW[a])
-        z, t = beta(z, g, 1.0 + R * W, 1.0 + (1.0 - R) * W)
-        theta[a] = t
-        Ja = (1.0 - t) + rho * cost[a]
-        if a == a0 or Ja < low:
-            best, low = a, Ja
-    tbest[e] = best
-    tR[e], tC[e] = theta[best], cost[best]
-    return z
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _value(e: int, tag: int, st_e: np.ndarray, st_v: np.ndarray, vR: np.ndarray,
            vC: np.ndarray, sRv: np.ndarray, sqv: np.ndarray, f8: np.ndarray, f4: np.ndarray,
            cp: bool, blk: int, sR: np.ndarray, sq: np.ndarray, first_act: np.ndarray,
@@ -1264,118 +1169,6 @@ def _value(e: int, tag: int, st_e: np.ndarray, st_v: np.ndarray, vR: np.ndarray,
                                        rho, greedy, tmpR, tmpq, ident)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _site_value(site: int, tag: int, val: tuple, rho: float, greedy: bool, tmpR: np.ndarray,
-                tmpq: np.ndarray, ident: np.ndarray) -> None:
-    """c_vR[site], c_vC[site]: the site's primitive task valued there after steps a and b
-    (conditioned estimates, clean; q-weighted, or of the least J when greedy), once per
-    episode (`Learner`'s `_Conditioned.values`)."""
-    (c_prim, c_first, c_k, c_stv, c_vR, c_vC), slots, learned, block, acts = val
-    c_st, c_R, c_W, c_state, cb, c_M = slots
-    st_e, sRv, sqv = learned
-    f8, f4, cp, blk, sR, sq = block
-    first_act, n_act, cost = acts
-    if c_stv[site] == tag:
-        return
-    c_stv[site] = tag
-    e = c_prim[site]
-    a0, K = first_act[e], n_act[e]
-    own = st_e[e] == tag                 # learned in this episode: in the scratch
-    for a in range(a0, a0 + K):
-        tmpR[a] = sRv[a] if own else _ld(f8, f4, cp, blk + sR[a])
-        tmpq[a] = sqv[a] if own else _ld(f8, f4, cp, blk + sq[a])
-    view(c_first[site], a0, K, tmpR, c_k, tag, c_st, c_R, c_W, c_state, cb, c_M, tmpR)
-    c_vR[site], c_vC[site] = _estimate(tmpR, tmpq, 0, ident, ident, e, first_act, n_act, cost,
-                                       rho, greedy)
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _sites_J(node: int, k: int, L: int, tag: int, c_site: np.ndarray, val: tuple, rho: float,
-             greedy: bool, null_J: float, tmpR: np.ndarray, tmpq: np.ndarray,
-             ident: np.ndarray) -> float:
-    """J of production k of a context node valued by its L terminals at their sites
-    (`Learner`'s `_sites_cost`)."""
-    if L == 0:
-        return null_J
-    c_vR, c_vC = val[0][4], val[0][5]
-    site = c_site[node, k, 0]
-    _site_value(site, tag, val, rho, greedy, tmpR, tmpq, ident)
-    Rp, Cp = c_vR[site], c_vC[site]
-    for j in range(1, L):
-        site = c_site[node, k, j]
-        _site_value(site, tag, val, rho, greedy, tmpR, tmpq, ident)
-        Rp = Rp * c_vR[site]
-        Cp = Cp + c_vC[site]
-    return (1.0 - Rp) + rho * Cp
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _csample(site: int, z: np.uint64, gg: np.uint64, tag: int, smp: tuple, rho: float
-             ) -> np.uint64:
-    """Thompson's sample at a site with conditioned estimates (once per episode): each
-    action's theta (`_sample`, once per primitive), then its clean context's reliability
-    from Beta(k*t + Wc*Rc, k*(1 - t) + Wc*(1 - Rc)), t = theta kept inside (0, 1)
-    (`ContextEstimates.draw`); the action of least sampled J there (the first on a tie),
-    whose reliability and cost are the site's values under the sample."""
-    (c_prim, c_first, c_k, c_sts, c_tbest, c_tR, c_tC, c_state, cb, c_M), thompson, block, \
-        acts = smp
-    st_t, theta, tbest, tR, tC = thompson
-    f8, f4, cp, blk, sR, sW = block
-    first_act, n_act, cost = acts
-    if c_sts[site] == tag:
-        return z
-    c_sts[site] = tag
-    e = c_prim[site]
-    z = _sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR, sW, first_act,
-                n_act, cost, rho)
-    a0, K = first_act[e], n_act[e]
-    l0 = c_first[site]
-    best, low, bR = a0, 0.0, 0.0
-    for a in range(a0, a0 + K):
-        m = l0 + (a - a0)
-        Rc, Wc = c_state[cb + m], c_state[cb + c_M + m]    # the episode has not learned yet
-        t = min(max(theta[a], _EDGE), 1.0 - _EDGE)
-        z, ts = beta_any(z, gg, c_k * t + Wc * Rc, c_k * (1.0 - t) + Wc * (1.0 - Rc))
-        Ja = (1.0 - ts) + rho * cost[a]
-        if a == a0 or Ja < low:
-            best, low, bR = a, Ja, ts
-    c_tbest[site] = best
-    c_tR[site], c_tC[site] = bR, cost[best]
-    return z
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _csampled_J(node: int, k: int, L: int, z: np.uint64, gg: np.uint64, tag: int,
-                c_site: np.ndarray, smp: tuple, rho: float, null_J: float
-                ) -> tuple[np.uint64, float]:
-    """J of production k of a context node by its own terminals' sampled site values."""
-    if L == 0:
-        return z, null_J
-    c_tR, c_tC = smp[0][5], smp[0][6]
-    Rp, Cp = 1.0, 0.0
-    for j in range(L):
-        site = c_site[node, k, j]
-        z = _csample(site, z, gg, tag, smp, rho)
-        Rp = Rp * c_tR[site]
-        Cp = Cp + c_tC[site]
-    return z, (1.0 - Rp) + rho * Cp
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _sites_sampled_J(node: int, k: int, L: int, c_site: np.ndarray, c_tR: np.ndarray,
-                     c_tC: np.ndarray, rho: float, null_J: float) -> float:
-    """J of production k of a context node by its own terminals' sampled site values (every
-    site sampled already)."""
-    if L == 0:
-        return null_J
-    Rp, Cp = 1.0, 0.0
-    for j in range(L):
-        site = c_site[node, k, j]
-        Rp = Rp * c_tR[site]
-        Cp = Cp + c_tC[site]
-    return (1.0 - Rp) + rho * Cp
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
 def _build_sample(cond: bool | None, tR: np.ndarray, tC: np.ndarray, grammar: tuple, order: tuple,
                   c_tR: np.ndarray, c_tC: np.ndarray, c_grammar: tuple, c_order: tuple,
@@ -1387,123 +1180,6 @@ def _build_sample(cond: bool | None, tR: np.ndarray, tC: np.ndarray, grammar: tu
     if cond is not None:
         return build(c_tR, c_tC, c_grammar, c_order, hR, hC, hN, cR, cC)
     return build(tR, tC, grammar, order, hR, hC, hN, cR, cC)
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _plan_site(site: int, tag: int, val: tuple, plan: tuple, rho: float, tmpR: np.ndarray
-               ) -> None:
-    """A site's values for the targets (`_targets`): its action of least J under the
-    conditioned estimates after step a (the first on a tie), that estimate and its cost."""
-    (c_prim, c_first, c_k, _stv, _vR, _vC), slots, learned, block, acts = val
-    c_st, c_R, c_W, c_state, cb, c_M = slots
-    st_e, sRv, _sqv = learned
-    f8, f4, cp, blk, sR, _sq = block
-    first_act, n_act, cost = acts
-    p_st, p_vR, p_vC = plan
-    if p_st[site] == tag:
-        return
-    p_st[site] = tag
-    e = c_prim[site]
-    a0, K = first_act[e], n_act[e]
-    own = st_e[e] == tag
-    for a in range(a0, a0 + K):
-        tmpR[a] = sRv[a] if own else _ld(f8, f4, cp, blk + sR[a])
-    view(c_first[site], a0, K, tmpR, c_k, tag, c_st, c_R, c_W, c_state, cb, c_M, tmpR)
-    best = a0
-    low = (1.0 - tmpR[a0]) + rho * cost[a0]
-    for a in range(a0 + 1, a0 + K):
-        Ja = (1.0 - tmpR[a]) + rho * cost[a]
-        if Ja < low:
-            best, low = a, Ja
-    p_vR[site], p_vC[site] = tmpR[best], cost[best]
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
-def _targets(tag: int, by_task: bool, limit: int, start: int, grammar: tuple, c_grammar: tuple,
-             c_order: tuple, c_site: np.ndarray, c_next: np.ndarray, c_start: int,
-             c_sites: np.ndarray, val: tuple, plan: tuple, walk: tuple, hulls: tuple,
-             rho: float, null_J: float, seen: np.ndarray, tmpR: np.ndarray) -> int:
-    """Where the task the estimates make best runs each subset and primitive, for a
-    sampling scheme's steps b and c with conditioned estimates (`Learner`'s `_Targets`):
-    each site valued by its action of least J under the estimates after step a, the walk
-    from the start symbol choosing at each node the production of least J (its own
-    terminals, or the best whole task through it with these values' hulls; the first on a
-    tie), up to the derivation limit: each step's node and production (w_node, w_k), the
-    step each nonterminal is first met (t_first, stamped by t_st) and the site each
-    primitive first runs at (t_site, stamped by ts_st). DONE, or HULLS or GROW when the
-    scratch is too small."""
-    n_terms, terms, nxt, first_prod, n_alt = grammar
-    _, p_vR, p_vC = plan
-    w_node, w_k, t_st, t_first, ts_st, t_site = walk
-    hR, hC, hN, cR, cC = hulls
-    if by_task:
-        for u in range(c_sites.size):
-            _plan_site(c_sites[u], tag, val, plan, rho, tmpR)
-        if not build(p_vR, p_vC, c_grammar, c_order, hR, hC, hN, cR, cC):
-            return HULLS
-    x, node, n_w = start, c_start, 0
-    R_pre, C_pre, emp = 1.0, 0.0, True
-    while x >= 0 and n_w < limit:
-        if n_w >= w_node.size:
-            return GROW
-        if t_st[x] != tag:
-            t_st[x] = tag
-            t_first[x] = n_w
-        K = n_alt[x]
-        k = 0
-        if K > 1:
-            if by_task:
-                alternatives(node, R_pre, C_pre, emp, p_vR, p_vC, c_grammar, c_order[4], hR,
-                             hC, hN, rho, null_J, seen)
-            else:
-                for kk in range(K):
-                    L = n_terms[first_prod[x] + kk]
-                    if L == 0:
-                        seen[kk] = null_J
-                        continue
-                    Rp, Cp = 1.0, 0.0
-                    for j in range(L):
-                        site = c_site[node, kk, j]
-                        _plan_site(site, tag, val, plan, rho, tmpR)
-                        Rp = Rp * p_vR[site]
-                        Cp = Cp + p_vC[site]
-                    seen[kk] = (1.0 - Rp) + rho * Cp
-            for kk in range(1, K):
-                if seen[kk] < seen[k]:
-                    k = kk
-        w_node[n_w], w_k[n_w] = node, k
-        n_w += 1
-        i = first_prod[x] + k
-        for j in range(n_terms[i]):
-            site = c_site[node, k, j]
-            e = terms[i, j]
-            if ts_st[e] != tag:
-                ts_st[e] = tag
-                t_site[e] = site
-            if by_task:
-                R_pre = R_pre * p_vR[site]
-                C_pre = C_pre + p_vC[site]
-                emp = False
-        node = c_next[node, k]
-        x = nxt[i]
-    return DONE
-
-
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _walked(n: int, w_node: np.ndarray, w_k: np.ndarray, c_site: np.ndarray, c_grammar: tuple,
-            vR: np.ndarray, vC: np.ndarray) -> tuple[float, float, bool]:
-    """R (product, in order), C (sum) of the terminals of the first n steps of the
-    targets' walk, valued by vR, vC (their sites), and whether there are none."""
-    g_n_terms, g_first = c_grammar[0], c_grammar[3]
-    R, C, empty = 1.0, 0.0, True
-    for u in range(n):
-        node, k = w_node[u], w_k[u]
-        for j in range(g_n_terms[g_first[node] + k]):
-            site = c_site[node, k, j]
-            R = R * vR[site]
-            C = C + vC[site]
-            empty = False
-    return R, C, empty
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
