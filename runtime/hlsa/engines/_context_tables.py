@@ -21,7 +21,7 @@ import numpy as np
 from ..learning.contexts import Contexts
 from ..learning.state import LearningState
 from ..model.layout import Layout
-from ._hulls import HullOrder
+from ._hulls import HullOrder, order_arrays
 
 __all__ = ["ContextTables"]
 
@@ -72,12 +72,6 @@ class ContextTables:
             terms[j, :len(sites)] = sites
             nxt_of[j] = nxt
         order = HullOrder(lay, command, g)
-        seq = np.array([x for comp, _ in order.components for x in comp], dtype=_I)
-        comp_len = np.array([len(comp) for comp, _ in order.components], dtype=_I)
-        comp_start = np.concatenate(([0], np.cumsum(comp_len)[:-1])).astype(_I)
-        cyclic = np.array([cyc for _, cyc in order.components], dtype=bool)
-        empty = np.zeros(n_nodes, dtype=bool)
-        empty[list(order.empty)] = True
         by_action = [contexts.slots_of_action(a) for a in range(A)]
         count = np.array([len(s) for s in by_action], dtype=_I)
         start = np.concatenate(([0], np.cumsum(count)[:-1])).astype(_I)
@@ -89,7 +83,7 @@ class ContextTables:
                        int(contexts.n_slots), float(shrinkage), start, count, flat,
                        np.asarray(contexts.site_range[command], dtype=_I),
                        (n_terms, terms, nxt_of, first_prod, n_alt),
-                       (seq, comp_start, comp_len, cyclic, empty))
+                       order_arrays(order.components, order.empty, n_nodes))
 
     # -- the slots ----------------------------------------------------------------
 

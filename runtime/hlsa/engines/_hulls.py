@@ -12,7 +12,7 @@ learner's (`Hulls`), so that both engines value productions identically.
 
 from __future__ import annotations
 
-from collections.abc import Hashable
+from collections.abc import Hashable, Iterable
 
 import numpy as np
 
@@ -22,7 +22,7 @@ from ..model.graph import components as _components
 from ..model.layout import Layout
 from ._tables import Tables
 
-__all__ = ["GroupHulls", "HullOrder", "chain"]
+__all__ = ["GroupHulls", "HullOrder", "chain", "order_arrays"]
 
 
 class GroupHulls:
@@ -136,6 +136,21 @@ class HullOrder:
         succ = {x: graph.successors(x) for x in graph.nodes}
         self.components: list[tuple[list[int], bool]] = [
             (comp, len(comp) > 1 or comp[0] in succ[comp[0]]) for comp in _components(succ)]
+
+
+def order_arrays(components: list[tuple[list[int], bool]], empty: Iterable[int], n: int
+                 ) -> tuple[np.ndarray, ...]:
+    """An order's components as the compiled kernel reads them (`_jit_hulls.build`, and a
+    context-free command's `_jit_trees`): their nodes one after the other, where each
+    component starts, its size, whether it is cyclic; and, per node of n, whether it
+    derives the empty task."""
+    seq = np.array([x for comp, _ in components for x in comp], dtype=np.int64)
+    size = np.array([len(comp) for comp, _ in components], dtype=np.int64)
+    start = np.concatenate(([0], np.cumsum(size)[:-1])).astype(np.int64)
+    cyclic = np.array([cyc for _, cyc in components], dtype=bool)
+    derives = np.zeros(n, dtype=bool)
+    derives[list(empty)] = True
+    return seq, start, size, cyclic, derives
 
 
 class _Ones(dict[int, tuple[float, float]]):

@@ -61,7 +61,7 @@ from ..model.layout import Layout
 from ..simulation.simulator import BatchSimulator
 from ._context_tables import ContextTables
 from ._group import Group
-from ._hulls import HullOrder
+from ._hulls import HullOrder, order_arrays
 from ._kernel import TraceRow, listener_nbytes
 from ._stack import StackTables
 from ._state_blocks import Blocks
@@ -494,19 +494,14 @@ class CompiledEngine:
         val_start = np.concatenate(([0], np.cumsum(val_count)[:-1])).astype(np.int64)
         flat = np.array([x for v in valuing for x in v], dtype=np.int64)
         order = HullOrder(lay, command)
-        seq = np.array([x for comp, _ in order.components for x in comp], dtype=np.int64)
-        comp_len = np.array([len(comp) for comp, _ in order.components], dtype=np.int64)
-        comp_start = np.concatenate(([0], np.cumsum(comp_len)[:-1])).astype(np.int64)
-        cyclic = np.array([cyc for _, cyc in order.components], dtype=bool)
-        empty = np.zeros(X, dtype=bool)
-        empty[list(order.empty)] = True
         used = np.array(lay.used_primitives(command), dtype=np.int64)
         self._D = (rew, bound, val_start, val_count, flat,
                    _copy(lay.prior, np.float64),
                    _copy(np.broadcast_to(lay.confidence, (S, A)), np.float64),
                    _copy(lay.q0, np.float64),
                    _copy(lay.p0, np.float64),
-                   (seq, comp_start, comp_len, cyclic, empty), used, self._tree_order(lay, command))
+                   order_arrays(order.components, order.empty, X), used,
+                   self._tree_order(lay, command))
         dep = env.dependence
         if dep is None:
             self._dep = (False, np.zeros(A, dtype=bool), np.zeros(0, dtype=np.int64),
@@ -532,13 +527,7 @@ class CompiledEngine:
             return (np.zeros(0, dtype=i8), np.zeros(0, dtype=i8), np.zeros(0, dtype=i8),
                     np.zeros(0, dtype=bool), np.zeros(X, dtype=bool))
         order = TreeOrder(lay, command)
-        seq = np.array([x for comp, _ in order.components for x in comp], dtype=i8)
-        comp_len = np.array([len(comp) for comp, _ in order.components], dtype=i8)
-        comp_start = np.concatenate(([0], np.cumsum(comp_len)[:-1])).astype(i8)
-        cyclic = np.array([cyc for _, cyc in order.components], dtype=bool)
-        empty = np.zeros(X, dtype=bool)
-        empty[list(order.empty)] = True
-        return seq, comp_start, comp_len, cyclic, empty
+        return order_arrays(order.components, order.empty, X)
 
     # -- the listeners' arrays ---------------------------------------------------------
 
