@@ -180,7 +180,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
       t_site_)) = contexts
     c_node, c_xsite, c_R, c_W, c_st = c_node_[c], c_xsite_[c], c_R_[c], c_W_[c], c_st_[c]
     c_lam, c_stl, c_vR, c_vC, c_stv = c_lam_[c], c_stl_[c], c_vR_[c], c_vC_[c], c_stv_[c]
-    # Thompson's sample of the sites; the targets of its p and q (`_targets`)
+    # Thompson's sample of the sites; the targets of its p and q (`_jit_contexts.targets`)
     c_sts, c_tbest, c_tR, c_tC = c_sts_[c], c_tbest_[c], c_tR_[c], c_tC_[c]
     p_st, p_vR, p_vC, w_node, w_k = p_st_[c], p_vR_[c], p_vC_[c], w_node_[c], w_k_[c]
     t_st, t_first, ts_st, t_site = t_st_[c], t_first_[c], ts_st_[c], t_site_[c]
@@ -402,7 +402,7 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                     elif cond is not None:
                         for k in range(K):
                             z, seen[k] = sampled_J(node, k, n_terms[i + k], z, gg, tag,
-                                                     c_site, c_smp, rho, null_J)
+                                                   c_site, c_smp, rho, null_J)
                     elif by_task:
                         alternatives(x, R_pre, C_pre, emp, tR, tC, grammar, empty, hR, hC, hN,
                                      rho, null_J, seen)
@@ -575,9 +575,9 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                  (st_e, sRv, sqv), (f8, f4, cp, blk, sR, sq), (first_act, n_act, cost))
         if cond is not None and sampling:
             code = targets(tag, by_task, limit, start, grammar, c_grammar, c_order, c_site,
-                            c_next, c_start, c_sites, c_val, (p_st, p_vR, p_vC),
+                           c_next, c_start, c_sites, c_val, (p_st, p_vR, p_vC),
                             (w_node, w_k, t_st, t_first, ts_st, t_site), (hR, hC, hN, cR, cC),
-                            rho, null_J, seen, tmpR)
+                           rho, null_J, seen, tmpR)
             if code != TARGET_DONE:
                 status[0] = GROW if code == TARGET_GROW else HULLS
                 status[1] = r
@@ -710,15 +710,15 @@ def run_replicas(c, lo, hi, status, tables, slots, opts, variants, blocks, det, 
                         if sampling and t_st[xx] == tag:
                             at = w_node[t_first[xx]]
                             Rq, Cq, eq = walked(t_first[xx], w_node, w_k, c_site, c_grammar,
-                                                 c_vR, c_vC)
+                                                c_vR, c_vC)
                         if whole:
                             alternatives(at, Rq, Cq, eq, c_vR, c_vC, c_grammar, c_empty, hR, hC,
                                          hN, rho, null_J, seen)
                         else:   # each production by its own terminals where they would run
                             for kk in range(K):
                                 seen[kk] = sites_J(at, kk, n_terms[i0 + kk], tag, c_site,
-                                                    c_val, rho, c_greedy, null_J, tmpR, tmpq,
-                                                    ident)
+                                                   c_val, rho, c_greedy, null_J, tmpR, tmpq,
+                                                   ident)
                         tie(seen, K, lam_p, i0)
                     elif general is not None and whole:
                         alternatives(xx, R_pre, C_pre, emp, vR, vC, grammar, empty, hR, hC,
@@ -1078,7 +1078,7 @@ def _plan(record: bool, d_i: np.ndarray, x_a: np.ndarray, n_d: int, n_a: int, pl
                 elif cond is not None:
                     for kk in range(K):
                         seen[kk] = sample_J(node, kk, n_terms[i + kk], c_site, c_tR,
-                                                    c_tC, rho, null_J)
+                                            c_tC, rho, null_J)
                 else:
                     for kk in range(K):
                         seen[kk] = _production_J(i + kk, n_terms, terms, tR, tC, rho, null_J)

@@ -109,7 +109,7 @@ def view(l0: int, a0: int, K: int, R: np.ndarray, k: float, tag: int, stamp: np.
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def site_value(site: int, tag: int, val: tuple, rho: float, greedy: bool, tmpR: np.ndarray,
-                tmpq: np.ndarray, ident: np.ndarray) -> None:
+               tmpq: np.ndarray, ident: np.ndarray) -> None:
     """c_vR[site], c_vC[site]: the site's primitive task valued there after steps a and b
     (conditioned estimates, clean; q-weighted, or of the least J when greedy), once per
     episode (`Learner`'s `_Conditioned.values`)."""
@@ -129,15 +129,13 @@ def site_value(site: int, tag: int, val: tuple, rho: float, greedy: bool, tmpR: 
         tmpq[a] = sqv[a] if own else ld(f8, f4, cp, blk + sq[a])
     view(c_first[site], a0, K, tmpR, c_k, tag, c_st, c_R, c_W, c_state, cb, c_M, tmpR)
     c_vR[site], c_vC[site] = estimate(tmpR, tmpq, 0, ident, ident, e, first_act, n_act, cost,
-                                       rho, greedy)
-
-
+                                      rho, greedy)
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def sites_J(node: int, k: int, L: int, tag: int, c_site: np.ndarray, val: tuple, rho: float,
-             greedy: bool, null_J: float, tmpR: np.ndarray, tmpq: np.ndarray,
-             ident: np.ndarray) -> float:
+            greedy: bool, null_J: float, tmpR: np.ndarray, tmpq: np.ndarray,
+            ident: np.ndarray) -> float:
     """J of production k of a context node valued by its L terminals at their sites
     (`Learner`'s `_sites_cost`)."""
     if L == 0:
@@ -154,13 +152,11 @@ def sites_J(node: int, k: int, L: int, tag: int, c_site: np.ndarray, val: tuple,
     return (1.0 - Rp) + rho * Cp
 
 
-
-
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def sample_site(site: int, z: np.uint64, gg: np.uint64, tag: int, smp: tuple, rho: float
-             ) -> np.uint64:
+                ) -> np.uint64:
     """Thompson's sample at a site with conditioned estimates (once per episode): each
-    action's theta (`_sample`, once per primitive), then its clean context's reliability
+    action's theta (`_jit_slots.sample`, once per primitive), then its clean context's reliability
     from Beta(k*t + Wc*Rc, k*(1 - t) + Wc*(1 - Rc)), t = theta kept inside (0, 1)
     (`ContextEstimates.draw`); the action of least sampled J there (the first on a tie),
     whose reliability and cost are the site's values under the sample."""
@@ -174,7 +170,7 @@ def sample_site(site: int, z: np.uint64, gg: np.uint64, tag: int, smp: tuple, rh
     c_sts[site] = tag
     e = c_prim[site]
     z = sample(z, gg, e, tag, st_t, theta, tbest, tR, tC, f8, f4, cp, blk, sR, sW, first_act,
-                n_act, cost, rho)
+               n_act, cost, rho)
     a0, K = first_act[e], n_act[e]
     l0 = c_first[site]
     best, low, bR = a0, 0.0, 0.0
@@ -191,12 +187,10 @@ def sample_site(site: int, z: np.uint64, gg: np.uint64, tag: int, smp: tuple, rh
     return z
 
 
-
-
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def sampled_J(node: int, k: int, L: int, z: np.uint64, gg: np.uint64, tag: int,
-                c_site: np.ndarray, smp: tuple, rho: float, null_J: float
-                ) -> tuple[np.uint64, float]:
+              c_site: np.ndarray, smp: tuple, rho: float, null_J: float
+              ) -> tuple[np.uint64, float]:
     """J of production k of a context node by its own terminals' sampled site values."""
     if L == 0:
         return z, null_J
@@ -210,11 +204,9 @@ def sampled_J(node: int, k: int, L: int, z: np.uint64, gg: np.uint64, tag: int,
     return z, (1.0 - Rp) + rho * Cp
 
 
-
-
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def sample_J(node: int, k: int, L: int, c_site: np.ndarray, c_tR: np.ndarray,
-                     c_tC: np.ndarray, rho: float, null_J: float) -> float:
+             c_tC: np.ndarray, rho: float, null_J: float) -> float:
     """J of production k of a context node by its own terminals' sampled site values (every
     site sampled already)."""
     if L == 0:
@@ -227,12 +219,10 @@ def sample_J(node: int, k: int, L: int, c_site: np.ndarray, c_tR: np.ndarray,
     return (1.0 - Rp) + rho * Cp
 
 
-
-
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def target_site(site: int, tag: int, val: tuple, plan: tuple, rho: float, tmpR: np.ndarray
-               ) -> None:
-    """A site's values for the targets (`_targets`): its action of least J under the
+                ) -> None:
+    """A site's values for the targets (`targets`): its action of least J under the
     conditioned estimates after step a (the first on a tie), that estimate and its cost."""
     (c_prim, c_first, c_k, _stv, _vR, _vC), slots, learned, block, acts = val
     c_st, c_R, c_W, c_state, cb, c_M = slots
@@ -258,13 +248,11 @@ def target_site(site: int, tag: int, val: tuple, plan: tuple, rho: float, tmpR: 
     p_vR[site], p_vC[site] = tmpR[best], cost[best]
 
 
-
-
 @njit(cache=True, nogil=True, error_model="numpy")
 def targets(tag: int, by_task: bool, limit: int, start: int, grammar: tuple, c_grammar: tuple,
-             c_order: tuple, c_site: np.ndarray, c_next: np.ndarray, c_start: int,
-             c_sites: np.ndarray, val: tuple, plan: tuple, walk: tuple, hulls: tuple,
-             rho: float, null_J: float, seen: np.ndarray, tmpR: np.ndarray) -> int:
+            c_order: tuple, c_site: np.ndarray, c_next: np.ndarray, c_start: int,
+            c_sites: np.ndarray, val: tuple, plan: tuple, walk: tuple, hulls: tuple,
+            rho: float, null_J: float, seen: np.ndarray, tmpR: np.ndarray) -> int:
     """Where the task the estimates make best runs each subset and primitive, for a
     sampling scheme's steps b and c with conditioned estimates (`Learner`'s `_Targets`):
     each site valued by its action of least J under the estimates after step a, the walk
@@ -331,11 +319,9 @@ def targets(tag: int, by_task: bool, limit: int, start: int, grammar: tuple, c_g
     return TARGET_DONE
 
 
-
-
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def walked(n: int, w_node: np.ndarray, w_k: np.ndarray, c_site: np.ndarray, c_grammar: tuple,
-            vR: np.ndarray, vC: np.ndarray) -> tuple[float, float, bool]:
+           vR: np.ndarray, vC: np.ndarray) -> tuple[float, float, bool]:
     """R (product, in order), C (sum) of the terminals of the first n steps of the
     targets' walk, valued by vR, vC (their sites), and whether there are none."""
     g_n_terms, g_first = c_grammar[0], c_grammar[3]

@@ -31,8 +31,6 @@ def ld(f8: np.ndarray, f4: np.ndarray, cp: bool, i: int) -> float:
     return f8[i]
 
 
-
-
 @njit(cache=True, nogil=True, inline="always")
 def st(f8: np.ndarray, f4: np.ndarray, cp: bool, i: int, v: float) -> None:
     if cp:
@@ -41,15 +39,11 @@ def st(f8: np.ndarray, f4: np.ndarray, cp: bool, i: int, v: float) -> None:
         f8[i] = v
 
 
-
-
 @njit(cache=True, nogil=True, inline="always")
 def ild(i8: np.ndarray, i4: np.ndarray, cp: bool, i: int) -> int:
     if cp:
         return np.int64(i4[i])
     return i8[i]
-
-
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -65,12 +59,10 @@ def iadd(i8: np.ndarray, i4: np.ndarray, cp: bool, i: int, d: int) -> bool:
     return True
 
 
-
-
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def estimate(R: np.ndarray, q: np.ndarray, base: int, Rs: np.ndarray, qs: np.ndarray, e: int,
-              first_act: np.ndarray, n_act: np.ndarray, cost: np.ndarray, rho: float,
-              greedy: bool) -> tuple[float, float]:
+             first_act: np.ndarray, n_act: np.ndarray, cost: np.ndarray, rho: float,
+             greedy: bool) -> tuple[float, float]:
     """R and C of primitive e from R[base + Rs[a]], q[base + qs[a]] (q-weighted, or of its
     least-J actions when greedy, exact ties sharing), added in the reference's order."""
     a0, K = first_act[e], n_act[e]
@@ -103,13 +95,11 @@ def estimate(R: np.ndarray, q: np.ndarray, base: int, Rs: np.ndarray, qs: np.nda
     return Re, Ce
 
 
-
-
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def block_estimate(f8: np.ndarray, f4: np.ndarray, cp: bool, blk: int, e: int,
-                    sR: np.ndarray, sq: np.ndarray, first_act: np.ndarray, n_act: np.ndarray,
-                    cost: np.ndarray, rho: float, greedy: bool, tmpR: np.ndarray,
-                    tmpq: np.ndarray, ident: np.ndarray) -> tuple[float, float]:
+                   sR: np.ndarray, sq: np.ndarray, first_act: np.ndarray, n_act: np.ndarray,
+                   cost: np.ndarray, rho: float, greedy: bool, tmpR: np.ndarray,
+                   tmpq: np.ndarray, ident: np.ndarray) -> tuple[float, float]:
     """R and C of primitive e from the block (its values read into tmpR, tmpq first)."""
     a0, K = first_act[e], n_act[e]
     for a in range(a0, a0 + K):
@@ -118,13 +108,11 @@ def block_estimate(f8: np.ndarray, f4: np.ndarray, cp: bool, blk: int, e: int,
     return estimate(tmpR, tmpq, 0, ident, ident, e, first_act, n_act, cost, rho, greedy)
 
 
-
-
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def sample(z: np.uint64, g: np.uint64, e: int, tag: int, st_t: np.ndarray, theta: np.ndarray,
-            tbest: np.ndarray, tR: np.ndarray, tC: np.ndarray, f8: np.ndarray, f4: np.ndarray,
-            cp: bool, blk: int, sR: np.ndarray, sW: np.ndarray, first_act: np.ndarray,
-            n_act: np.ndarray, cost: np.ndarray, rho: float) -> np.uint64:
+           tbest: np.ndarray, tR: np.ndarray, tC: np.ndarray, f8: np.ndarray, f4: np.ndarray,
+           cp: bool, blk: int, sR: np.ndarray, sW: np.ndarray, first_act: np.ndarray,
+           n_act: np.ndarray, cost: np.ndarray, rho: float) -> np.uint64:
     """Thompson's sample of primitive e's actions in this episode (once): theta from
     Beta(1 + R*W, 1 + (1 - R)*W) of each action; its action of least sampled J (the first
     on a tie), whose theta and cost are e's values under the sample."""
