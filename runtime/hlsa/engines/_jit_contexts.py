@@ -108,26 +108,41 @@ def view(l0: int, a0: int, K: int, R: np.ndarray, k: float, tag: int, stamp: np.
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _estimates_at(site: int, tag: int, val: tuple, out: np.ndarray) -> bool:
+    """out[a] for the actions a of the site's primitive: their conditioned (clean)
+    estimates there, from their own estimates after step a (the scratch's if the episode
+    learned the primitive, else the block's); whether it did."""
+    (c_prim, c_first, c_k, _stv, _vR, _vC), slots, learned, block, acts = val
+    c_st, c_R, c_W, c_state, cb, c_M = slots
+    st_e, sRv, _sqv = learned
+    f8, f4, cp, blk, sR, _sq = block
+    first_act, n_act = acts[0], acts[1]
+    e = c_prim[site]
+    a0, K = first_act[e], n_act[e]
+    own = st_e[e] == tag                 # learned in this episode: in the scratch
+    for a in range(a0, a0 + K):
+        out[a] = sRv[a] if own else ld(f8, f4, cp, blk + sR[a])
+    view(c_first[site], a0, K, out, c_k, tag, c_st, c_R, c_W, c_state, cb, c_M, out)
+    return own
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def site_value(site: int, tag: int, val: tuple, rho: float, greedy: bool, tmpR: np.ndarray,
                tmpq: np.ndarray, ident: np.ndarray) -> None:
     """c_vR[site], c_vC[site]: the site's primitive task valued there after steps a and b
     (conditioned estimates, clean; q-weighted, or of the least J when greedy), once per
     episode (`Learner`'s `_Conditioned.values`)."""
-    (c_prim, c_first, c_k, c_stv, c_vR, c_vC), slots, learned, block, acts = val
-    c_st, c_R, c_W, c_state, cb, c_M = slots
-    st_e, sRv, sqv = learned
-    f8, f4, cp, blk, sR, sq = block
+    (c_prim, _first, _k, c_stv, c_vR, c_vC), _slots, learned, block, acts = val
     first_act, n_act, cost = acts
     if c_stv[site] == tag:
         return
     c_stv[site] = tag
     e = c_prim[site]
-    a0, K = first_act[e], n_act[e]
-    own = st_e[e] == tag                 # learned in this episode: in the scratch
-    for a in range(a0, a0 + K):
-        tmpR[a] = sRv[a] if own else ld(f8, f4, cp, blk + sR[a])
+    own = _estimates_at(site, tag, val, tmpR)
+    sqv = learned[2]
+    f8, f4, cp, blk, _sR, sq = block
+    for a in range(first_act[e], first_act[e] + n_act[e]):
         tmpq[a] = sqv[a] if own else ld(f8, f4, cp, blk + sq[a])
-    view(c_first[site], a0, K, tmpR, c_k, tag, c_st, c_R, c_W, c_state, cb, c_M, tmpR)
     c_vR[site], c_vC[site] = estimate(tmpR, tmpq, 0, ident, ident, e, first_act, n_act, cost,
                                       rho, greedy)
 
@@ -224,21 +239,15 @@ def target_site(site: int, tag: int, val: tuple, plan: tuple, rho: float, tmpR: 
                 ) -> None:
     """A site's values for the targets (`targets`): its action of least J under the
     conditioned estimates after step a (the first on a tie), that estimate and its cost."""
-    (c_prim, c_first, c_k, _stv, _vR, _vC), slots, learned, block, acts = val
-    c_st, c_R, c_W, c_state, cb, c_M = slots
-    st_e, sRv, _sqv = learned
-    f8, f4, cp, blk, sR, _sq = block
-    first_act, n_act, cost = acts
+    c_prim = val[0][0]
+    first_act, n_act, cost = val[4]
     p_st, p_vR, p_vC = plan
     if p_st[site] == tag:
         return
     p_st[site] = tag
     e = c_prim[site]
     a0, K = first_act[e], n_act[e]
-    own = st_e[e] == tag
-    for a in range(a0, a0 + K):
-        tmpR[a] = sRv[a] if own else ld(f8, f4, cp, blk + sR[a])
-    view(c_first[site], a0, K, tmpR, c_k, tag, c_st, c_R, c_W, c_state, cb, c_M, tmpR)
+    _estimates_at(site, tag, val, tmpR)
     best = a0
     low = (1.0 - tmpR[a0]) + rho * cost[a0]
     for a in range(a0 + 1, a0 + K):

@@ -410,8 +410,20 @@ class CompiledEngine:
         #: replica ran in the last episode (set up at the first episode)
         self._measure: np.ndarray | None = None
         self.run_J = np.zeros(1)
-        #: chunks of replicas (each with its own scratch)
+        #: conditioned estimates: the context graph's tables, and the state's slots in the
+        #: kernel's layout from the first episode (`_jit_contexts`)
+        contexts = ESTIMATORS.of(opt).contexts(lay)
+        if contexts is not None and (st.R_ctx is None or st.R_ctx.shape[1] != contexts.n_slots):
+            raise OptionsError("conditioned estimates need a learning state with their "
+                               "arrays (LearningState.with_contexts(slots))")
+        self.contexts = ContextTables(lay, command, contexts,
+                                      float(getattr(opt, "shrinkage", 0.0)))
+        self._ctx = np.zeros(1)
+        #: chunks of replicas (each with its own scratch; with conditioned estimates, each
+        #: chunk's scratch of slots within 256 MB)
         self.C = min(CHUNKS, max(1, N // PER_CHUNK))
+        if contexts is not None:
+            self.C = max(1, min(self.C, 2**28 // (24 * self.contexts.M)))
         self.status = np.zeros((self.C, 2), dtype=np.int64)
         #: chunk c holds replicas bounds[c]..bounds[c + 1] - 1, whatever a call runs (a
         #: replica's changes are added to its chunk's sums in replica order, traced or not)
@@ -422,19 +434,6 @@ class CompiledEngine:
         #: starts from clean stamps)
         self._tag0 = N
         self.layout_blocks = Blocks(lay)
-        #: conditioned estimates: the context graph's tables, and the state's slots in the
-        #: kernel's layout from the first episode (`_jit_contexts`)
-        contexts = ESTIMATORS.of(opt).contexts(lay)
-        if contexts is not None and (st.R_ctx is None or st.R_ctx.shape[1] != contexts.n_slots):
-            raise OptionsError("conditioned estimates need a learning state with their "
-                               "arrays (LearningState.with_contexts(slots))")
-        self.contexts = ContextTables(lay, command, contexts,
-                                      float(getattr(opt, "shrinkage", 0.0)))
-        self._ctx = np.zeros(1)
-        if contexts is not None:     # each chunk's scratch of slots within 256 MB
-            self.C = max(1, min(self.C, 2**28 // (24 * self.contexts.M)))
-            self.status = np.zeros((self.C, 2), dtype=np.int64)
-            self.bounds = (np.arange(self.C + 1, dtype=np.int64) * N) // self.C
         #: the blocks (float and integer views of one buffer, each precision's), taken from
         #: the state at the first episode
         self._blocks: tuple[np.ndarray, ...] | None = None
